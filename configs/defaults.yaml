@@ -1,0 +1,54 @@
+# forceplan defaults. Every number here is read by planner.config into frozen
+# dataclasses; library code never sees this dict.
+
+board:
+  # The paper's rigid foam board (Sec. IV) is not dimensioned there; we pick
+  # 0.60 x 0.40 x 0.02 m (SPEC §1).
+  box: {size: [0.60, 0.40, 0.02]}
+  disc: {size: [0.25, 0.02]}          # radius, thickness [m]
+  # Masses [kg]. light: rigid foam board, 0.6*0.4*0.02 m at ~21 kg/m^3, light
+  # enough that one gripper holds it against gravity at many poses (Sec. IV-B).
+  # heavy: ~1.0 kg (a thin MDF/plywood sheet of the same size is 1.5-3 kg; 1.0 kg
+  # is the most one gripper can hang by friction, 13 N / 9.81), so a single grip
+  # holds it only at special poses (vertical board, Fig. 9).
+  masses: {light: 0.1, heavy: 1.0}
+  default_mass: light
+
+# The desired object pose x in `base` [x y z qx qy qz qw]: board horizontal in
+# front of the robot. Chosen by measuring coverage (forceplan bench coverage).
+pose: [0.70, 0.0, 0.05, 0.0, 0.0, 0.0, 1.0]
+
+grasps:
+  spacing: 0.05            # [m] between grasp points along the edge / rim
+  corner_margin: 0.04      # [m] no grasp point closer than this to a corner
+  yaws_deg: [-45.0, 0.0, 45.0]   # approach yaw within the board plane (SPEC §1)
+  flips: [1, -1]           # sign of gripper y along the board normal
+  min_separation: 0.12     # [m] two grippers' grasp points at least this far apart
+
+# Grasp wrench box in the gripper frame (Sec. IV): [Fx Fy Fz Mx My Mz] in N, N·m.
+wrench_box:
+  limits: [13.0, 40.0, 13.0, 0.3, 0.05, 0.1]
+  palm_push: 100.0         # Fz the gripper may exert when the load pushes into the palm
+
+ik:
+  max_iterations: 200
+  tolerance: 1.0e-4        # [m] / [rad] pose error
+  damping: 1.0e-3
+  restarts: 12
+  max_solutions: 3         # distinct solutions kept per (pose, grasp)
+  distinct_threshold: 0.3  # [rad] joint-space distance for two solutions to count as distinct
+
+layer1:
+  samples: 1500            # grasp-pair samples (configurations) per task
+
+tasks:
+  drill_force: [10.0, 15.0]      # [N], normal into the board (Sec. IV)
+  cut_force: [30.0, 60.0]        # [N], tangential to the cut (Sec. IV)
+  edge_margin: 0.05              # [m] forces at least this far inside the board edge
+  random_drilling: {drills: 10}
+  tick_drilling: {drills: 40}    # along two random segments meeting at a point
+  drilling_cutting: {drills: 4, cut_samples: 6, cut_length: [0.15, 0.30]}
+  # A cut is a straight line; the paper does not say how many force samples it is.
+  # We sample it at 6 points (every 3-5 cm along a 15-30 cm cut).
+  circle_cutting: {forces: 16, radius: [0.08, 0.14]}
+  disc_drilling: {drills: 40, radius: [0.10, 0.18]}

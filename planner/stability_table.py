@@ -1,0 +1,182 @@
+"""Batched stability checks: many configurations against many wrenches.
+
+This is the planner's real workload (layer 1 checks every sampled
+configuration against every force of the task). The per-configuration algebra
+of :class:`planner.stability.ConfigurationCheck` is stacked into arrays so the
+exact acceptance (a feasible candidate) and the exact rejection (outside the
+zonotope W(box)) run as a few large numpy contractions; only the undecided
+(configuration, wrench) pairs reach a warm HiGHS LP.
+
+What depends only on the grasp pair (W, its least-norm map, the zonotope's
+facets) is cached per grasp pair in :class:`GraspPairCache` and reused across
+tasks; what depends on the arm posture (Jᵀ, τ_max) is per configuration.
+"""
+
+from __future__ import annotations
+
+import logging
+
+import numpy as np
+import pinocchio as pin
+
+from planner.stability import TOL, CheckCounters, ConfigurationCheck, Grip
+from planner.wrench import WrenchBox
+from planner.zonotope import PairGeometry, pair_geometry
+
+log = logging.getLogger(__name__)
+
+class GraspPairCache:
+    """Per grasp pair factorisations, keyed by (left grasp index, right grasp index)."""
+
+    def __init__(self, box: WrenchBox) -> None:
+        self.box = box
+        self._d: dict[tuple[int, int], PairGeometry] = {}
+
+    def get(self, key: tuple[int, int], gl: pin.SE3, gr: pin.SE3) -> PairGeometry:
+        g = self._d.get(key)
+        if g is None:
+            g = pair_geometry(gl, gr, self.box)
+            self._d[key] = g
+        return g
+
+    def __len__(self) -> int:
+        return len(self._d)
+
+
+class StabilityTable:
+    """Eq. 1 for C bimanual configurations, batched.
+
+    Args:
+        geometries: One :class:`PairGeometry` per configuration.
+        grips: The two :class:`Grip` of each configuration (for Jᵀ, τ_max and the LP).
+        box: Grasp wrench box.
+    """
+
+    def __init__(self, geometries: list[PairGeometry], grips: list[list[Grip]], box: WrenchBox,
+                 chunk: int = 4096) -> None:
+        self.box = box
+        self.grips = grips
+        self.C = len(geometries)
+        self.chunk = chunk
+        self.f0 = np.array([g.f0 for g in geometries]).reshape(self.C, 12)
+        self.K = np.array([g.K for g in geometries]).reshape(self.C, 12, 6)
+        A = np.zeros((self.C, 14, 12))
+        for i, gg in enumerate(grips):
+            A[i, :7, :6] = gg[0].jacobian.T
+            A[i, 7:, 6:] = gg[1].jacobian.T
+        self.A = A
+        self.t = np.array([np.concatenate([gg[0].effort, gg[1].effort]) for gg in grips]).reshape(self.C, 14)
+        self.geoms = geometries
+        self.line_dir = np.array([g.line_dir for g in geometries]).reshape(self.C, 6)
+        self.line_limit = np.array([g.line_limit for g in geometries])
+        self.lo = np.tile(box.lower, 2)
+        self.hi = np.tile(box.upper, 2)
+        self._scale = np.maximum(np.abs(self.lo), np.abs(self.hi))
+        self.counters = CheckCounters()
+        self._lp: dict[int, ConfigurationCheck] = {}
+
+    def _candidates(self) -> None:
+        """Torque-aware least-norm candidate map per configuration (lazily built).
+
+        Minimises (f-c)ᵀD⁻²(f-c) + fᵀAᵀT⁻²A f subject to W f = -w, which keeps both the
+        grip wrenches and the joint torques small relative to their limits.
+        """
+        D2 = ((self.hi - self.lo) / 2) ** -2
+        c = (self.hi + self.lo) / 2
+        At = self.A / self.t[:, :, None]
+        H = np.einsum("cki,ckj->cij", At, At) + np.diag(D2)[None]
+        Hinv = np.linalg.inv(H)
+        W = np.array([g.W for g in self.geoms]).reshape(self.C, 6, 12)
+        HW = Hinv @ W.transpose(0, 2, 1)  # (C,12,6)
+        S = np.linalg.inv(W @ HW)  # (C,6,6)
+        hb = Hinv @ (D2 * c)  # (C,12)
+        # f = hb + HW S (-w - W hb)
+        self._K2 = -HW @ S
+        self._f02 = hb - np.einsum("cij,cj->ci", HW @ S, np.einsum("cij,cj->ci", W, hb))
+        self._W = W
+        self._normals = np.array([g.normals for g in self.geoms]).reshape(self.C, -1, 6)
+        self._center = np.array([g.center for g in self.geoms]).reshape(self.C, -1)
+        self._halfwidth = np.array([g.halfwidth for g in self.geoms]).reshape(self.C, -1)
+
+    def _feasible(self, f: np.ndarray, c: np.ndarray) -> np.ndarray:
+        """Whether candidate gripper wrenches f (P,12) of configurations c (P,) satisfy every bound."""
+        box_ok = np.all((f >= self.lo - TOL * self._scale) & (f <= self.hi + TOL * self._scale), axis=-1)
+        tau = np.einsum("pki,pi->pk", self.A[c], f)
+        return box_ok & np.all(np.abs(tau) <= self.t[c] * (1 + TOL) + TOL, axis=-1)
+
+    def _project(self, c: np.ndarray, w: np.ndarray, iterations: int = 60) -> np.ndarray:
+        """Try to find a feasible f for pairs (configuration c, wrench w) by projections.
+
+        Alternates the (box-weighted) projection onto {W f = -w} with clipping to
+        the box shrunk by 1e-6 of its size, so iterates that converge do so to the
+        interior and become exact certificates after finitely many steps.
+
+        Args:
+            c: Configuration indices. Shape (P,).
+            w: Wrenches. Shape (P, 6).
+
+        Returns:
+            Shape (P,) bool: a certificate was found (feasible); False: undecided.
+        """
+        margin = 1e-6 * (self.hi - self.lo)
+        lo, hi = self.lo + margin, self.hi - margin
+        K = self.K[c]
+        W = self._W[c]
+        f = self.f0[c] + np.einsum("pij,pj->pi", K, w)
+        ok = np.zeros(len(c), dtype=bool)
+        for it in range(iterations):
+            f = np.clip(f, lo, hi)
+            f = f + np.einsum("pij,pj->pi", K, np.einsum("pij,pj->pi", W, f) + w)
+            if it % 10 == 9 or it == iterations - 1:
+                ok |= self._feasible(f, c)
+        return ok
+
+    def check(self, wrenches: np.ndarray) -> np.ndarray:
+        """Verdicts of every configuration against every wrench.
+
+        Args:
+            wrenches: Shape (m, 6) [N, N·m], weight included.
+
+        Returns:
+            Shape (C, m) bool.
+        """
+        if not hasattr(self, "_K2"):
+            self._candidates()
+        w = np.atleast_2d(np.asarray(wrenches, dtype=float))
+        m = w.shape[0]
+        out = np.zeros((self.C, m), dtype=bool)
+        # 1. exact rejection by the moment about the grasp line (cheapest)
+        line = np.abs(self.line_dir @ w.T) > self.line_limit[:, None] * (1 + 1e-7) + 1e-7
+        self.counters.rejected_by_zonotope += int(line.sum())
+        ci, mi = np.nonzero(~line)
+        # 2. exact acceptance by two candidate solutions
+        f = self.f0[ci] + np.einsum("pij,pj->pi", self.K[ci], w[mi])
+        acc = self._feasible(f, ci)
+        r = ~acc
+        f2 = self._f02[ci[r]] + np.einsum("pij,pj->pi", self._K2[ci[r]], w[mi[r]])
+        acc[np.flatnonzero(r)[self._feasible(f2, ci[r])]] = True
+        out[ci[acc], mi[acc]] = True
+        self.counters.accepted_by_certificate += int(acc.sum())
+        ci, mi = ci[~acc], mi[~acc]
+        # 3. exact rejection by the facets of W(box)
+        for s in range(0, ci.size, self.chunk):
+            c, j = ci[s : s + self.chunk], mi[s : s + self.chunk]
+            d = np.abs(np.einsum("pfj,pj->pf", self._normals[c], -w[j]) - self._center[c])
+            outside = np.any(d > self._halfwidth[c] * (1 + 1e-7) + 1e-7, axis=1)
+            self.counters.rejected_by_zonotope += int(outside.sum())
+            c, j = c[~outside], j[~outside]
+            # 4. exact acceptance by alternating projections (affine set <-> shrunken box)
+            if c.size:
+                ok = self._project(c, w[j])
+                out[c[ok], j[ok]] = True
+                self.counters.accepted_by_certificate += int(ok.sum())
+                c, j = c[~ok], j[~ok]
+            # 5. the LP for what remains
+            for k, jj in zip(c, j, strict=True):
+                chk = self._lp.get(int(k))
+                if chk is None:
+                    chk = ConfigurationCheck(self.grips[int(k)], self.box, lp_only=True)
+                    self._lp[int(k)] = chk
+                self.counters.lp += 1
+                out[k, jj] = chk.lp(w[jj])
+        return out
