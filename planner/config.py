@@ -1,0 +1,114 @@
+"""configs/defaults.yaml parsed into frozen dataclasses (the only place raw dicts are read)."""
+
+from __future__ import annotations
+
+import functools
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from planner.board import Board
+from planner.ik import IKOptions
+from planner.wrench import WrenchBox
+
+
+def configs_dir() -> Path:
+    """The configs/ folder (``FORCEPLAN_CONFIGS`` overrides)."""
+    env = os.environ.get("FORCEPLAN_CONFIGS")
+    if env:
+        return Path(env)
+    return Path(__file__).resolve().parents[1] / "configs"
+
+
+@dataclass(frozen=True)
+class GraspOptions:
+    """Grasp candidates (SPEC §1)."""
+
+    spacing: float = 0.05
+    corner_margin: float = 0.04
+    yaws_deg: tuple[float, ...] = (-45.0, 0.0, 45.0)
+    flips: tuple[int, ...] = (1, -1)
+    min_separation: float = 0.12
+
+
+@dataclass(frozen=True)
+class TaskGenOptions:
+    """Task generator parameters (Sec. IV)."""
+
+    drill_force: tuple[float, float] = (10.0, 15.0)
+    cut_force: tuple[float, float] = (30.0, 60.0)
+    edge_margin: float = 0.05
+    random_drills: int = 10
+    tick_drills: int = 40
+    dc_drills: int = 4
+    cut_samples: int = 6
+    cut_length: tuple[float, float] = (0.15, 0.30)
+    circle_forces: int = 16
+    circle_radius: tuple[float, float] = (0.08, 0.14)
+    disc_drills: int = 40
+    disc_radius: tuple[float, float] = (0.10, 0.18)
+
+
+@dataclass(frozen=True)
+class Defaults:
+    """Every default of configs/defaults.yaml."""
+
+    box_size: tuple[float, float, float]
+    disc_size: tuple[float, float]
+    masses: dict[str, float]
+    default_mass: str
+    pose: tuple[float, ...]
+    grasps: GraspOptions
+    wrench_box: WrenchBox
+    ik: IKOptions
+    samples: int
+    tasks: TaskGenOptions
+
+    def board(self, shape: str, mass: str | float | None) -> Board:
+        """The default board of a shape with a named (light/heavy) or numeric mass."""
+        if mass is None:
+            mass = self.default_mass
+        m = self.masses[mass] if isinstance(mass, str) else float(mass)
+        size = self.box_size if shape == "box" else self.disc_size
+        return Board(shape, tuple(size), m)
+
+
+def _f2(v: Any) -> tuple[float, float]:
+    return (float(v[0]), float(v[1]))
+
+
+@functools.lru_cache(maxsize=4)
+def load_defaults(path: str | None = None) -> Defaults:
+    """Parse configs/defaults.yaml."""
+    p = Path(path) if path else configs_dir() / "defaults.yaml"
+    d = yaml.safe_load(p.read_text())
+    g = d["grasps"]
+    ik = d["ik"]
+    t = d["tasks"]
+    return Defaults(
+        box_size=tuple(float(x) for x in d["board"]["box"]["size"]),  # type: ignore[arg-type]
+        disc_size=tuple(float(x) for x in d["board"]["disc"]["size"]),  # type: ignore[arg-type]
+        masses={k: float(v) for k, v in d["board"]["masses"].items()},
+        default_mass=str(d["board"]["default_mass"]),
+        pose=tuple(float(x) for x in d["pose"]),
+        grasps=GraspOptions(float(g["spacing"]), float(g["corner_margin"]),
+                            tuple(float(x) for x in g["yaws_deg"]), tuple(int(x) for x in g["flips"]),
+                            float(g["min_separation"])),
+        wrench_box=WrenchBox(tuple(float(x) for x in d["wrench_box"]["limits"]),  # type: ignore[arg-type]
+                             float(d["wrench_box"]["palm_push"])),
+        ik=IKOptions(int(ik["max_iterations"]), float(ik["tolerance"]), float(ik["damping"]),
+                     int(ik["restarts"]), int(ik["max_solutions"]), float(ik["distinct_threshold"])),
+        samples=int(d["layer1"]["samples"]),
+        tasks=TaskGenOptions(
+            drill_force=_f2(t["drill_force"]), cut_force=_f2(t["cut_force"]),
+            edge_margin=float(t["edge_margin"]), random_drills=int(t["random_drilling"]["drills"]),
+            tick_drills=int(t["tick_drilling"]["drills"]), dc_drills=int(t["drilling_cutting"]["drills"]),
+            cut_samples=int(t["drilling_cutting"]["cut_samples"]),
+            cut_length=_f2(t["drilling_cutting"]["cut_length"]),
+            circle_forces=int(t["circle_cutting"]["forces"]), circle_radius=_f2(t["circle_cutting"]["radius"]),
+            disc_drills=int(t["disc_drilling"]["drills"]), disc_radius=_f2(t["disc_drilling"]["radius"]),
+        ),
+    )

@@ -1,0 +1,217 @@
+"""Layer 1 (Alg. 1, PlanStableSequence lines 1-2): sampled configurations at x and
+the forces each resists.
+
+:class:`Layer1Problem` draws the grasp-pair samples, solves (or reuses) IK and
+fills the stability matrix stable[c, i] (configuration c resists force i,
+weight included). The planners in :mod:`planner.planners` search it.
+"""
+
+from __future__ import annotations
+
+import functools
+import logging
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from planner.config import Defaults, load_defaults
+from planner.errors import InfeasibleTaskError
+from planner.grasps import GraspSet
+from planner.reachability import Reachability, reachability
+from planner.robot import Baxter, load_baxter
+from planner.stability import Grip
+from planner.stability_table import GraspPairCache, StabilityTable
+from planner.task import Task
+from planner.wrench import WrenchBox
+
+log = logging.getLogger(__name__)
+
+#: A proposer maps (reachability, rng, n) to n (left state, right state) index pairs,
+#: or returns weights over grasp slots; see :class:`planner.layer1.PairSampler`.
+Proposer = Callable[["Reachability", np.random.Generator, int], np.ndarray]
+
+
+@dataclass(frozen=True)
+class SelectedConfiguration:
+    """One configuration of a stable sequence.
+
+    Attributes:
+        left: Left arm-state index in the :class:`Reachability`.
+        right: Right arm-state index.
+        forces: Indices of the task forces it resists, in order.
+    """
+
+    left: int
+    right: int
+    forces: tuple[int, ...]
+
+
+@dataclass(frozen=True)
+class StableSequence:
+    """What layer 1 returns.
+
+    Attributes:
+        configurations: The sequence Q.
+        gripper_moves: Arm-state changes between consecutive configurations.
+        stability_checks: (configuration, force) verdicts computed.
+        samples: Configurations sampled.
+        samples_per_force: Random baseline only: samples drawn per force that needed sampling.
+        timing_s: Seconds spent, key ``stable_sequence``.
+    """
+
+    configurations: tuple[SelectedConfiguration, ...]
+    gripper_moves: int
+    stability_checks: int
+    samples: int
+    samples_per_force: float | None = None
+    timing_s: dict[str, float] = field(default_factory=dict)
+
+
+def count_moves(seq: list[SelectedConfiguration] | tuple[SelectedConfiguration, ...]) -> int:
+    """Gripper moves: per arm, each change of arm state between consecutive configurations."""
+    n = 0
+    for a, b in zip(seq[:-1], seq[1:], strict=True):
+        n += int(a.left != b.left) + int(a.right != b.right)
+    return n
+
+
+@functools.lru_cache(maxsize=8)
+def grasp_set_for(shape: str, size: tuple[float, ...], spacing: float, corner_margin: float,
+                  yaws: tuple[float, ...], flips: tuple[int, ...], min_sep: float) -> GraspSet:
+    """The grasp candidates of a board geometry (cached; mass does not matter)."""
+    from planner.board import Board
+
+    return GraspSet(Board(shape, size, 1.0), spacing, corner_margin, yaws, flips, min_sep)
+
+
+_PAIR_CACHES: dict[tuple, GraspPairCache] = {}
+
+
+def pair_cache_for(grasps: GraspSet, box: WrenchBox) -> GraspPairCache:
+    """Per grasp-pair factorisations, cached per (grasp set, wrench box)."""
+    key = (id(grasps), box)
+    c = _PAIR_CACHES.get(key)
+    if c is None:
+        c = GraspPairCache(box)
+        _PAIR_CACHES[key] = c
+    return c
+
+
+def clear_caches() -> None:
+    """Forget IK and factorisation caches (cold timings)."""
+    from planner.reachability import clear_cache
+
+    clear_cache()
+    _PAIR_CACHES.clear()
+
+
+class Layer1Problem:
+    """The sampled configurations of one task and their stability against its forces.
+
+    Args:
+        task: The task.
+        robot: The Baxter (default: shared instance).
+        defaults: Parsed configs/defaults.yaml.
+    """
+
+    def __init__(self, task: Task, robot: Baxter | None = None, defaults: Defaults | None = None) -> None:
+        self.task = task
+        self.robot = robot or load_baxter()
+        self.defaults = defaults or load_defaults()
+        g = self.defaults.grasps
+        b = task.board
+        self.grasps = grasp_set_for(b.shape, tuple(b.size), g.spacing, g.corner_margin,
+                                    tuple(g.yaws_deg), tuple(g.flips), g.min_separation)
+        self.box = self.defaults.wrench_box
+        self.reach: Reachability = reachability(self.robot, self.grasps, task.pose, self.defaults.ik)
+        nl, nr = len(self.reach.states["left"]), len(self.reach.states["right"])
+        if nl == 0 or nr == 0 or not self.reach.compatible.any():
+            raise InfeasibleTaskError(
+                f"no grasp pair is reachable at pose {list(task.pose)}: {nl} left and {nr} right "
+                f"arm states of {len(self.grasps)} grasp candidates")
+        self.wrenches = task.wrenches()
+        self._pair_cache = pair_cache_for(self.grasps, self.box)
+
+    # ---------------------------------------------------------------- sampling
+    def sample_pairs(self, n: int, rng: np.random.Generator, proposer: Proposer | None = None,
+                     mix: float = 0.5) -> np.ndarray:
+        """n distinct compatible (left state, right state) pairs.
+
+        Uniform over compatible arm-state pairs; with a proposer, a fraction ``mix``
+        comes from uniform sampling so the sampler stays complete.
+
+        Returns:
+            Shape (n', 2) int, n' <= n (fewer when fewer pairs exist).
+        """
+        comp = self.reach.compatible
+        total = int(comp.sum())
+        n = min(n, total)
+        if proposer is not None:
+            k = int(round(n * (1 - mix)))
+            prop = np.asarray(proposer(self.reach, rng, k), dtype=int).reshape(-1, 2)
+        else:
+            prop = np.zeros((0, 2), dtype=int)
+        if n >= total * 0.5:
+            allp = np.argwhere(comp)
+            idx = rng.permutation(len(allp))
+            uni = allp[idx]
+        else:
+            nl, nr = comp.shape
+            cand = np.column_stack([rng.integers(0, nl, 3 * n + 16), rng.integers(0, nr, 3 * n + 16)])
+            uni = cand[comp[cand[:, 0], cand[:, 1]]]
+        pairs = np.concatenate([prop, uni]) if len(prop) else uni
+        # distinct, order of first appearance
+        _, first = np.unique(pairs[:, 0] * comp.shape[1] + pairs[:, 1], return_index=True)
+        pairs = pairs[np.sort(first)][:n]
+        return pairs
+
+    def grips(self, left: int, right: int) -> list[Grip]:
+        """The two :class:`Grip` of configuration (left state, right state)."""
+        sl = self.reach.states["left"][left]
+        sr = self.reach.states["right"][right]
+        return [
+            Grip(self.grasps.grasps[sl.grasp].se3, sl.jacobian, self.robot.arms["left"].effort),
+            Grip(self.grasps.grasps[sr.grasp].se3, sr.jacobian, self.robot.arms["right"].effort),
+        ]
+
+    def table(self, pairs: np.ndarray) -> StabilityTable:
+        """A :class:`StabilityTable` for the configurations ``pairs`` (n, 2)."""
+        geoms = []
+        grips = []
+        L, R = self.reach.states["left"], self.reach.states["right"]
+        for left, right in pairs:
+            gr = self.grips(int(left), int(right))
+            geoms.append(self._pair_cache.get((L[left].grasp, R[right].grasp), gr[0].grasp, gr[1].grasp))
+            grips.append(gr)
+        return StabilityTable(geoms, grips, self.box)
+
+    def stability(self, pairs: np.ndarray) -> tuple[np.ndarray, int]:
+        """stable[c, i] for configurations ``pairs`` and every task force, and the checks spent."""
+        t = self.table(pairs)
+        S = t.check(self.wrenches)
+        return S, S.size
+
+
+def first_uncovered(S: np.ndarray) -> int | None:
+    """Index of the first force no configuration resists, or None."""
+    cov = S.any(axis=0)
+    if cov.all():
+        return None
+    return int(np.flatnonzero(~cov)[0])
+
+
+def raise_uncovered(task: Task, S: np.ndarray, n: int) -> None:
+    """Raise :class:`InfeasibleTaskError` if some force is resisted by no sample."""
+    i = first_uncovered(S)
+    if i is not None:
+        f = task.forces[i]
+        raise InfeasibleTaskError(
+            f"force {i} ({f.kind} {list(f.force)} N at {list(f.point)} m) is resisted by none of "
+            f"the {n} sampled configurations (weight {task.board.mass} kg included)", force_index=i)
+
+
+def timed() -> Callable[[], float]:
+    t0 = time.perf_counter()
+    return lambda: time.perf_counter() - t0

@@ -1,0 +1,63 @@
+"""greedy: forces revealed one at a time, the cheapest stable move each time (Sec. III-A)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from planner.errors import InfeasibleTaskError
+from planner.layer1 import Layer1Problem, SelectedConfiguration, StableSequence, count_moves, timed
+
+
+@dataclass(frozen=True)
+class GreedyOptions:
+    """Options of :func:`plan_greedy`.
+
+    Attributes:
+        samples: Grasp-pair configurations sampled at x (the same pool min-regrasp uses).
+    """
+
+    samples: int = 1500
+
+
+def plan_greedy(problem: Layer1Problem, rng: np.random.Generator,
+                options: GreedyOptions = GreedyOptions()) -> StableSequence:
+    """Online: keep the configuration while it resists the revealed force, otherwise move
+    to a stable configuration with the fewest gripper moves (ties broken at random).
+
+    The stability of the samples against force i is computed only when force i
+    is revealed: the planner never looks ahead.
+    """
+    clock = timed()
+    pairs = problem.sample_pairs(options.samples, rng)
+    table = problem.table(pairs)
+    cur = -1
+    nodes: list[int] = []
+    checks = 0
+    for i, w in enumerate(problem.wrenches):
+        col = table.check(w[None])[:, 0]
+        checks += col.size
+        if cur >= 0 and col[cur]:
+            nodes.append(cur)
+            continue
+        cand = np.flatnonzero(col)
+        if cand.size == 0:
+            f = problem.task.forces[i]
+            raise InfeasibleTaskError(
+                f"force {i} ({f.kind} {list(f.force)} N at {list(f.point)} m) is resisted by none of "
+                f"the {len(pairs)} sampled configurations", force_index=i)
+        if cur < 0:
+            cost = np.zeros(cand.size)
+        else:
+            cost = (pairs[cand, 0] != pairs[cur, 0]).astype(int) + (pairs[cand, 1] != pairs[cur, 1])
+        best = cand[cost == cost.min()]
+        cur = int(best[rng.integers(best.size)])
+        nodes.append(cur)
+    from planner.planners.min_regrasp import compress
+
+    seq = compress(np.array(nodes), pairs)
+    return StableSequence(seq, count_moves(seq), checks, len(pairs), None, {"stable_sequence": clock()})
+
+
+__all__ = ["GreedyOptions", "plan_greedy", "SelectedConfiguration"]

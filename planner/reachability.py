@@ -1,0 +1,103 @@
+"""Which grasps each arm reaches at an object pose, with their IK solutions.
+
+An *arm state* is one gripper's grasp on the object together with one IK
+solution of its arm; a configuration of layer 1 is a pair of arm states. IK
+depends only on (pose, grasp), so :func:`reachability` caches per (pose, grasp
+set) for the process (the IK cache the issue allows across tasks).
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+
+import numpy as np
+
+from planner.geometry import pose_to_se3
+from planner.grasps import GraspSet
+from planner.ik import ArmKinematics, IKOptions
+from planner.robot import ARMS, Baxter
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class ArmState:
+    """One gripper's grasp and its arm's posture.
+
+    Attributes:
+        arm: ``left`` or ``right``.
+        grasp: Index into the :class:`GraspSet`.
+        q: Arm joint positions. Shape (7,) [rad].
+        jacobian: Gripper Jacobian in the gripper frame. Shape (6, 7).
+    """
+
+    arm: str
+    grasp: int
+    q: np.ndarray
+    jacobian: np.ndarray
+
+
+class Reachability:
+    """Arm states of both arms at one object pose.
+
+    Attributes:
+        states: arm -> list of :class:`ArmState`.
+        grasp_of: arm -> grasp index of each state. Shape (n_arm,).
+        by_grasp: arm -> {grasp index: [state indices]}.
+    """
+
+    def __init__(self, robot: Baxter, grasps: GraspSet, pose: tuple[float, ...],
+                 rng: np.random.Generator, ik: IKOptions) -> None:
+        self.robot = robot
+        self.grasps = grasps
+        self.pose = tuple(pose)
+        T = pose_to_se3(np.array(pose))
+        self.states: dict[str, list[ArmState]] = {}
+        self.grasp_of: dict[str, np.ndarray] = {}
+        self.by_grasp: dict[str, dict[int, list[int]]] = {}
+        targets = np.array([(T * g.se3).homogeneous for g in grasps.grasps])
+        for arm in ARMS:
+            sols = ArmKinematics(robot, arm).solve(targets, rng, ik)
+            states: list[ArmState] = []
+            for gi, s in enumerate(sols):
+                for q in s:
+                    states.append(ArmState(arm, gi, q, robot.gripper_jacobian(arm, q)))
+            self.states[arm] = states
+            self.grasp_of[arm] = np.array([s.grasp for s in states], dtype=int)
+            bg: dict[int, list[int]] = {}
+            for i, s in enumerate(states):
+                bg.setdefault(s.grasp, []).append(i)
+            self.by_grasp[arm] = bg
+        # compatible (left state, right state) pairs: grasp points far enough apart
+        gl, gr = self.grasp_of["left"], self.grasp_of["right"]
+        pl, pr = grasps.point_of[gl], grasps.point_of[gr]
+        self.compatible = grasps._point_ok[pl[:, None], pr[None, :]]  # (nL, nR)
+        log.info("reachability at %s: %d left, %d right arm states", pose,
+                 len(self.states["left"]), len(self.states["right"]))
+
+    def reachable_grasps(self, arm: str) -> list[int]:
+        return sorted(self.by_grasp[arm])
+
+
+_CACHE: dict[tuple, Reachability] = {}
+
+
+def reachability(robot: Baxter, grasps: GraspSet, pose: tuple[float, ...], ik: IKOptions,
+                 seed: int = 0) -> Reachability:
+    """Cached :class:`Reachability` for (grasp set, pose, IK options).
+
+    The IK restarts draw from ``numpy.random.default_rng(seed)`` so that the cache
+    content does not depend on which task asked first.
+    """
+    key = (id(grasps), tuple(round(float(x), 9) for x in pose), ik, seed)
+    r = _CACHE.get(key)
+    if r is None:
+        r = Reachability(robot, grasps, pose, np.random.default_rng(seed), ik)
+        _CACHE[key] = r
+    return r
+
+
+def clear_cache() -> None:
+    """Forget every cached reachability (for cold timings)."""
+    _CACHE.clear()
