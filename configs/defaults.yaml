@@ -15,8 +15,11 @@ board:
   default_mass: light
 
 # The desired object pose x in `base` [x y z qx qy qz qw]: board horizontal in
-# front of the robot. Chosen by measuring coverage (forceplan bench coverage).
-pose: [0.70, 0.0, 0.05, 0.0, 0.0, 0.0, 1.0]
+# front of the robot. Chosen by measuring coverage (`forceplan bench coverage`):
+# at [0.62, 0, 0.15] every drill point of the box board (5 cm inside the edge) is
+# resisted by some sampled reachable configuration, 98% of the disc board, and 76%
+# of 60 N cuts in 8 directions (box); at [0.70, 0, 0.05]: 100%, 88%, 58%.
+pose: [0.62, 0.0, 0.15, 0.0, 0.0, 0.0, 1.0]
 
 grasps:
   spacing: 0.05            # [m] between grasp points along the edge / rim

@@ -1,0 +1,12 @@
+"""The MuJoCo scene of forceplan: pictures of plans and a physics check of stability.
+
+Importing this package selects headless OpenGL (``MUJOCO_GL=osmesa``,
+``PYOPENGL_PLATFORM=osmesa``) unless those variables are already set, before
+MuJoCo is imported. Submodules: :mod:`envs.scene.model` (the scene),
+:mod:`envs.scene.render` (pictures), :mod:`envs.scene.sim` (stability in
+simulation), :mod:`envs.scene.agreement` (LP vs simulation), :mod:`envs.scene.cli`.
+"""
+
+from __future__ import annotations
+
+from envs.scene import _gl  # noqa: F401

@@ -1,0 +1,174 @@
+"""Command-line hooks of the scene for ``forceplan`` (wired by ``forceplan/cli.py``).
+
+``register(subparsers)`` adds ``render``, ``animate`` and ``simulate``;
+``add_bench_agreement(bench_subparsers)`` / ``bench_agreement(args)`` serve
+``forceplan bench agreement``. Errors are raised as
+:class:`planner.errors.ForceplanError` (bad files as ``TaskFileError``) for the
+main CLI to print; every file is written atomically.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import os
+import tempfile
+from pathlib import Path
+
+from planner.errors import ForceplanError
+
+log = logging.getLogger(__name__)
+
+
+def register(subparsers) -> None:
+    """Add ``render``, ``animate`` and ``simulate`` to an argparse subparsers object."""
+    p = subparsers.add_parser("render", help="one PNG per configuration of a plan (MuJoCo)",
+                              description="Render each configuration of PLAN.json: robot, board, "
+                                          "grasps and that configuration's forces, as DIR/config_NNN.png.")
+    p.add_argument("plan", type=Path, metavar="PLAN.json")
+    p.add_argument("--out", type=Path, required=True, metavar="DIR")
+    p.add_argument("--width", type=int, default=640)
+    p.add_argument("--height", type=int, default=480)
+    p.set_defaults(func=cmd_render)
+
+    p = subparsers.add_parser("animate", help="a GIF of a plan (MuJoCo)",
+                              description="Play PLAN.json's trajectories (or step through its "
+                                          "configurations) as a GIF.")
+    p.add_argument("plan", type=Path, metavar="PLAN.json")
+    p.add_argument("--out", type=Path, required=True, metavar="plan.gif")
+    p.add_argument("--fps", type=int, default=10)
+    p.set_defaults(func=cmd_animate)
+
+    p = subparsers.add_parser("simulate", help="check each force of a plan in MuJoCo physics",
+                              description="Replay each configuration of PLAN.json in MuJoCo against "
+                                          "each of its forces (with gravity), grips as virtual joints "
+                                          "limited by the grasp wrench box; the board must stay within "
+                                          "1 cm and 5 degrees. Exit 1 if any force fails.")
+    p.add_argument("plan", type=Path, metavar="PLAN.json")
+    p.add_argument("--out", type=Path, default=None, metavar="report.json")
+    p.add_argument("--horizon", type=float, default=2.0, help="simulated seconds per force")
+    p.set_defaults(func=cmd_simulate)
+
+
+def add_bench_agreement(bench_subparsers) -> argparse.ArgumentParser:
+    """Add ``agreement`` to the ``bench`` subparsers (calls :func:`bench_agreement`)."""
+    p = bench_subparsers.add_parser("agreement", help="LP stability vs MuJoCo simulation",
+                                    description="Draw (configuration, force) pairs, half LP-stable, "
+                                                "simulate each; write DIR/agreement.json.")
+    p.add_argument("--pairs", type=int, default=300)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", type=Path, required=True, metavar="DIR")
+    p.set_defaults(func=bench_agreement)
+    return p
+
+
+def _atomic_text(path: Path, text: str) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w") as fh:
+            fh.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def cmd_render(args) -> int:
+    """``forceplan render PLAN.json --out DIR``."""
+    from envs.scene.plan import load_plan
+    from envs.scene.render import render_plan
+
+    plan = load_plan(args.plan)
+    paths = render_plan(plan, args.out, width=args.width, height=args.height)
+    for p in paths:
+        print(p)
+    return 0
+
+
+def cmd_animate(args) -> int:
+    """``forceplan animate PLAN.json --out plan.gif``."""
+    from envs.scene.plan import load_plan
+    from envs.scene.render import animate_plan
+
+    plan = load_plan(args.plan)
+    print(animate_plan(plan, args.out, fps=args.fps))
+    return 0
+
+
+def simulate_plan(plan: dict, horizon: float = 2.0) -> list[dict]:
+    """One record per (configuration, force) of a plan: stable in simulation, displacement.
+
+    Each force is simulated alone with gravity, at its configuration.
+    """
+    from envs.scene.plan import board_of, forces_of, holding_arms
+    from envs.scene.sim import SimOptions, simulate_configuration
+
+    board = board_of(plan)
+    forces = forces_of(plan)
+    opts = SimOptions(horizon=horizon)
+    out = []
+    for ci, cfg in enumerate(plan["configurations"]):
+        for fi in cfg.get("forces", []):
+            r = simulate_configuration(board, cfg["object_pose"], cfg["joint_positions"],
+                                       holding_arms(cfg), [forces[fi]], opts)
+            out.append({"configuration": ci, "force": fi, "stable": r.stable,
+                        "max_displacement_m": r.max_displacement,
+                        "max_rotation_deg": r.max_rotation_deg})
+    return out
+
+
+def cmd_simulate(args) -> int:
+    """``forceplan simulate PLAN.json [--out report.json]``; 1 if any force fails."""
+    from envs.scene.plan import load_plan
+
+    if args.horizon <= 0:
+        raise ForceplanError(f"--horizon must be positive, got {args.horizon}")
+    plan = load_plan(args.plan)
+    recs = simulate_plan(plan, args.horizon)
+    for r in recs:
+        print(f"configuration {r['configuration']} force {r['force']}: "
+              f"{'stable' if r['stable'] else 'FAILS'} "
+              f"(moved {1000 * r['max_displacement_m']:.2f} mm, {r['max_rotation_deg']:.2f} deg)")
+    ok = all(r["stable"] for r in recs)
+    if args.out is not None:
+        _atomic_text(Path(args.out), json.dumps({"plan": str(args.plan), "stable": ok, "forces": recs},
+                                                indent=1))
+    if not ok:
+        bad = [f"{r['force']}" for r in recs if not r["stable"]]
+        print(f"forces failing in simulation: {', '.join(bad)}")
+    return 0 if ok else 1
+
+
+def bench_agreement(args) -> int:
+    """``forceplan bench agreement --pairs N --seed S --out DIR``."""
+    from envs.scene.agreement import run_agreement
+
+    if args.pairs < 2:
+        raise ForceplanError(f"--pairs must be at least 2, got {args.pairs}")
+    s = run_agreement(args.pairs, args.seed, Path(args.out), progress=True)
+    print(f"{s['pairs']} pairs, agreement {100 * s['agreement']:.1f}% "
+          f"({len(s['disagreements'])} disagreements); wrote {Path(args.out) / 'agreement.json'}")
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Stand-alone entry (``python -m envs.scene.cli``) for testing the hooks."""
+    import sys
+
+    parser = argparse.ArgumentParser(prog="forceplan-scene")
+    sub = parser.add_subparsers(dest="command", required=True)
+    register(sub)
+    bench = sub.add_parser("bench").add_subparsers(dest="bench", required=True)
+    add_bench_agreement(bench)
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args))
+    except ForceplanError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":  # pragma: no cover
+    raise SystemExit(main())

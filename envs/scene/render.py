@@ -1,0 +1,290 @@
+"""Pictures of the scene: one frame, one PNG per plan configuration, a GIF of a plan.
+
+Rendering is offscreen through OSMesa by default (see :mod:`envs.scene`), so it
+works on a machine without a GPU. Forces are drawn as red arrows ending at
+their application point (length ``ARROW_M_PER_N`` per newton); grasp points as
+small spheres (blue: left, green: right).
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import tempfile
+from collections.abc import Sequence
+from pathlib import Path
+
+import mujoco
+import numpy as np
+from PIL import Image
+
+from envs.scene.model import options_for_board, scene_model, set_board_pose, set_joint_positions
+from envs.scene.plan import board_of, forces_of, holding_arms
+from planner.board import Board
+from planner.geometry import pose_to_se3
+
+log = logging.getLogger(__name__)
+
+ARROW_M_PER_N = 0.008  #: arrow length per newton [m/N]
+ARROW_MAX_M = 0.45  #: longest arrow [m]
+GRASP_RGBA = {"left": (0.15, 0.35, 0.95, 1.0), "right": (0.1, 0.75, 0.2, 1.0)}
+DEFAULT_BOARD = Board("box", (0.60, 0.40, 0.02), 0.1)
+
+
+def default_camera() -> mujoco.MjvCamera:
+    """The free camera: in front of the robot, looking back at it and the board."""
+    cam = mujoco.MjvCamera()
+    cam.type = mujoco.mjtCamera.mjCAMERA_FREE
+    cam.lookat[:] = [0.45, 0.0, 0.15]
+    cam.distance = 2.3
+    cam.azimuth = 180.0 + 35.0
+    cam.elevation = -28.0
+    return cam
+
+
+def _add_geom(scene: mujoco.MjvScene) -> mujoco.MjvGeom | None:
+    if scene.ngeom >= scene.maxgeom:
+        log.warning("scene geom buffer full; an overlay was dropped")
+        return None
+    g = scene.geoms[scene.ngeom]
+    scene.ngeom += 1
+    return g
+
+
+def _arrow(scene: mujoco.MjvScene, tail: np.ndarray, head: np.ndarray, rgba, width: float = 0.012) -> None:
+    g = _add_geom(scene)
+    if g is None:
+        return
+    mujoco.mjv_initGeom(g, mujoco.mjtGeom.mjGEOM_ARROW, np.zeros(3), np.zeros(3), np.eye(3).ravel(),
+                        np.asarray(rgba, dtype=np.float32))
+    mujoco.mjv_connector(g, mujoco.mjtGeom.mjGEOM_ARROW, width, np.asarray(tail, float), np.asarray(head, float))
+
+
+def _sphere(scene: mujoco.MjvScene, pos: np.ndarray, radius: float, rgba) -> None:
+    g = _add_geom(scene)
+    if g is None:
+        return
+    mujoco.mjv_initGeom(g, mujoco.mjtGeom.mjGEOM_SPHERE, np.array([radius, 0, 0]), np.asarray(pos, float),
+                        np.eye(3).ravel(), np.asarray(rgba, dtype=np.float32))
+
+
+class SceneRenderer:
+    """An offscreen renderer of the scene; use as a context manager (or call :meth:`close`).
+
+    Args:
+        board: The board drawn (its shape and size select the scene model).
+        width: Image width [px].
+        height: Image height [px].
+        camera: Free camera; :func:`default_camera` if None.
+    """
+
+    def __init__(self, board: Board = DEFAULT_BOARD, width: int = 640, height: int = 480,
+                 camera: mujoco.MjvCamera | None = None) -> None:
+        self.model = scene_model(options_for_board(board.shape, board.size))
+        self.data = mujoco.MjData(self.model)
+        self.camera = camera or default_camera()
+        self._renderer: mujoco.Renderer | None = mujoco.Renderer(self.model, height=height, width=width)
+        self._renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = True
+
+    def __enter__(self) -> SceneRenderer:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def close(self) -> None:
+        """Release the OpenGL context."""
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+    def frame(self, joint_positions: dict[str, float], object_pose: Sequence[float],
+              forces: Sequence = (), grasps: dict[str, Sequence[float]] | None = None) -> np.ndarray:
+        """One picture.
+
+        Args:
+            joint_positions: Arm joint angles {name: rad}; missing joints are 0.
+            object_pose: Board pose in ``base`` [x y z qx qy qz qw].
+            forces: Forces to draw, each with ``point`` and ``force`` in the object
+                frame (:class:`envs.scene.sim.TaskForce` or a dict).
+            grasps: {arm: pose_in_object [x y z qx qy qz qw]} grasp markers.
+
+        Returns:
+            RGB image, shape (height, width, 3), uint8.
+        """
+        if self._renderer is None:
+            raise RuntimeError("renderer is closed")
+        m, d = self.model, self.data
+        d.qpos[:] = m.qpos0
+        set_joint_positions(m, d, joint_positions)
+        set_board_pose(m, d, object_pose)
+        mujoco.mj_kinematics(m, d)
+        r = self._renderer
+        r.update_scene(d, camera=self.camera)
+        X = pose_to_se3(np.asarray(object_pose, dtype=float))
+        for f in forces:
+            p = np.asarray(f["point"] if isinstance(f, dict) else f.point, dtype=float)
+            v = np.asarray(f["force"] if isinstance(f, dict) else f.force, dtype=float)
+            n = float(np.linalg.norm(v))
+            if n < 1e-9:
+                continue
+            head = X.act(p)
+            length = min(ARROW_MAX_M, ARROW_M_PER_N * n)
+            tail = head - X.rotation @ (v / n) * length
+            _arrow(r.scene, tail, head, (0.9, 0.1, 0.1, 1.0))
+        for arm, pose in (grasps or {}).items():
+            g = pose_to_se3(np.asarray(pose, dtype=float))
+            _sphere(r.scene, X.act(g.translation), 0.015, GRASP_RGBA.get(arm, (1, 1, 0, 1)))
+        return r.render().copy()
+
+
+def render_rgb(joint_positions: dict[str, float], object_pose: Sequence[float], forces: Sequence = (),
+               board: Board | None = None, grasps: dict[str, Sequence[float]] | None = None,
+               width: int = 640, height: int = 480) -> np.ndarray:
+    """One picture of the scene, for ``render_mode="rgb_array"``.
+
+    Opens and closes its own renderer (about 0.1 s); keep a
+    :class:`SceneRenderer` for many frames.
+
+    Args:
+        joint_positions: Arm joint angles {name: rad}; missing joints are 0.
+        object_pose: Board pose in ``base`` [x y z qx qy qz qw].
+        forces: Forces to draw: dicts ``{"point": (3,), "force": (3,)}`` in the
+            object frame [m, N] (or :class:`envs.scene.sim.TaskForce`).
+        board: The board (default: 0.60 x 0.40 x 0.02 m box).
+        grasps: {arm: pose_in_object [x y z qx qy qz qw]} grasp markers.
+        width: [px].
+        height: [px].
+
+    Returns:
+        Shape (height, width, 3), uint8.
+    """
+    with SceneRenderer(board or DEFAULT_BOARD, width, height) as r:
+        return r.frame(joint_positions, object_pose, forces, grasps)
+
+
+def _save_png(img: np.ndarray, path: Path) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".png")
+    os.close(fd)
+    try:
+        Image.fromarray(img).save(tmp, format="PNG")
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def _grasp_poses(cfg: dict) -> dict[str, list[float]]:
+    return {a: list(g["pose_in_object"]) for a, g in (cfg.get("grasps") or {}).items()}
+
+
+def render_plan(plan: dict, out_dir: Path, width: int = 640, height: int = 480) -> list[Path]:
+    """One PNG per configuration of a plan: robot, board, grasps and that configuration's forces.
+
+    Args:
+        plan: A plan dict (SPEC §3).
+        out_dir: Folder for ``config_000.png``, ``config_001.png``, ... (created).
+        width: [px].
+        height: [px].
+
+    Returns:
+        The written files, in configuration order.
+    """
+    out_dir = Path(out_dir)
+    board = board_of(plan)
+    forces = forces_of(plan)
+    paths: list[Path] = []
+    with SceneRenderer(board, width, height) as r:
+        for i, cfg in enumerate(plan["configurations"]):
+            fs = [forces[k] for k in cfg.get("forces", [])]
+            img = r.frame(cfg["joint_positions"], cfg["object_pose"], fs, _grasp_poses(cfg))
+            p = out_dir / f"config_{i:03d}.png"
+            _save_png(img, p)
+            paths.append(p)
+            log.info("wrote %s (holding %s)", p, ",".join(holding_arms(cfg)))
+    return paths
+
+
+def _frames_of_plan(plan: dict, steps_between: int) -> list[tuple[dict, list[float], list, dict]]:
+    """(joint_positions, object_pose, forces, grasps) per GIF frame."""
+    forces = forces_of(plan)
+    cfgs = plan["configurations"]
+    frames: list[tuple[dict, list[float], list, dict]] = []
+
+    def cfg_frame(c: dict) -> tuple[dict, list[float], list, dict]:
+        return (c["joint_positions"], c["object_pose"], [forces[k] for k in c.get("forces", [])],
+                _grasp_poses(c))
+
+    trajs = plan.get("trajectories") or []
+    if not trajs:
+        for i, c in enumerate(cfgs):
+            frames.extend([cfg_frame(c)] * 4)
+            if i + 1 < len(cfgs):
+                a, b = c, cfgs[i + 1]
+                for s in range(1, steps_between + 1):
+                    t = s / (steps_between + 1)
+                    names = set(a["joint_positions"]) | set(b["joint_positions"])
+                    jp = {n: (1 - t) * a["joint_positions"].get(n, 0.0) + t * b["joint_positions"].get(n, 0.0)
+                          for n in names}
+                    pose = list((1 - t) * np.asarray(a["object_pose"]) + t * np.asarray(b["object_pose"]))
+                    q = np.asarray(pose[3:])
+                    pose[3:] = list(q / np.linalg.norm(q))
+                    frames.append((jp, pose, [], {}))
+        return frames
+    for tr in trajs:
+        i = int(tr.get("from", 0))
+        if 0 <= i < len(cfgs):
+            frames.extend([cfg_frame(cfgs[i])] * 4)
+        for seg in tr.get("segments", []):
+            grasps = {a: list(g["pose_in_object"]) for a, g in (seg.get("grasps") or {}).items()
+                      if isinstance(g, dict) and "pose_in_object" in g}
+            for wp in seg.get("waypoints", []):
+                frames.append((wp["joint_positions"], wp["object_pose"], [], grasps))
+    last = int(trajs[-1].get("to", len(cfgs) - 1))
+    if 0 <= last < len(cfgs):
+        frames.extend([cfg_frame(cfgs[last])] * 4)
+    return frames
+
+
+def animate_plan(plan: dict, out: Path, width: int = 480, height: int = 360, fps: int = 10,
+                 steps_between: int = 8, max_frames: int = 600) -> Path:
+    """A GIF of a plan: its ``trajectories`` waypoint by waypoint, else its configurations
+    with linear interpolation between them.
+
+    Args:
+        plan: A plan dict (SPEC §3).
+        out: The GIF file (written atomically).
+        width: [px].
+        height: [px].
+        fps: Frames per second.
+        steps_between: Interpolated frames between configurations (no trajectories).
+        max_frames: Frames kept at most (evenly subsampled beyond).
+
+    Returns:
+        ``out``.
+    """
+    out = Path(out)
+    board = board_of(plan)
+    frames = _frames_of_plan(plan, steps_between)
+    if len(frames) > max_frames:
+        idx = np.linspace(0, len(frames) - 1, max_frames).round().astype(int)
+        frames = [frames[i] for i in idx]
+    images: list[Image.Image] = []
+    with SceneRenderer(board, width, height) as r:
+        for jp, pose, fs, gr in frames:
+            images.append(Image.fromarray(r.frame(jp, pose, fs, gr)))
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=out.parent, prefix=f".{out.name}.", suffix=".gif")
+    os.close(fd)
+    try:
+        images[0].save(tmp, format="GIF", save_all=True, append_images=images[1:],
+                       duration=int(1000 / fps), loop=0)
+        os.replace(tmp, out)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return out
+
+
+__all__ = ["SceneRenderer", "animate_plan", "default_camera", "render_plan", "render_rgb"]
