@@ -117,6 +117,7 @@ class Layer1Problem:
     """
 
     def __init__(self, task: Task, robot: Baxter | None = None, defaults: Defaults | None = None) -> None:
+        t0 = time.perf_counter()
         self.task = task
         self.robot = robot or load_baxter()
         self.defaults = defaults or load_defaults()
@@ -133,6 +134,8 @@ class Layer1Problem:
                 f"arm states of {len(self.grasps)} grasp candidates")
         self.wrenches = task.wrenches()
         self._pair_cache = pair_cache_for(self.grasps, self.box)
+        #: Seconds spent here (grasp candidates, IK unless cached); layer-1 timings include it.
+        self.setup_s = time.perf_counter() - t0
 
     # ---------------------------------------------------------------- sampling
     def sample_pairs(self, n: int, rng: np.random.Generator, proposer: Proposer | None = None,

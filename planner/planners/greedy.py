@@ -57,7 +57,7 @@ def plan_greedy(problem: Layer1Problem, rng: np.random.Generator,
     from planner.planners.min_regrasp import compress
 
     seq = compress(np.array(nodes), pairs)
-    return StableSequence(seq, count_moves(seq), checks, len(pairs), None, {"stable_sequence": clock()})
+    return StableSequence(seq, count_moves(seq), checks, len(pairs), None, {"stable_sequence": clock() + problem.setup_s})
 
 
 __all__ = ["GreedyOptions", "plan_greedy", "SelectedConfiguration"]

@@ -63,4 +63,4 @@ def plan_min_regrasp(problem: Layer1Problem, rng: np.random.Generator,
     seq = compress(path.nodes, pairs)
     moves = count_moves(seq)
     assert moves == round(path.cost), (moves, path.cost)
-    return StableSequence(seq, moves, checks, len(pairs), None, {"stable_sequence": clock()})
+    return StableSequence(seq, moves, checks, len(pairs), None, {"stable_sequence": clock() + problem.setup_s})

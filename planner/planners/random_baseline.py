@@ -68,4 +68,4 @@ def plan_random(problem: Layer1Problem, rng: np.random.Generator,
                 f"{options.max_samples_per_force} samples", force_index=i)
     seq.append(SelectedConfiguration(cur[0], cur[1], tuple(forces)))  # type: ignore[index]
     return StableSequence(tuple(seq), count_moves(seq), checks, total_samples,
-                          total_samples / max(sampled_forces, 1), {"stable_sequence": clock()})
+                          total_samples / max(sampled_forces, 1), {"stable_sequence": clock() + problem.setup_s})

@@ -1,0 +1,3 @@
+from forceplan.cli import main
+
+raise SystemExit(main())

@@ -1,0 +1,254 @@
+"""The `forceplan` command line: a thin layer over the packages (SPEC §4)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import sys
+from pathlib import Path
+
+from planner.errors import ForceplanError
+
+
+def _cmd_plan(args: argparse.Namespace) -> int:
+    import time
+
+    import numpy as np
+
+    from planner.io import write_atomic, write_json
+    from planner.plan import plan_dict
+    from planner.planners import plan_stable_sequence
+    from planner.show import plan_figure_png
+    from planner.task import load_task
+
+    task = load_task(args.task)
+    if args.object:
+        from dataclasses import replace
+
+        from planner.config import load_defaults
+
+        d = load_defaults()
+        task = replace(task, board=replace(task.board, mass=d.masses[args.object]))
+    if args.no_motion:
+        seq, problem = plan_stable_sequence(task, args.planner, args.seed, samples=args.samples)
+        plan = plan_dict(problem, seq, args.planner, args.seed)
+    else:
+        try:
+            from planner.regrasp.outer import plan_with_motion
+        except ImportError as e:  # pragma: no cover
+            raise ForceplanError(f"motion planning is not available ({e}); use --no-motion") from None
+        t0 = time.perf_counter()
+        mp = plan_with_motion(task, args.planner, args.seed, time_limit=args.time_limit, samples=args.samples)
+        plan = mp.to_plan_dict() if hasattr(mp, "to_plan_dict") else mp
+        logging.getLogger(__name__).info("planned with motion in %.1f s", time.perf_counter() - t0)
+    out = Path(args.out)
+    write_json(out, plan)
+    png = out.with_suffix(".png")
+    write_atomic(png, plan_figure_png(plan))
+    t = plan["timing_s"]
+    print(f"{args.planner}: {len(plan['configurations'])} configurations, {plan['gripper_moves']} gripper moves "
+          f"for {len(task.forces)} forces; layer 1 {t['stable_sequence']:.2f} s"
+          + ("" if args.no_motion else f", intersections {t['sample_intersections']:.2f} s, connect {t['connect']:.2f} s"))
+    print(f"wrote {out} and {png}")
+    del np
+    return 0
+
+
+def _cmd_verify(args: argparse.Namespace) -> int:
+    from planner.plan import load_plan
+    from planner.verify import verify_plan
+
+    plan = load_plan(args.plan)
+    errors = verify_plan(plan, args.plan)
+    if errors:
+        for e in errors:
+            print(f"{args.plan}: {e}", file=sys.stderr)
+        print(f"{args.plan}: FAILED ({len(errors)} problems)", file=sys.stderr)
+        return 1
+    n = len(plan["configurations"])
+    print(f"{args.plan}: OK ({n} configurations, {plan['gripper_moves']} gripper moves"
+          + (f", {len(plan['trajectories'])} trajectories" if plan.get("trajectories") else "") + ")")
+    return 0
+
+
+def _cmd_tasks(args: argparse.Namespace) -> int:
+    from planner.io import write_atomic
+    from planner.taskgen import CATEGORIES, generate_tasks
+
+    if args.category not in CATEGORIES:
+        raise ForceplanError(f"unknown category {args.category!r}; one of {', '.join(CATEGORIES)}")
+    if args.count < 1:
+        raise ForceplanError("--count must be at least 1")
+    import yaml
+
+    out = Path(args.out)
+    tasks = generate_tasks(args.category, args.count, args.seed, mass=args.object)
+    for t in tasks:
+        write_atomic(out / f"{t.name}.yaml", yaml.safe_dump(t.to_dict(), sort_keys=False))
+    print(f"wrote {len(tasks)} {args.category} tasks to {out}")
+    return 0
+
+
+def _cmd_show(args: argparse.Namespace) -> int:
+    from planner.io import write_atomic
+    from planner.plan import load_plan
+    from planner.show import plan_figure_png
+
+    plan = load_plan(args.plan)
+    write_atomic(args.out, plan_figure_png(plan))
+    print(f"wrote {args.out}")
+    return 0
+
+
+def _cmd_bench_regrasps(args: argparse.Namespace) -> int:
+    from planner.bench import BENCH_CATEGORIES, bench_regrasps
+
+    cats = tuple(args.categories.split(",")) if args.categories else BENCH_CATEGORIES
+    bench_regrasps(args.tasks, args.seed, Path(args.out), jobs=args.jobs, samples=args.samples, categories=cats)
+    print((Path(args.out) / "summary.md").read_text())
+    return 0
+
+
+def _cmd_bench_stability(args: argparse.Namespace) -> int:
+    from planner.bench import bench_stability
+
+    res = bench_stability(args.pairs, args.seed, Path(args.out))
+    print(json.dumps(res, indent=2))
+    return 0 if res["verdicts_identical"] else 1
+
+
+def _cmd_bench_growth(args: argparse.Namespace) -> int:
+    from planner.bench import bench_growth
+    from planner.io import write_json
+
+    rows = bench_growth(args.seed)
+    write_json(Path(args.out) / "results.json", rows)
+    print("samples  forces  layer-1 s  us per (sample x force)")
+    for r in rows:
+        print(f"{r['samples']:7d} {r['forces']:7d} {r['seconds']:9.3f} {r['per_check_us']:9.2f}")
+    return 0
+
+
+def _cmd_bench_coverage(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from planner.config import load_defaults
+    from planner.coverage import measure_coverage
+    from planner.io import write_atomic, write_json
+    from planner.show import coverage_png
+    from planner.task import Task
+
+    d = load_defaults()
+    out = Path(args.out)
+    res = {}
+    for shape in ("box", "disc"):
+        board = d.board(shape, None)
+        t = Task(board, d.pose, ())
+        cov = measure_coverage(t, np.random.default_rng(args.seed), samples=args.samples)
+        res[shape] = {"pose": list(d.pose), "drill_covered": cov.drill_fraction, "cut_covered": cov.cut_fraction,
+                      "points": len(cov.points), "configurations": cov.configurations}
+        write_atomic(out / f"coverage_{shape}.png", coverage_png(
+            cov, board, f"{shape} at {list(d.pose)[:3]}: drills {cov.drill_fraction:.0%}, "
+            f"60 N cuts {cov.cut_fraction:.0%} covered"))
+        print(f"{shape}: drill points covered {cov.drill_fraction:.1%}, 60 N cut directions covered "
+              f"{cov.cut_fraction:.1%} ({len(cov.points)} points, {cov.configurations} configurations)")
+    write_json(out / "results.json", res)
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="forceplan", description=__doc__)
+    p.add_argument("-v", "--verbose", action="store_true", help="log progress")
+    sub = p.add_subparsers(dest="command", required=True)
+
+    s = sub.add_parser("plan", help="plan a task")
+    s.add_argument("task")
+    s.add_argument("--planner", choices=("min-regrasp", "greedy", "random"), default="min-regrasp")
+    s.add_argument("--seed", type=int, default=0)
+    s.add_argument("--object", choices=("light", "heavy"), default=None, help="override the board's mass")
+    s.add_argument("--samples", type=int, default=None, help="layer-1 samples (default from configs/)")
+    s.add_argument("--no-motion", action="store_true", help="stop after the stable sequence (layer 1)")
+    s.add_argument("--time-limit", type=float, default=120.0, help="planning budget [s]")
+    s.add_argument("--out", required=True)
+    s.set_defaults(func=_cmd_plan)
+
+    s = sub.add_parser("verify", help="re-check every claim of a plan")
+    s.add_argument("plan")
+    s.set_defaults(func=_cmd_verify)
+
+    s = sub.add_parser("tasks", help="generate task files")
+    s.add_argument("category")
+    s.add_argument("--count", type=int, default=10)
+    s.add_argument("--seed", type=int, default=0)
+    s.add_argument("--object", choices=("light", "heavy"), default=None)
+    s.add_argument("--out", required=True)
+    s.set_defaults(func=_cmd_tasks)
+
+    s = sub.add_parser("show", help="draw a plan")
+    s.add_argument("plan")
+    s.add_argument("--out", required=True)
+    s.set_defaults(func=_cmd_show)
+
+    b = sub.add_parser("bench", help="benchmarks").add_subparsers(dest="bench", required=True)
+    s = b.add_parser("regrasps", help="Table I")
+    s.add_argument("--tasks", type=int, default=100)
+    s.add_argument("--seed", type=int, default=0)
+    s.add_argument("--jobs", type=int, default=1)
+    s.add_argument("--samples", type=int, default=None)
+    s.add_argument("--categories", default=None, help="comma-separated subset")
+    s.add_argument("--out", required=True)
+    s.set_defaults(func=_cmd_bench_regrasps)
+    s = b.add_parser("stability", help="fast check vs plain linprog")
+    s.add_argument("--pairs", type=int, default=4000)
+    s.add_argument("--seed", type=int, default=0)
+    s.add_argument("--out", required=True)
+    s.set_defaults(func=_cmd_bench_stability)
+    s = b.add_parser("growth", help="layer-1 time as samples and forces double")
+    s.add_argument("--seed", type=int, default=0)
+    s.add_argument("--out", required=True)
+    s.set_defaults(func=_cmd_bench_growth)
+    s = b.add_parser("coverage", help="which board points the default pose covers")
+    s.add_argument("--seed", type=int, default=0)
+    s.add_argument("--samples", type=int, default=2500)
+    s.add_argument("--out", required=True)
+    s.set_defaults(func=_cmd_bench_coverage)
+
+    # the other packages' commands, when installed
+    try:
+        from planner.regrasp.cli import add_bench_timing
+
+        add_bench_timing(b)
+    except ImportError:
+        pass
+    try:
+        from envs.scene.cli import add_bench_agreement, register as scene_register
+
+        scene_register(sub)
+        add_bench_agreement(b)
+    except ImportError:
+        pass
+    try:
+        from training.cli import add_bench_proposer, register as training_register
+
+        training_register(sub)
+        add_bench_proposer(b)
+    except ImportError:
+        pass
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
+                        format="%(levelname)s %(name)s: %(message)s")
+    try:
+        rc = args.func(args)
+    except ForceplanError as e:
+        print(f"forceplan {args.command}: error: {e}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("forceplan: interrupted", file=sys.stderr)
+        return 130
+    return int(rc or 0)

@@ -1,0 +1,233 @@
+"""Benchmarks: Table I (gripper moves), stability-check throughput, layer-1 growth, coverage."""
+
+from __future__ import annotations
+
+import json
+import logging
+import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from planner.errors import InfeasibleTaskError
+from planner.io import write_atomic, write_json
+
+log = logging.getLogger(__name__)
+
+#: Table I of the paper: mean (std) gripper moves.
+PAPER_TABLE1 = {
+    "random-drilling": {"random": (17.6, 0.9), "greedy": (7.8, 1.9), "min-regrasp": (5.2, 0.9)},
+    "tick-drilling": {"random": (48.7, 10.7), "greedy": (4.3, 2.4), "min-regrasp": (1.3, 1.0)},
+    "drilling-cutting": {"random": (5.8, 2.1), "greedy": (3.1, 0.8), "min-regrasp": (2.0, 0.0)},
+}
+BENCH_CATEGORIES = ("random-drilling", "tick-drilling", "drilling-cutting", "circle-cutting", "disc-drilling")
+BENCH_PLANNERS = ("random", "greedy", "min-regrasp")
+
+
+def _run_task(args: tuple) -> list[dict[str, Any]]:
+    category, ci, ti, task_dict, seed, samples = args
+    from planner.layer1 import Layer1Problem
+    from planner.planners import GreedyOptions, MinRegraspOptions, plan_greedy, plan_min_regrasp, plan_random
+    from planner.task import task_from_dict
+
+    task = task_from_dict(task_dict, f"{category}[{ti}]")
+    out = []
+    for pi, planner in enumerate(BENCH_PLANNERS):
+        rng = np.random.default_rng([seed, ci, ti, pi])
+        rec: dict[str, Any] = {"category": category, "task": ti, "planner": planner, "seed": seed}
+        t0 = time.perf_counter()
+        try:
+            problem = Layer1Problem(task)
+            if planner == "random":
+                s = plan_random(problem, rng)
+            elif planner == "greedy":
+                s = plan_greedy(problem, rng, GreedyOptions(samples=samples))
+            else:
+                s = plan_min_regrasp(problem, rng, MinRegraspOptions(samples=samples))
+            rec.update(success=True, gripper_moves=s.gripper_moves, configurations=len(s.configurations),
+                       stability_checks=s.stability_checks, samples=s.samples,
+                       timing_s={"stable_sequence": s.timing_s["stable_sequence"]})
+            if s.samples_per_force is not None:
+                rec["samples_per_force"] = s.samples_per_force
+        except InfeasibleTaskError as e:
+            rec.update(success=False, gripper_moves=None, reason=e.reason, failed_force=e.force_index,
+                       failed_force_kind=task.forces[e.force_index].kind if e.force_index is not None else None,
+                       timing_s={"stable_sequence": time.perf_counter() - t0})
+        out.append(rec)
+    return out
+
+
+def _progress(total: int, desc: str):
+    from tqdm import tqdm
+
+    return tqdm(total=total, desc=desc, unit="task", dynamic_ncols=True)
+
+
+def bench_regrasps(tasks: int, seed: int, out_dir: Path, jobs: int = 1, samples: int | None = None,
+                   categories: tuple[str, ...] = BENCH_CATEGORIES, progress: bool = True) -> list[dict[str, Any]]:
+    """Table I: the three planners on the same ``tasks`` tasks per category.
+
+    Task i of a category and planner p draw from ``default_rng([seed, category, i, p])``,
+    so ``jobs`` changes only the wall time, never a result.
+    """
+    from planner.config import load_defaults
+    from planner.taskgen import generate_tasks
+
+    n_samples = samples or load_defaults().samples
+    work = []
+    for ci, cat in enumerate(categories):
+        for ti, t in enumerate(generate_tasks(cat, tasks, seed + ci)):
+            work.append((cat, ci, ti, t.to_dict(), seed, n_samples))
+    records: list[dict[str, Any]] = []
+    bar = _progress(len(work), "bench regrasps") if progress else None
+    if jobs <= 1:
+        for w in work:
+            records.extend(_run_task(w))
+            if bar:
+                bar.update()
+    else:
+        with ProcessPoolExecutor(max_workers=jobs) as ex:
+            for res in ex.map(_run_task, work, chunksize=1):
+                records.extend(res)
+                if bar:
+                    bar.update()
+    if bar:
+        bar.close()
+    out_dir.mkdir(parents=True, exist_ok=True)
+    write_json(out_dir / "results.json", records)
+    write_atomic(out_dir / "summary.md", summary_regrasps(records, tasks, seed, n_samples))
+    return records
+
+
+def _ms(vals: list[float]) -> str:
+    if not vals:
+        return "–"
+    return f"{np.mean(vals):.1f} ({np.std(vals):.1f})"
+
+
+def summary_regrasps(records: list[dict[str, Any]], tasks: int, seed: int, samples: int) -> str:
+    """The Table I markdown summary."""
+    cats = list(dict.fromkeys(r["category"] for r in records))
+    lines = [
+        "# Table I: number of gripper moves (regrasps), mean (std)",
+        "",
+        f"{tasks} tasks per category, seed {seed}, {samples} sampled configurations per task "
+        "(min-regrasp and greedy share the samples; random draws its own). Paper's figures in brackets.",
+        "",
+        "| planner | " + " | ".join(cats) + " |",
+        "|---" * (len(cats) + 1) + "|",
+    ]
+    for planner in BENCH_PLANNERS:
+        row = [planner]
+        for c in cats:
+            v = [r["gripper_moves"] for r in records if r["category"] == c and r["planner"] == planner and r["success"]]
+            cell = _ms(v)
+            if c in PAPER_TABLE1:
+                m, s = PAPER_TABLE1[c][planner]
+                cell += f" [{m} ({s})]"
+            row.append(cell)
+        lines.append("| " + " | ".join(row) + " |")
+    lines += ["", "## Success (a task fails when some force is resisted by no sampled configuration)", "",
+              "| planner | " + " | ".join(cats) + " |", "|---" * (len(cats) + 1) + "|"]
+    for planner in BENCH_PLANNERS:
+        row = [planner]
+        for c in cats:
+            rs = [r for r in records if r["category"] == c and r["planner"] == planner]
+            row.append(f"{sum(r['success'] for r in rs)}/{len(rs)}")
+        lines.append("| " + " | ".join(row) + " |")
+    spf = [r["samples_per_force"] for r in records if r.get("samples_per_force") is not None]
+    lines += ["", f"Random planner: {np.mean(spf):.1f} samples per force that needed sampling "
+              f"(std {np.std(spf):.1f}; paper: 35.8)." if spf else ""]
+    t = [r["timing_s"]["stable_sequence"] for r in records if r["planner"] == "min-regrasp" and r["success"]]
+    if t:
+        lines.append(f"min-regrasp layer-1 time per task: median {np.median(t):.2f} s, mean {np.mean(t):.2f} s.")
+    fails = [r for r in records if not r["success"]]
+    if fails:
+        kinds: dict[str, int] = {}
+        for r in fails:
+            kinds[str(r.get("failed_force_kind"))] = kinds.get(str(r.get("failed_force_kind")), 0) + 1
+        lines += ["", "Failures by the kind of the first unresisted force: "
+                  + ", ".join(f"{k}: {v}" for k, v in sorted(kinds.items())) + "."]
+    lines += ["", "Gripper moves count, per arm, each change of grasp or of arm posture between consecutive "
+              "configurations (SPEC §3); the first grasp is not a regrasp.", ""]
+    return "\n".join(lines)
+
+
+def bench_stability(pairs: int, seed: int, out_dir: Path | None = None) -> dict[str, Any]:
+    """Throughput of the batched exact check against the plain linprog formulation.
+
+    Draws configurations from one random-drilling-sized workload (sampled grasp
+    pairs at the default pose, forces of generated tasks), checks ``pairs``
+    (configuration, force) pairs with both, and compares verdicts one by one.
+    The fast figure includes building the table (factorisations cold).
+    """
+    from planner.layer1 import Layer1Problem, clear_caches
+    from planner.stability import is_stable_linprog
+    from planner.taskgen import generate_task
+
+    rng = np.random.default_rng(seed)
+    forces = []
+    task = None
+    for cat in ("random-drilling", "tick-drilling", "drilling-cutting"):
+        t = generate_task(cat, rng)
+        task = task if task is not None else t
+        forces.extend(t.forces)
+    from dataclasses import replace
+
+    task = replace(task, forces=tuple(forces))
+    problem = Layer1Problem(task)
+    m = len(forces)
+    n_conf = max(1, int(np.ceil(pairs / m)))
+    confs = problem.sample_pairs(n_conf, rng)
+    clear_caches()
+    problem = Layer1Problem(task)  # IK is cached again; factorisations are cold
+    t0 = time.perf_counter()
+    S = problem.table(confs).check(problem.wrenches)
+    fast = time.perf_counter() - t0
+    idx = [(c, j) for c in range(len(confs)) for j in range(m)][:pairs]
+    t0 = time.perf_counter()
+    naive = [is_stable_linprog(problem.grips(*confs[c]), problem.wrenches[j], problem.box) for c, j in idx]
+    naive_s = time.perf_counter() - t0
+    fast_s = fast * len(idx) / S.size
+    same = all(bool(S[c, j]) == v for (c, j), v in zip(idx, naive, strict=True))
+    res = {"pairs": len(idx), "configurations": len(confs), "forces": m, "naive_s": naive_s,
+           "fast_s": fast_s, "ratio": naive_s / fast_s, "verdicts_identical": bool(same),
+           "stable_fraction": float(np.mean(naive))}
+    if out_dir is not None:
+        out_dir.mkdir(parents=True, exist_ok=True)
+        write_json(out_dir / "results.json", res)
+    return res
+
+
+def bench_growth(seed: int, base_samples: int = 375, base_forces: int = 10, steps: int = 3) -> list[dict[str, Any]]:
+    """Layer-1 time of min-regrasp as samples and forces double (warm IK cache)."""
+    from dataclasses import replace
+
+    from planner.layer1 import Layer1Problem
+    from planner.planners import MinRegraspOptions, plan_min_regrasp
+    from planner.taskgen import generate_task
+
+    rng = np.random.default_rng(seed)
+    forces = []
+    while len(forces) < base_forces * 2 ** (steps - 1):
+        forces.extend(generate_task("tick-drilling", rng).forces)
+    base = generate_task("tick-drilling", rng)
+    Layer1Problem(base)  # warm the IK cache
+    out = []
+    for s in range(steps):
+        for f in range(steps):
+            n, m = base_samples * 2**s, base_forces * 2**f
+            task = replace(base, forces=tuple(forces[:m]))
+            problem = Layer1Problem(task)
+            times = []
+            for r in range(2):
+                seq = plan_min_regrasp(problem, np.random.default_rng([seed, s, f, r]), MinRegraspOptions(samples=n))
+                times.append(seq.timing_s["stable_sequence"])
+            out.append({"samples": n, "forces": m, "seconds": min(times), "per_check_us": 1e6 * min(times) / (n * m)})
+    return out
+
+
+def load_records(path: Path) -> list[dict[str, Any]]:
+    return json.loads(path.read_text())

@@ -1,0 +1,142 @@
+"""Shared helpers of the regrasp planner: seeded IK tracking, gravity stability, SE(3) steps."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from planner.board import Board
+from planner.geometry import pose_to_se3, se3_to_pose, wrench_adjoint
+from planner.ik import ArmKinematics
+from planner.robot import ARM_JOINTS, Baxter
+from planner.stability import ConfigurationCheck, Grip, is_stable_linprog
+from planner.wrench import WrenchBox
+
+#: Largest joint change [rad] (max over joints) between two emitted waypoints.
+WAYPOINT_STEP_RAD = 0.03
+#: Largest object translation [m] between two emitted waypoints.
+WAYPOINT_STEP_M = 0.01
+#: Largest object rotation [rad] between two emitted waypoints.
+WAYPOINT_STEP_ROT = 0.03
+
+
+def other(arm: str) -> str:
+    """The other arm's name."""
+    return "right" if arm == "left" else "left"
+
+
+def joints_dict(q: dict[str, np.ndarray]) -> dict[str, float]:
+    """{joint name: angle} of both arms from {arm: (7,)} [rad]."""
+    return {n: float(v) for arm in ("left", "right") for n, v in zip(ARM_JOINTS[arm], q[arm], strict=True)}
+
+
+def joints_arrays(d: dict[str, float]) -> dict[str, np.ndarray]:
+    """{arm: (7,)} from a {joint name: angle} mapping (missing joints are an error)."""
+    return {arm: np.array([float(d[n]) for n in ARM_JOINTS[arm]]) for arm in ("left", "right")}
+
+
+def interpolate_se3(a: pin.SE3, b: pin.SE3, t: float) -> pin.SE3:
+    """Straight line in position, geodesic in rotation, t in [0, 1]."""
+    R = a.rotation @ pin.exp3(t * pin.log3(a.rotation.T @ b.rotation))
+    return pin.SE3(R, (1 - t) * a.translation + t * b.translation)
+
+
+def se3_steps(a: pin.SE3, b: pin.SE3, step_m: float = WAYPOINT_STEP_M,
+              step_rot: float = WAYPOINT_STEP_ROT) -> int:
+    """Number of interpolation intervals so each is within ``step_m`` and ``step_rot``."""
+    dp = float(np.linalg.norm(b.translation - a.translation))
+    dr = float(np.linalg.norm(pin.log3(a.rotation.T @ b.rotation)))
+    return max(1, int(np.ceil(max(dp / step_m, dr / step_rot))))
+
+
+def dls(kin: ArmKinematics, q: np.ndarray, target: np.ndarray, iterations: int = 60,
+        tol: float = 1e-5) -> np.ndarray | None:
+    """Damped least squares from a seed (continuation IK) for one gripper pose.
+
+    Args:
+        kin: The arm.
+        q: Seed. Shape (7,) [rad].
+        target: Gripper pose in ``base``. Shape (4, 4).
+        iterations: Iteration limit.
+        tol: Position [m] / orientation [rad] tolerance.
+
+    Returns:
+        The solution (7,) within the joint limits, or None.
+    """
+    q = np.asarray(q, dtype=float).copy()
+    for _ in range(iterations):
+        T, axes, origins = kin.forward(q[None])
+        ep = target[:3, 3] - T[0, :3, 3]
+        eo = pin.log3(target[:3, :3] @ T[0, :3, :3].T)
+        if np.linalg.norm(ep) < tol and np.linalg.norm(eo) < tol:
+            return q
+        Jv = np.cross(axes[0], T[0, :3, 3][None] - origins[0])
+        J = np.concatenate([Jv, axes[0]], axis=1).T  # (6,7)
+        err = np.concatenate([ep, eo])
+        dq = J.T @ np.linalg.solve(J @ J.T + 1e-6 * np.eye(6), err)
+        n = np.max(np.abs(dq))
+        if n > 0.2:
+            dq *= 0.2 / n
+        q = np.clip(q + dq, kin.lower, kin.upper)
+    return None
+
+
+class Stability:
+    """Gravity stability of a board held by one or two grippers (Eq. 1, weight only).
+
+    One gripper: the exact closed form f = -W⁻¹w. Two grippers: the
+    box-weighted least-norm solution of W f = -w as a certificate, else an exact
+    LP (warm HiGHS via :class:`planner.stability.ConfigurationCheck`, or the
+    ``linprog`` reference when ``reference`` is set).
+
+    Args:
+        robot: For effort limits.
+        board: Mass and centre of mass.
+        box: Grasp wrench box.
+        reference: Use :func:`planner.stability.is_stable_linprog` for undecided cases.
+    """
+
+    def __init__(self, robot: Baxter, board: Board, box: WrenchBox, reference: bool = False) -> None:
+        self.robot = robot
+        self.board = board
+        self.box = box
+        self.reference = reference
+        self._lo = box.lower
+        self._hi = box.upper
+
+    def stable(self, object_pose: pin.SE3, grips: dict[str, tuple[pin.SE3, np.ndarray]]) -> bool:
+        """Whether the holding grippers hold the board against gravity.
+
+        Args:
+            object_pose: Board pose in ``base``.
+            grips: {arm: (object_T_gripper, arm joints (7,))} of each holding gripper.
+        """
+        w = self.board.gravity_wrench(np.array(se3_to_pose(object_pose)))
+        arms = list(grips)
+        Ws = [wrench_adjoint(grips[a][0]) for a in arms]
+        Js = [self.robot.gripper_jacobian(a, grips[a][1]) for a in arms]
+        eff = [self.robot.arms[a].effort for a in arms]
+        tol = 1e-9
+        if len(arms) == 1:
+            f = -np.linalg.solve(Ws[0], w)
+            return bool(np.all(f >= self._lo - tol) and np.all(f <= self._hi + tol)
+                        and np.all(np.abs(Js[0].T @ f) <= eff[0] + tol))
+        W = np.hstack(Ws)
+        half = np.tile((self._hi - self._lo) / 2, len(arms))
+        mid = np.tile((self._hi + self._lo) / 2, len(arms))
+        D = np.diag(half**2)
+        f = mid - D @ W.T @ np.linalg.solve(W @ D @ W.T, w + W @ mid)
+        lo, hi = np.tile(self._lo, len(arms)), np.tile(self._hi, len(arms))
+        if np.all(f >= lo - tol) and np.all(f <= hi + tol) and all(
+                np.all(np.abs(J.T @ f[6 * i:6 * i + 6]) <= e + tol)
+                for i, (J, e) in enumerate(zip(Js, eff, strict=True))):
+            return True
+        gl = [Grip(grips[a][0], J, e) for a, J, e in zip(arms, Js, eff, strict=True)]
+        if self.reference:
+            return is_stable_linprog(gl, w, self.box)
+        return bool(ConfigurationCheck(gl, self.box, lp_only=True).lp(w))
+
+
+def object_pose_of(pose: list[float] | np.ndarray) -> pin.SE3:
+    """Alias of :func:`planner.geometry.pose_to_se3` for readability."""
+    return pose_to_se3(pose)

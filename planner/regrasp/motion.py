@@ -1,0 +1,602 @@
+"""Layers 3 and 4 of Alg. 1: SampleIntersection and Connect, and PlanRegrasp around them.
+
+Motions inside one grasp manifold (Sec. III-E):
+
+* **closed chain** (both grippers hold): planned over the object pose, a
+  6-vector (position, rotation vector relative to the start orientation). The
+  straight SE(3) line is tried first, then OMPL RRTConnect (+ simplification)
+  whose validity function solves IK for both grippers from the start joints.
+  The resulting pose path is densified (1 cm / 0.03 rad) and *tracked* by
+  continuation IK (each state seeded by the previous), every tracked state
+  checked again (joint limits, collisions, two-grip gravity stability) and
+  rejected if a joint jumps by more than 0.1 rad. The closed chain into the
+  target configuration q_t is planned backwards from q_t, so it ends exactly
+  at q_t's joints.
+* **single-arm transfer** (one gripper holds, the other retreated): OMPL
+  RRTConnect in the holding arm's 7-D joint space; the object follows the
+  gripper; every state must be collision-free and stable against gravity under
+  the single grasp (exact closed form).
+* **free arm** (to or from a grasp): a straight retreat along the gripper's
+  -z (approach axis) by ``approach_depth`` from the old grasp, OMPL RRTConnect
+  in its joint space between the two pre-grasp postures, and the straight
+  approach into the new grasp. Only on the retreat/approach lines may its
+  fingers touch the board (:func:`planner.regrasp.scene.in_approach_corridor`).
+
+Every OMPL path is simplified (``simplifySolution``) and densified to the
+waypoint resolution (:data:`planner.regrasp.common.WAYPOINT_STEP_RAD`), and
+every emitted waypoint is re-checked.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import pinocchio as pin
+
+from planner.board import Board
+from planner.errors import PlanningTimeout
+from planner.geometry import se3_to_pose
+from planner.grasps import GraspSet
+from planner.ik import ArmKinematics, IKOptions
+from planner.regrasp.common import (
+    WAYPOINT_STEP_RAD,
+    Stability,
+    dls,
+    interpolate_se3,
+    other,
+    se3_steps,
+)
+from planner.regrasp.graph import GraspGraph, Node
+from planner.regrasp.scene import CollisionChecker
+from planner.robot import ARMS, Baxter
+from planner.wrench import WrenchBox
+
+log = logging.getLogger(__name__)
+
+State = tuple[dict[str, np.ndarray], pin.SE3]
+"""({arm: joints (7,)}, object pose in ``base``)."""
+
+
+@dataclass(frozen=True)
+class RegraspOptions:
+    """Options of the regrasp layers.
+
+    Attributes:
+        intersection_samples: m, stable samples per intersection (Alg. 1 SampleIntersection).
+        pose_tries: Object poses drawn at most per intersection.
+        extra_grasps: Sampled unimanual grasps per arm added to the grasp graph.
+        max_graph_attempts: Grasp-graph searches per regrasp (PlanRegrasp's bound).
+        rrt_time: Time limit of one OMPL solve [s].
+        approach_depth: Retreat / approach distance along the gripper's approach axis [m].
+        workspace_lo: Lower corner of the object-position sampling box in ``base``. [m]
+        workspace_hi: Upper corner. [m]
+        max_joint_jump: Largest joint change between tracked closed-chain states [rad].
+    """
+
+    intersection_samples: int = 20
+    pose_tries: int = 400
+    extra_grasps: int = 6
+    max_graph_attempts: int = 4
+    rrt_time: float = 1.0
+    approach_depth: float = 0.08
+    workspace_lo: tuple[float, float, float] = (0.45, -0.45, 0.05)
+    workspace_hi: tuple[float, float, float] = (0.95, 0.45, 0.55)
+    max_joint_jump: float = 0.1
+
+
+@dataclass
+class Segment:
+    """One segment under construction (see SPEC §3 ``segments``).
+
+    Attributes:
+        holding: ``both``, ``left``, ``right`` or ``none`` (object held externally at its pose).
+        grasps: arm -> grasp index of each holding gripper.
+        free_grasps: arm -> grasp indices a free gripper leaves or approaches (corridors).
+        states: The waypoints.
+    """
+
+    holding: str
+    grasps: dict[str, int]
+    free_grasps: dict[str, list[int]] = field(default_factory=dict)
+    states: list[State] = field(default_factory=list)
+
+
+@dataclass(frozen=True)
+class RegraspResult:
+    """A planned regrasp.
+
+    Attributes:
+        segments: The segments in order.
+        grasp_path: The grasp sequence G used (graph nodes).
+        intermediate_pose: Whether the object left its pose x on the way.
+        graph_attempts: Grasp-graph searches spent.
+    """
+
+    segments: tuple[Segment, ...]
+    grasp_path: tuple[Node, ...]
+    intermediate_pose: bool
+    graph_attempts: int
+
+
+class ConnectFailed(Exception):
+    """Connect could not link two grasps of the sequence (carries the failing edge)."""
+
+    def __init__(self, edge: tuple[Node, Node], reason: str) -> None:
+        self.edge = edge
+        self.reason = reason
+        super().__init__(reason)
+
+
+def _ompl_rrt_connect(lo: np.ndarray, hi: np.ndarray, start: np.ndarray, goal: np.ndarray,
+                      valid, time_limit: float, resolution: float) -> list[np.ndarray] | None:
+    """OMPL RRTConnect + simplification in a box of R^d; None when no exact solution."""
+    from ompl import base as ob
+    from ompl import geometric as og
+    from ompl import util as ou
+
+    ou.setLogLevel(ou.LOG_WARN)
+    d = len(start)
+    space = ob.RealVectorStateSpace(d)
+    b = ob.RealVectorBounds(d)
+    for i in range(d):
+        b.setLow(i, float(lo[i]))
+        b.setHigh(i, float(hi[i]))
+    space.setBounds(b)
+    ss = og.SimpleSetup(space)
+
+    def check(s) -> bool:
+        return bool(valid(np.array([s[i] for i in range(d)])))
+
+    ss.setStateValidityChecker(check)
+    si = ss.getSpaceInformation()
+    si.setStateValidityCheckingResolution(max(1e-4, resolution / space.getMaximumExtent()))
+    a, g = space.allocState(), space.allocState()
+    for i in range(d):
+        a[i] = float(start[i])
+        g[i] = float(goal[i])
+    ss.setStartAndGoalStates(a, g)
+    ss.setPlanner(og.RRTConnect(si))
+    ss.solve(float(time_limit))
+    if not ss.haveExactSolutionPath():
+        return None
+    ss.simplifySolution(min(0.5, float(time_limit)))
+    p = ss.getSolutionPath()
+    return [np.array([p.getState(k)[i] for i in range(d)]) for k in range(p.getStateCount())]
+
+
+def densify(path: list[np.ndarray], step: float) -> list[np.ndarray]:
+    """Linear interpolation so consecutive points differ by at most ``step`` (max-norm)."""
+    out = [path[0]]
+    for a, b in zip(path[:-1], path[1:], strict=True):
+        n = max(1, int(np.ceil(np.max(np.abs(b - a)) / step)))
+        out.extend(a + (b - a) * (k / n) for k in range(1, n + 1))
+    return out
+
+
+class RegraspPlanner:
+    """PlanRegrasp for one task (board, grasp set) with one time budget.
+
+    Args:
+        robot: The Baxter.
+        board: The object (mass matters for stability).
+        grasps: The grasp candidates.
+        box: Grasp wrench box.
+        checker: Collision checker for this board geometry.
+        rng: The only source of randomness (OMPL's own sampler is seeded from it once).
+        options: Limits.
+        deadline: ``time.perf_counter()`` value at which planning stops.
+    """
+
+    def __init__(self, robot: Baxter, board: Board, grasps: GraspSet, box: WrenchBox,
+                 checker: CollisionChecker, rng: np.random.Generator,
+                 options: RegraspOptions = RegraspOptions(), deadline: float = float("inf")) -> None:
+        self.robot = robot
+        self.board = board
+        self.grasps = grasps
+        self.checker = checker
+        self.rng = rng
+        self.options = options
+        self.deadline = deadline
+        self.stability = Stability(robot, board, box)
+        self.kin = {arm: ArmKinematics(robot, arm) for arm in ARMS}
+        self.lower = {arm: robot.arms[arm].lower for arm in ARMS}
+        self.upper = {arm: robot.arms[arm].upper for arm in ARMS}
+        self.time_intersections = 0.0
+        self._seed_ompl()
+
+    def _seed_ompl(self) -> None:
+        from ompl import util as ou
+
+        try:
+            ou.RNG.setSeed(int(self.rng.integers(1, 2**31 - 1)))
+        except Exception:  # noqa: BLE001 - OMPL allows one global seed per process
+            pass
+
+    # ------------------------------------------------------------ checks
+    def _check_time(self) -> None:
+        if time.perf_counter() > self.deadline:
+            raise PlanningTimeout("regrasp planning ran out of its time budget")
+
+    def grasp_se3(self, g: int) -> pin.SE3:
+        """object_T_gripper of grasp g."""
+        return self.grasps.grasps[g].se3
+
+    def valid(self, q: dict[str, np.ndarray], X: pin.SE3, holding: dict[str, int],
+              exempt: frozenset[str] = frozenset()) -> bool:
+        """Joint limits, collisions and gravity stability under the holding grasps."""
+        for arm in ARMS:
+            if np.any(q[arm] < self.lower[arm] - 1e-9) or np.any(q[arm] > self.upper[arm] + 1e-9):
+                return False
+        if self.checker.collision(q["left"], q["right"], X, frozenset(holding) | exempt) is not None:
+            return False
+        if holding:
+            return self.stability.stable(X, {a: (self.grasp_se3(g), q[a]) for a, g in holding.items()})
+        return True
+
+    def stable(self, q: dict[str, np.ndarray], X: pin.SE3, holding: dict[str, int]) -> bool:
+        """Gravity stability only."""
+        return self.stability.stable(X, {a: (self.grasp_se3(g), q[a]) for a, g in holding.items()})
+
+    # ------------------------------------------------------------ primitives
+    def _rrt(self, arm: str, start: np.ndarray, goal: np.ndarray, valid) -> list[np.ndarray] | None:
+        """Joint-space path of one arm: the straight line if valid, else OMPL RRTConnect."""
+        line = densify([start, goal], WAYPOINT_STEP_RAD)
+        if all(valid(x) for x in line):
+            return line
+        self._check_time()
+        t = min(self.options.rrt_time, max(0.05, self.deadline - time.perf_counter()))
+        path = _ompl_rrt_connect(self.lower[arm], self.upper[arm], start, goal, valid, t, WAYPOINT_STEP_RAD)
+        if path is None:
+            return None
+        dense = densify(path, WAYPOINT_STEP_RAD)
+        if not all(valid(x) for x in dense):
+            return None
+        return dense
+
+    def corridor(self, arm: str, q_grasp: np.ndarray, X: pin.SE3, g: int) -> list[np.ndarray] | None:
+        """Joint path from the grasp g (at q_grasp) straight back along -z by approach_depth."""
+        G = X * self.grasp_se3(g)
+        back = G * pin.SE3(np.eye(3), np.array([0.0, 0.0, -self.options.approach_depth]))
+        n = max(1, int(np.ceil(self.options.approach_depth / 0.005)))
+        qs = [np.asarray(q_grasp, dtype=float)]
+        for k in range(1, n + 1):
+            q = dls(self.kin[arm], qs[-1], interpolate_se3(G, back, k / n).homogeneous, 40)
+            if q is None or np.max(np.abs(q - qs[-1])) > self.options.max_joint_jump:
+                return None
+            qs.append(q)
+        return qs
+
+    def free_arm(self, arm: str, q: dict[str, np.ndarray], X: pin.SE3, holding: dict[str, int],
+                 g_from: int | None, q_goal: np.ndarray, g_to: int | None,
+                 gripping: frozenset[str] = frozenset()) -> list[State] | None:
+        """The free arm from its posture (at grasp g_from, or free) to q_goal (at grasp g_to, or free).
+
+        ``gripping``: other arms whose fingers are on the board (not holding it).
+        """
+        o = other(arm)
+        ex = frozenset({arm}) | gripping
+
+        def st(x: np.ndarray) -> dict[str, np.ndarray]:
+            return {arm: x, o: q[o]}
+
+        c1 = [q[arm]] if g_from is None else self.corridor(arm, q[arm], X, g_from)
+        c2 = [q_goal] if g_to is None else self.corridor(arm, q_goal, X, g_to)
+        if c1 is None or c2 is None:
+            return None
+        c2 = c2[::-1]
+        for x in (*c1, *c2):
+            if not self.valid(st(x), X, holding, ex):
+                return None
+        mid = self._rrt(arm, c1[-1], c2[0], lambda x: self.valid(st(x), X, holding, gripping))
+        if mid is None:
+            return None
+        return [(st(x), X) for x in (*c1, *mid[1:-1], *c2)]
+
+    def transfer(self, arm: str, q: dict[str, np.ndarray], g: int, q_goal: np.ndarray) -> list[State] | None:
+        """The holding arm carries the object (single grasp g) from q[arm] to q_goal."""
+        o = other(arm)
+        Ginv = self.grasp_se3(g).inverse()
+
+        def state(x: np.ndarray) -> State:
+            return {arm: x, o: q[o]}, self.robot.gripper_pose(arm, x) * Ginv
+
+        def ok(x: np.ndarray) -> bool:
+            s, X = state(x)
+            return self.valid(s, X, {arm: g})
+
+        path = self._rrt(arm, q[arm], q_goal, ok)
+        return None if path is None else [state(x) for x in path]
+
+    def closed_chain(self, q: dict[str, np.ndarray], X0: pin.SE3, X1: pin.SE3,
+                     g: dict[str, int]) -> list[State] | None:
+        """Both grippers hold grasps g; the object moves from X0 (joints q) to X1."""
+        o = self.options
+
+        def track(poses: list[pin.SE3]) -> list[State] | None:
+            out: list[State] = [(q, poses[0])]
+            for X in poses[1:]:
+                nq = {}
+                for arm in ARMS:
+                    s = dls(self.kin[arm], out[-1][0][arm], (X * self.grasp_se3(g[arm])).homogeneous, 40)
+                    if s is None or np.max(np.abs(s - out[-1][0][arm])) > o.max_joint_jump:
+                        return None
+                    nq[arm] = s
+                if not self.valid(nq, X, g):
+                    return None
+                out.append((nq, X))
+            return out
+
+        def line(A: pin.SE3, B: pin.SE3) -> list[pin.SE3]:
+            n = se3_steps(A, B)
+            return [interpolate_se3(A, B, k / n) for k in range(n + 1)]
+
+        if se3_steps(X0, X1) <= 1 and np.allclose(X0.homogeneous, X1.homogeneous):
+            return [(q, X0)]
+        res = track(line(X0, X1))
+        if res is not None:
+            return res
+        self._check_time()
+        R0 = X0.rotation
+
+        def to_pose(v: np.ndarray) -> pin.SE3:
+            return pin.SE3(R0 @ pin.exp3(v[3:]), v[:3].copy())
+
+        def ok(v: np.ndarray) -> bool:
+            X = to_pose(v)
+            nq = {}
+            for arm in ARMS:
+                s = dls(self.kin[arm], q[arm], (X * self.grasp_se3(g[arm])).homogeneous, 60)
+                if s is None:
+                    return False
+                nq[arm] = s
+            return self.valid(nq, X, g)
+
+        lo = np.concatenate([o.workspace_lo, -np.pi * np.ones(3)])
+        hi = np.concatenate([o.workspace_hi, np.pi * np.ones(3)])
+        v0 = np.concatenate([X0.translation, np.zeros(3)])
+        v1 = np.concatenate([X1.translation, pin.log3(R0.T @ X1.rotation)])
+        lo, hi = np.minimum(lo, np.minimum(v0, v1)), np.maximum(hi, np.maximum(v0, v1))
+        t = min(o.rrt_time, max(0.05, self.deadline - time.perf_counter()))
+        path = _ompl_rrt_connect(lo, hi, v0, v1, ok, t, 0.02)
+        if path is None:
+            return None
+        poses: list[pin.SE3] = [X0]
+        for a, b in zip(path[:-1], path[1:], strict=True):
+            A, B = to_pose(a), to_pose(b)
+            poses.extend(line(A, B)[1:])
+        return track(poses)
+
+    # ------------------------------------------------------------ layer 3
+    def _sample_rotations(self, n: int, holder_grasp: int) -> np.ndarray:
+        """Half uniform rotations, half with the centre of mass on the vertical through the grip."""
+        out = np.empty((n, 3, 3))
+        c = np.asarray(self.board.com, dtype=float)
+        d = c - self.grasp_se3(holder_grasp).translation
+        d /= max(np.linalg.norm(d), 1e-9)
+        for i in range(n):
+            if i % 2 == 0:
+                qv = self.rng.normal(size=4)
+                qv /= np.linalg.norm(qv)
+                out[i] = pin.Quaternion(qv[3], qv[0], qv[1], qv[2]).matrix()
+            else:
+                s = 1.0 if self.rng.random() < 0.5 else -1.0
+                tgt = np.array([0.0, 0.0, s])
+                ax = np.cross(d, tgt)
+                ang = np.arctan2(np.linalg.norm(ax), float(d @ tgt))
+                R0 = pin.exp3(ax / max(np.linalg.norm(ax), 1e-12) * ang) if np.linalg.norm(ax) > 1e-12 \
+                    else (np.eye(3) if s * d[2] > 0 else pin.exp3(np.array([np.pi, 0, 0])))
+                Rz = pin.exp3(np.array([0.0, 0.0, self.rng.uniform(-np.pi, np.pi)]))
+                Rd = pin.exp3(d * self.rng.uniform(-np.pi, np.pi))
+                out[i] = Rz @ R0 @ Rd
+        return out
+
+    def sample_intersection(self, g: dict[str, int], holder: str, first: list[State] | None = None
+                            ) -> list[State]:
+        """SampleIntersection(g bimanual, holder's unimanual grasp): up to m stable samples.
+
+        Each sample: an object pose in the workspace box, IK of both grippers, kept
+        when collision-free, stable under both grips and under the holder's grip
+        alone. ``first`` (e.g. the current state, for a direct release) is tried
+        before sampling and kept when it qualifies.
+        """
+        t0 = time.perf_counter()
+        o = self.options
+        out: list[State] = []
+        for s in first or []:
+            if self.valid(s[0], s[1], g) and self.stable(s[0], s[1], {holder: g[holder]}):
+                out.append(s)
+        tries = 0
+        ik = IKOptions(max_iterations=120, restarts=6, max_solutions=1)
+        while len(out) < o.intersection_samples and tries < o.pose_tries:
+            self._check_time()
+            n = 32
+            tries += n
+            P = self.rng.uniform(o.workspace_lo, o.workspace_hi, size=(n, 3))
+            Rs = self._sample_rotations(n, g[holder])
+            Xs = [pin.SE3(Rs[i], P[i]) for i in range(n)]
+            # cheap first: single-grip gravity does not depend on the arm for the wrench box
+            sols = {}
+            for arm in ARMS:
+                tg = np.array([(X * self.grasp_se3(g[arm])).homogeneous for X in Xs])
+                sols[arm] = self.kin[arm].solve(tg, self.rng, ik)
+            for i, X in enumerate(Xs):
+                if not sols["left"][i] or not sols["right"][i]:
+                    continue
+                q = {arm: sols[arm][i][0] for arm in ARMS}
+                if self.stable(q, X, {holder: g[holder]}) and self.valid(q, X, g):
+                    out.append((q, X))
+                    if len(out) >= o.intersection_samples:
+                        break
+        self.time_intersections += time.perf_counter() - t0
+        log.debug("intersection %s / %s: %d samples from %d poses", g, holder, len(out), tries)
+        return out
+
+    # ------------------------------------------------------------ layer 4
+    def _bimanual(self, path: list[Node], graph: GraspGraph, j: int) -> dict[str, int]:
+        gn = graph.grasps[path[j]]
+        return {"left": int(gn.left), "right": int(gn.right)}  # type: ignore[arg-type]
+
+    def connect(self, path: list[Node], graph: GraspGraph, j: int, state: State,
+                target: State) -> list[Segment]:
+        """Depth-first Connect from bimanual node path[j] at ``state`` to the target.
+
+        Raises:
+            ConnectFailed: with the deepest failing edge.
+        """
+        q, X = state
+        g = self._bimanual(path, graph, j)
+        u = path[j + 1]
+        h = str(u[1])
+        f = other(h)
+        nxt = path[j + 2]
+        gn = self._bimanual(path, graph, j + 2)
+        is_target = nxt == ("T",)
+        failure: ConnectFailed | None = None
+        cand1 = self.sample_intersection(g, h, first=[state])
+        if not cand1:
+            raise ConnectFailed((path[j], u), f"no stable intersection of {path[j]} and {u}")
+        for X1q, X1 in cand1:
+            cc = self.closed_chain(q, X, X1, g)
+            if cc is None or not self.stable(cc[-1][0], X1, {h: g[h]}):
+                continue
+            q1 = cc[-1][0]
+            # intersections of (u, next bimanual): candidate states at the next grasp
+            if is_target:
+                tq, tX = target
+                raw = self.sample_intersection(gn, h, first=[target])
+                cand2 = []
+                for s in raw:
+                    if s[1] is tX:
+                        cand2.append((s, [target]))
+                        continue
+                    back = self.closed_chain(tq, tX, s[1], gn)
+                    if back is not None and self.stable(back[-1][0], s[1], {h: gn[h]}):
+                        cand2.append((back[-1], back[::-1]))
+            else:
+                first = []
+                sol = self.kin[f].solve((X1 * self.grasp_se3(gn[f])).homogeneous[None], self.rng,
+                                        IKOptions(restarts=6, max_solutions=1))[0]
+                if sol:
+                    first = [({h: q1[h], f: sol[0]}, X1)]
+                cand2 = [(s, [s]) for s in self.sample_intersection(gn, h, first=first)]
+            for (q2, X2), tail in cand2:
+                self._check_time()
+                segs = self._unimanual(h, g, gn, q1, X1, q2, X2)
+                if segs is None:
+                    continue
+                out = [Segment("both", dict(g), {}, cc), segs]
+                if is_target:
+                    return [*out, Segment("both", dict(gn), {}, tail)]
+                try:
+                    return [*out, *self.connect(path, graph, j + 2, (q2, X2), target)]
+                except ConnectFailed as e:
+                    failure = e
+            if failure is None:
+                failure = ConnectFailed((u, nxt), f"no motion in {u} from {path[j]} to {nxt}")
+        raise failure or ConnectFailed((path[j], u), f"no closed-chain motion of {path[j]} to a release pose")
+
+    def _unimanual(self, h: str, g: dict[str, int], gn: dict[str, int], q1: dict[str, np.ndarray],
+                   X1: pin.SE3, q2: dict[str, np.ndarray], X2: pin.SE3) -> Segment | None:
+        """Release the free arm at X1, carry the object to X2 with h, regrasp at gn."""
+        f = other(h)
+        hold = {h: g[h]}
+        # 1. the free arm retreats from its grasp
+        ret = self.corridor(f, q1[f], X1, g[f])
+        if ret is None:
+            return None
+        states: list[State] = []
+        for x in ret:
+            s = {h: q1[h], f: x}
+            if not self.valid(s, X1, hold, frozenset({f})):
+                return None
+            states.append((s, X1))
+        cur = dict(states[-1][0])
+        # 2. the holding arm carries the object
+        if np.max(np.abs(q2[h] - cur[h])) > 1e-9:
+            tr = self.transfer(h, cur, g[h], q2[h])
+            if tr is None:
+                return None
+            states.extend(tr[1:])
+            cur = dict(tr[-1][0])
+        Xc = states[-1][1]
+        if not np.allclose(Xc.homogeneous, X2.homogeneous, atol=1e-3):
+            return None
+        # 3. the free arm moves to its pre-grasp at X2 and approaches
+        fm = self.free_arm(f, cur, X2, hold, None, q2[f], gn[f])
+        if fm is None:
+            return None
+        states.extend(fm[1:])
+        return Segment(h, dict(hold), {f: [g[f], gn[f]]}, states)
+
+    # ------------------------------------------------------------ layer 2
+    def plan_regrasp(self, start: State, start_grasps: tuple[int, int], target: State,
+                     target_grasps: tuple[int, int]) -> RegraspResult:
+        """PlanRegrasp(q_s, q_t): grasp graph, shortest sequence, Connect; drop failing edges.
+
+        Raises:
+            ConnectFailed: every grasp sequence tried failed (the last failure).
+            PlanningTimeout: the time budget ran out.
+        """
+        n = len(self.grasps)
+        k = self.options.extra_grasps
+        extra = {arm: [int(x) for x in self.rng.choice(n, size=min(k, n), replace=False)] for arm in ARMS}
+        graph = GraspGraph(start_grasps, target_grasps, extra["left"], extra["right"], self.grasps.compatible)
+        last: ConnectFailed | None = None
+        for attempt in range(1, self.options.max_graph_attempts + 1):
+            path = graph.shortest_path()
+            if path is None:
+                break
+            log.debug("grasp sequence (attempt %d): %s", attempt, path)
+            try:
+                segs = self.connect(path, graph, 0, start, target)
+            except ConnectFailed as e:
+                log.debug("connect failed at %s: %s", e.edge, e.reason)
+                graph.remove_edge(*e.edge)
+                last = e
+                continue
+            X = start[1]
+            inter = any(not np.allclose(s[1].homogeneous, X.homogeneous, atol=1e-6)
+                        for seg in segs for s in seg.states)
+            return RegraspResult(tuple(segs), tuple(path), inter, attempt)
+        if last is None:
+            last = ConnectFailed((("S",), ("T",)), "the grasp graph has no path from q_s to q_t")
+        raise last
+
+    def approach_from_start(self, q0: dict[str, np.ndarray], X: pin.SE3, target: State,
+                            grasps: tuple[int, int]) -> list[Segment]:
+        """q_0 -> q_1: each arm in turn moves freely into its grasp; the object waits at x.
+
+        The board is held at x by someone else (handed over at the first grasp):
+        segments with ``holding: none``; the left arm goes first.
+        """
+        q = {a: np.asarray(q0[a], dtype=float) for a in ARMS}
+        segs = []
+        done: frozenset[str] = frozenset()
+        for arm, gi in zip(ARMS, grasps, strict=True):
+            fm = self.free_arm(arm, q, X, {}, None, target[0][arm], gi, done)
+            done = done | {arm}
+            if fm is None:
+                raise ConnectFailed((("q0",), ("S",)), f"the {arm} arm found no free motion from q_0 "
+                                    "to its first grasp")
+            segs.append(Segment("none", {}, {a: [g] for a, g in zip(ARMS, grasps, strict=True)}, fm))
+            q = dict(fm[-1][0])
+        return segs
+
+
+def segment_to_dict(seg: Segment, grasps: GraspSet) -> dict:
+    """SPEC §3 form of a segment (plus ``free_grasps``: corridors of a free gripper)."""
+    def gp(g: int) -> dict:
+        return {"pose_in_object": se3_to_pose(grasps.grasps[g].se3)}
+
+    from planner.regrasp.common import joints_dict
+
+    return {
+        "holding": seg.holding,
+        "grasps": {a: gp(g) for a, g in seg.grasps.items()},
+        "free_grasps": {a: [gp(g) for g in gs] for a, gs in seg.free_grasps.items()},
+        "waypoints": [{"joint_positions": joints_dict(q), "object_pose": se3_to_pose(X)}
+                      for q, X in seg.states],
+    }

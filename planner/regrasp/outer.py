@@ -1,0 +1,267 @@
+"""PlanStableSequence with regrasp motions (Alg. 1, outer loop).
+
+Layer 1 (the lead's API) gives the stable sequence Q = (q_1 … q_p) at the
+object pose x. Prepending the start q_0 (the task's ``start`` joints, or
+:data:`DEFAULT_START`), every consecutive pair is regrasped with
+:class:`planner.regrasp.motion.RegraspPlanner`. When a regrasp q_{i-1} -> q_i
+fails, configuration q_i is removed from the layered graph
+(``search_layers(..., allowed=mask)``) and the sequence is searched again, so a
+complete plan is found whenever one exists among the samples (within the time
+budget); regrasps already planned are reused. Configurations that collide
+at x (layer 1 does not check collisions) are removed the same way.
+
+q_0 -> q_1: the board is assumed to be handed over at x (held there by
+someone else): each arm in turn moves freely from q_0 into its first grasp
+(segments with ``holding: "none"``).
+
+Trajectory indices: ``from``/``to`` index Q with q_0 the start, so trajectory
+``{"from": i, "to": i+1}`` ends at ``configurations[i]`` of the plan file.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import pinocchio as pin
+
+from planner.errors import InfeasibleTaskError, PlanningTimeout, RegraspFailedError
+from planner.geometry import pose_to_se3, se3_to_pose
+from planner.graph_search import search_layers
+from planner.layer1 import (
+    Layer1Problem,
+    SelectedConfiguration,
+    StableSequence,
+    count_moves,
+    raise_uncovered,
+)
+from planner.regrasp.common import joints_arrays, joints_dict
+from planner.regrasp.motion import (
+    ConnectFailed,
+    RegraspOptions,
+    RegraspPlanner,
+    RegraspResult,
+    Segment,
+    segment_to_dict,
+)
+from planner.regrasp.scene import collision_checker
+from planner.robot import ARM_JOINTS, ARMS
+from planner.task import Task
+
+log = logging.getLogger(__name__)
+
+#: Default start q_0: arms out to the sides, grippers about 0.85 m left / right of the
+#: base, clear of the board at the default pose and of the table [rad].
+DEFAULT_START: dict[str, float] = {
+    **dict(zip(ARM_JOINTS["left"], (0.6, -0.9, 0.0, 1.8, 0.0, 0.6, 0.0), strict=True)),
+    **dict(zip(ARM_JOINTS["right"], (-0.6, -0.9, 0.0, 1.8, 0.0, 0.6, 0.0), strict=True)),
+}
+
+
+@dataclass(frozen=True)
+class MotionPlan:
+    """A stable sequence with its regrasp trajectories.
+
+    Attributes:
+        sequence: The stable sequence Q actually used (after removals).
+        problem: Layer-1 problem (arm states, grasps).
+        trajectories: SPEC §3 ``trajectories`` list.
+        timing_s: ``stable_sequence``, ``sample_intersections``, ``connect`` [s].
+        regrasps: Per trajectory: ``from``, ``to``, ``intermediate_pose`` (the object left x),
+            ``grasp_path`` (grasp sequence G), ``graph_attempts``.
+        sequence_attempts: Layered-graph searches spent.
+        start: q_0 {joint: rad}.
+    """
+
+    sequence: StableSequence
+    problem: Layer1Problem
+    trajectories: list[dict]
+    timing_s: dict[str, float]
+    regrasps: list[dict]
+    sequence_attempts: int
+    start: dict[str, float] = field(default_factory=dict)
+
+    def configurations(self) -> list[dict]:
+        """SPEC §3 ``configurations``."""
+        out = []
+        g = self.problem.grasps
+        for c in self.sequence.configurations:
+            sl = self.problem.reach.states["left"][c.left]
+            sr = self.problem.reach.states["right"][c.right]
+            out.append({
+                "forces": list(c.forces),
+                "object_pose": list(self.problem.task.pose),
+                "grasps": {"left": {"pose_in_object": se3_to_pose(g.grasps[sl.grasp].se3)},
+                           "right": {"pose_in_object": se3_to_pose(g.grasps[sr.grasp].se3)}},
+                "joint_positions": joints_dict({"left": sl.q, "right": sr.q}),
+            })
+        return out
+
+    def to_plan(self, planner: str, seed: int) -> dict:
+        """The whole SPEC §3 plan dict (``start`` added: q_0)."""
+        return {
+            "format": "forceplan.plan/1",
+            "task": self.problem.task.to_dict(),
+            "planner": planner,
+            "seed": seed,
+            "configurations": self.configurations(),
+            "gripper_moves": self.sequence.gripper_moves,
+            "start": dict(self.start),
+            "trajectories": self.trajectories,
+            "timing_s": dict(self.timing_s),
+        }
+
+
+def _state_of(problem: Layer1Problem, c: SelectedConfiguration) -> tuple[dict[str, np.ndarray], tuple[int, int]]:
+    sl = problem.reach.states["left"][c.left]
+    sr = problem.reach.states["right"][c.right]
+    return {"left": sl.q.copy(), "right": sr.q.copy()}, (sl.grasp, sr.grasp)
+
+
+def plan_with_motion(task: Task, planner: str = "min-regrasp", seed: int = 0, time_limit: float = 60.0,
+                     samples: int | None = None, options: RegraspOptions = RegraspOptions(),
+                     max_sequence_attempts: int = 25) -> MotionPlan:
+    """Alg. 1: stable sequence, then regrasp motions, re-searching on failures.
+
+    Args:
+        task: The task (its ``start`` is q_0; None: :data:`DEFAULT_START`).
+        planner: Layer-1 planner: ``min-regrasp`` (re-searched on failures) or ``greedy`` /
+            ``random`` (one sequence, no re-search).
+        seed: Seed of the one ``numpy.random.Generator`` used throughout.
+        time_limit: Budget of the whole call [s].
+        samples: Layer-1 samples (default from configs).
+        options: Regrasp layer options.
+        max_sequence_attempts: Layered-graph searches at most.
+
+    Returns:
+        The plan with trajectories and per-layer timings.
+
+    Raises:
+        InfeasibleTaskError: layer 1 finds no stable sequence.
+        RegraspFailedError: no sequence among the samples could be connected (names the
+            regrasp and why).
+        PlanningTimeout: the budget ran out (names the regrasp in progress).
+    """
+    t_start = time.perf_counter()
+    deadline = t_start + time_limit
+    rng = np.random.default_rng(seed)
+    problem = Layer1Problem(task)
+    n = samples or problem.defaults.samples
+    if planner == "min-regrasp":
+        pairs = problem.sample_pairs(n, rng)
+        S, checks = problem.stability(pairs)
+        raise_uncovered(task, S, len(pairs))
+        row = {(int(a), int(b)): i for i, (a, b) in enumerate(pairs)}
+    elif planner in ("greedy", "random"):
+        from planner.planners import plan_stable_sequence
+
+        seq0, problem = plan_stable_sequence(task, planner, seed, samples)
+        pairs = np.array([[c.left, c.right] for c in seq0.configurations])
+        S, checks, row = None, seq0.stability_checks, {}
+    else:
+        raise ValueError(f"unknown planner {planner!r}")
+    t_layer1 = time.perf_counter() - t_start
+
+    robot = problem.robot
+    checker = collision_checker(robot, task.board.shape, tuple(task.board.size))
+    rp = RegraspPlanner(robot, task.board, problem.grasps, problem.box, checker, rng, options, deadline)
+    X = pose_to_se3(np.array(task.pose))
+    q0 = joints_arrays({**DEFAULT_START, **(task.start or {})})
+    if checker.collision(q0["left"], q0["right"], X) is not None:
+        raise RegraspFailedError(f"the start q_0 collides: {checker.collision(q0['left'], q0['right'], X)}",
+                                 0, 1)
+    allowed = np.ones(len(pairs), dtype=bool)
+    cache: dict[tuple, RegraspResult | list[Segment] | str] = {}
+    coll_ok: dict[tuple[int, int], bool] = {}
+    last_fail = "no sequence"
+    t_connect0 = 0.0
+    attempts = 0
+    while attempts < max_sequence_attempts:
+        attempts += 1
+        t1 = time.perf_counter()
+        if S is not None:
+            path = search_layers(S, pairs, np.array([1.0, 1.0]), allowed=allowed)
+            if path is None:
+                raise RegraspFailedError(f"no stable sequence left among the samples after removing "
+                                         f"{int((~allowed).sum())} configurations; last failure: {last_fail}",
+                                         -1, -1)
+            from planner.planners.min_regrasp import compress
+
+            confs = compress(path.nodes, pairs)
+            seq = StableSequence(confs, count_moves(confs), checks, len(pairs), None, {})
+        else:
+            seq = seq0
+        t_layer1 += time.perf_counter() - t1
+        # collision-free at x?
+        bad = None
+        for i, c in enumerate(seq.configurations):
+            k = (c.left, c.right)
+            if k not in coll_ok:
+                q, _ = _state_of(problem, c)
+                coll_ok[k] = checker.collision(q["left"], q["right"], X, frozenset(ARMS)) is None
+            if not coll_ok[k]:
+                bad = (i, k)
+                break
+        if bad is not None:
+            last_fail = f"configuration {bad[0] + 1} collides at x"
+            if S is None:
+                raise RegraspFailedError(last_fail, bad[0], bad[0] + 1)
+            allowed[row[bad[1]]] = False
+            continue
+        # regrasps
+        trajectories: list[dict] = []
+        regrasps: list[dict] = []
+        failed = None
+        prev_key: tuple = ("q0",)
+        prev_state = (q0, X)
+        prev_grasps: tuple[int, int] | None = None
+        for i, c in enumerate(seq.configurations):
+            key = (prev_key, (c.left, c.right))
+            q, grasps = _state_of(problem, c)
+            if key not in cache:
+                tc = time.perf_counter()
+                try:
+                    if prev_grasps is None:
+                        cache[key] = rp.approach_from_start(prev_state[0], X, (q, X), grasps)
+                    else:
+                        cache[key] = rp.plan_regrasp(prev_state, prev_grasps, (q, X), grasps)
+                except ConnectFailed as e:
+                    cache[key] = e.reason
+                except PlanningTimeout:
+                    raise PlanningTimeout(
+                        f"time budget of {time_limit:.1f} s ran out while planning regrasp {i} -> {i + 1} "
+                        f"(sequence attempt {attempts})") from None
+                finally:
+                    t_connect0 += time.perf_counter() - tc
+            res = cache[key]
+            if isinstance(res, str):
+                failed = (i, res, (c.left, c.right))
+                break
+            if isinstance(res, RegraspResult):
+                segs, inter, gp, ga = res.segments, res.intermediate_pose, res.grasp_path, res.graph_attempts
+            else:
+                segs, inter, gp, ga = tuple(res), False, (), 0
+            trajectories.append({"from": i, "to": i + 1,
+                                 "segments": [segment_to_dict(s, problem.grasps) for s in segs]})
+            regrasps.append({"from": i, "to": i + 1, "intermediate_pose": bool(inter),
+                             "grasp_path": [list(map(str, n_)) for n_ in gp], "graph_attempts": ga})
+            prev_key, prev_state, prev_grasps = (c.left, c.right), (q, X), grasps
+        if failed is None:
+            t_int = rp.time_intersections
+            timing = {"stable_sequence": t_layer1, "sample_intersections": t_int,
+                      "connect": max(0.0, t_connect0 - t_int)}
+            start = joints_dict(q0)
+            return MotionPlan(seq, problem, trajectories, timing, regrasps, attempts, start)
+        i, why, k = failed
+        forces = seq.configurations[i].forces
+        last_fail = f"regrasp {i} -> {i + 1} (into the configuration for forces {list(forces)}): {why}"
+        log.info("%s; removing that configuration and searching again", last_fail)
+        if S is None:
+            raise RegraspFailedError(why, i, i + 1)
+        allowed[row[k]] = False
+    raise RegraspFailedError(f"gave up after {attempts} sequence searches; last failure: {last_fail}", -1, -1)
+
+
+__all__ = ["DEFAULT_START", "MotionPlan", "plan_with_motion", "InfeasibleTaskError", "pin"]

@@ -1,0 +1,215 @@
+"""Scene obstacles (configs/scene.yaml) and the collision checker of the regrasp planner.
+
+The checker holds one pinocchio/coal collision model of the Baxter (URDF
+collision geometry, the SRDF's disabled pairs removed), the board and the
+scene obstacles. Checked pairs:
+
+* robot vs robot (self-collision) except the SRDF's disabled pairs;
+* robot vs board, except the finger links (fingers and fingertips) of an arm
+  whose gripper grips the board or is in the approach corridor of a grasp (see
+  :func:`in_approach_corridor`);
+* robot vs every scene obstacle (the fixed pedestal and torso excepted when they
+  touch an obstacle already at load time: they never move);
+* board vs every scene obstacle.
+"""
+
+from __future__ import annotations
+
+import functools
+import logging
+from dataclasses import dataclass
+from pathlib import Path
+
+import coal
+import numpy as np
+import pinocchio as pin
+import yaml
+
+from planner.board import Board
+from planner.config import configs_dir
+from planner.robot import ARM_JOINTS, Baxter
+
+log = logging.getLogger(__name__)
+
+#: Prefix of the finger geometry names of each arm in the Baxter URDF.
+FINGER_PREFIX: dict[str, str] = {"left": "l_gripper_", "right": "r_gripper_"}
+
+
+@dataclass(frozen=True)
+class Obstacle:
+    """An axis-aligned box obstacle in ``base``.
+
+    Attributes:
+        name: Label.
+        center: Box centre. Shape (3,) [m].
+        size: Full edge lengths. Shape (3,) [m].
+    """
+
+    name: str
+    center: tuple[float, float, float]
+    size: tuple[float, float, float]
+
+
+@dataclass(frozen=True)
+class Scene:
+    """The obstacles the robot works among.
+
+    Attributes:
+        obstacles: Boxes in ``base``.
+    """
+
+    obstacles: tuple[Obstacle, ...]
+
+
+@functools.lru_cache(maxsize=4)
+def load_scene(path: str | None = None) -> Scene:
+    """Parse configs/scene.yaml (an empty scene when the file does not exist)."""
+    p = Path(path) if path else configs_dir() / "scene.yaml"
+    if not p.exists():
+        log.warning("no scene file at %s: planning without obstacles", p)
+        return Scene(())
+    d = yaml.safe_load(p.read_text()) or {}
+    obs = []
+    for i, o in enumerate(d.get("obstacles", []) or []):
+        if o.get("kind", "box") != "box":
+            raise ValueError(f"{p}: obstacles[{i}].kind: only 'box' is supported")
+        c = tuple(float(x) for x in o["center"])
+        s = tuple(float(x) for x in o["size"])
+        if len(c) != 3 or len(s) != 3 or min(s) <= 0:
+            raise ValueError(f"{p}: obstacles[{i}]: center and size need 3 numbers, sizes positive")
+        obs.append(Obstacle(str(o.get("name", f"obstacle{i}")), c, s))  # type: ignore[arg-type]
+    return Scene(tuple(obs))
+
+
+def in_approach_corridor(gripper_in_object: pin.SE3, grasp: pin.SE3, depth: float,
+                         lateral_tol: float = 0.005, angle_tol: float = 0.05) -> bool:
+    """Whether a gripper is on the straight approach line of a grasp.
+
+    The approach corridor of a grasp is the segment from the grasp pose backwards
+    along its approach axis (gripper -z) by ``depth``, with the grasp's
+    orientation. A free gripper moving in or out of a grasp along it may touch
+    the board with its fingers (it is closing on or opening from the edge).
+
+    Args:
+        gripper_in_object: object_T_gripper of the gripper now.
+        grasp: object_T_gripper of the grasp.
+        depth: Corridor length [m].
+        lateral_tol: Allowed distance from the approach line [m].
+        angle_tol: Allowed orientation error [rad].
+    """
+    rel = grasp.inverse() * gripper_in_object
+    p = rel.translation
+    if np.linalg.norm(pin.log3(rel.rotation)) > angle_tol:
+        return False
+    return bool(np.hypot(p[0], p[1]) <= lateral_tol and -depth - lateral_tol <= p[2] <= lateral_tol)
+
+
+class CollisionChecker:
+    """Collision checks of (left arm, right arm, board pose) states.
+
+    Args:
+        robot: The Baxter.
+        board: The object (its shape and size give the collision geometry).
+        scene: Obstacles (default: configs/scene.yaml).
+    """
+
+    def __init__(self, robot: Baxter, board: Board, scene: Scene | None = None) -> None:
+        self.robot = robot
+        self.board = board
+        self.scene = scene if scene is not None else load_scene()
+        model, gm, _ = pin.buildModelsFromUrdf(str(robot.urdf_path), package_dirs=[str(robot.share)])
+        self.model = model
+        robot_ids = list(range(len(gm.geometryObjects)))
+        gm.addAllCollisionPairs()
+        pin.removeCollisionPairs(model, gm, str(robot.srdf_path))
+        n_self = len(gm.collisionPairs)
+        if board.shape == "box":
+            shape = coal.Box(float(board.size[0]), float(board.size[1]), float(board.size[2]))
+        else:
+            shape = coal.Cylinder(float(board.size[0]), float(board.size[1]))
+        self.board_id = gm.addGeometryObject(pin.GeometryObject("board", 0, 0, pin.SE3.Identity(), shape))
+        self.obstacle_ids: list[int] = []
+        for o in self.scene.obstacles:
+            go = pin.GeometryObject(f"obstacle:{o.name}", 0, 0,
+                                    pin.SE3(np.eye(3), np.array(o.center)), coal.Box(*o.size))
+            self.obstacle_ids.append(gm.addGeometryObject(go))
+        names = [g.name for g in gm.geometryObjects]
+        self.finger_ids = {arm: [i for i in robot_ids if names[i].startswith(FINGER_PREFIX[arm])]
+                           for arm in ARM_JOINTS}
+        for i in robot_ids:
+            gm.addCollisionPair(pin.CollisionPair(i, self.board_id))
+        for k in self.obstacle_ids:
+            gm.addCollisionPair(pin.CollisionPair(self.board_id, k))
+            for i in robot_ids:
+                gm.addCollisionPair(pin.CollisionPair(i, k))
+        self.gm = gm
+        self.data = model.createData()
+        self.gd = pin.GeometryData(gm)
+        self._pair_index = {(p.first, p.second): j for j, p in enumerate(gm.collisionPairs)}
+        self.finger_pairs = {arm: [self._pair_index[(i, self.board_id)] for i in ids]
+                             for arm, ids in self.finger_ids.items()}
+        self._qidx = {arm: np.array([model.joints[model.getJointId(n)].idx_q for n in ARM_JOINTS[arm]])
+                      for arm in ARM_JOINTS}
+        # fixed robot parts touching an obstacle at load time never move: drop those pairs
+        q0 = pin.neutral(model)
+        pin.updateGeometryPlacements(model, self.data, gm, self.gd, q0)
+        for k in self.obstacle_ids:
+            for i in robot_ids:
+                if model.frames[gm.geometryObjects[i].parentFrame].parentJoint == 0:
+                    j = self._pair_index[(i, k)]
+                    if pin.computeCollision(gm, self.gd, j):
+                        log.info("fixed %s touches %s: pair ignored", names[i], names[k])
+                        self.gd.deactivateCollisionPair(j)
+        self._exempt: frozenset[str] = frozenset()
+        log.debug("collision model: %d self pairs, %d in all", n_self, len(gm.collisionPairs))
+
+    def _set_exempt(self, arms: frozenset[str]) -> None:
+        if arms == self._exempt:
+            return
+        for arm in ARM_JOINTS:
+            on = arm not in arms
+            for j in self.finger_pairs[arm]:
+                if on:
+                    self.gd.activateCollisionPair(j)
+                else:
+                    self.gd.deactivateCollisionPair(j)
+        self._exempt = arms
+
+    def full_q(self, q_left: np.ndarray, q_right: np.ndarray) -> np.ndarray:
+        """Full-model configuration from the two arms' joints (7,) each [rad] (fingers at 0)."""
+        q = pin.neutral(self.model)
+        q[self._qidx["left"]] = q_left
+        q[self._qidx["right"]] = q_right
+        return q
+
+    def collision(self, q_left: np.ndarray, q_right: np.ndarray, object_pose: pin.SE3 | None,
+                  exempt: frozenset[str] = frozenset()) -> str | None:
+        """The first colliding pair as 'a vs b', or None when collision-free.
+
+        Args:
+            q_left: Left arm joints. Shape (7,) [rad].
+            q_right: Right arm joints. Shape (7,) [rad].
+            object_pose: Board pose in ``base`` (None: no board in the scene).
+            exempt: Arms whose fingers may touch the board (gripping or approaching).
+        """
+        q = self.full_q(q_left, q_right)
+        pin.updateGeometryPlacements(self.model, self.data, self.gm, self.gd, q)
+        if object_pose is None:
+            self.gd.oMg[self.board_id] = pin.SE3(np.eye(3), np.array([0.0, 0.0, 1e3]))
+        else:
+            self.gd.oMg[self.board_id] = object_pose
+        self._set_exempt(frozenset(exempt))
+        if not pin.computeCollisions(self.gm, self.gd, True):
+            return None
+        for j, r in enumerate(self.gd.collisionResults):
+            if r.isCollision():
+                p = self.gm.collisionPairs[j]
+                return (f"{self.gm.geometryObjects[p.first].name} vs "
+                        f"{self.gm.geometryObjects[p.second].name}")
+        return "collision"  # pragma: no cover
+
+
+@functools.lru_cache(maxsize=8)
+def collision_checker(robot: Baxter, board_shape: str, board_size: tuple[float, ...]) -> CollisionChecker:
+    """A cached :class:`CollisionChecker` per board geometry (mass does not matter)."""
+    return CollisionChecker(robot, Board(board_shape, tuple(board_size), 1.0))
