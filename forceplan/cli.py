@@ -8,7 +8,10 @@ import logging
 import sys
 from pathlib import Path
 
+from planner.config import configs_dir
 from planner.errors import ForceplanError
+
+DEFAULT_TASK = configs_dir() / "tasks" / "drilling-cutting.yaml"
 
 
 def _cmd_plan(args: argparse.Namespace) -> int:
@@ -163,14 +166,15 @@ def build_parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="command", required=True)
 
     s = sub.add_parser("plan", help="plan a task")
-    s.add_argument("task")
+    s.add_argument("task", nargs="?", default=str(DEFAULT_TASK),
+                   help="task file (default: configs/tasks/drilling-cutting.yaml)")
     s.add_argument("--planner", choices=("min-regrasp", "greedy", "random"), default="min-regrasp")
     s.add_argument("--seed", type=int, default=0)
     s.add_argument("--object", choices=("light", "heavy"), default=None, help="override the board's mass")
     s.add_argument("--samples", type=int, default=None, help="layer-1 samples (default from configs/)")
     s.add_argument("--no-motion", action="store_true", help="stop after the stable sequence (layer 1)")
     s.add_argument("--time-limit", type=float, default=120.0, help="planning budget [s]")
-    s.add_argument("--out", required=True)
+    s.add_argument("--out", default="out/plan.json", help="plan file (its picture goes beside it as .png)")
     s.set_defaults(func=_cmd_plan)
 
     s = sub.add_parser("verify", help="re-check every claim of a plan")
@@ -222,19 +226,23 @@ def build_parser() -> argparse.ArgumentParser:
     except ImportError:
         pass
     try:
-        from envs.scene.cli import add_bench_agreement, register as scene_register
+        from envs.scene.cli import add_bench_agreement
+        from envs.scene.cli import register as scene_register
 
         scene_register(sub)
         add_bench_agreement(b)
     except ImportError:
         pass
     try:
-        from training.cli import add_bench_proposer, register as training_register
-
-        training_register(sub)
-        add_bench_proposer(b)
+        from training.cli import add_bench_proposer_arguments, bench_proposer
+        from training.cli import register as training_register
     except ImportError:
         pass
+    else:
+        training_register(sub)
+        s = b.add_parser("proposer", help="min-regrasp seeded by the learned proposer vs uniform sampling")
+        add_bench_proposer_arguments(s)
+        s.set_defaults(func=bench_proposer)
     return p
 
 

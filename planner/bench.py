@@ -29,7 +29,13 @@ BENCH_PLANNERS = ("random", "greedy", "min-regrasp")
 def _run_task(args: tuple) -> list[dict[str, Any]]:
     category, ci, ti, task_dict, seed, samples = args
     from planner.layer1 import Layer1Problem
-    from planner.planners import GreedyOptions, MinRegraspOptions, plan_greedy, plan_min_regrasp, plan_random
+    from planner.planners import (
+        GreedyOptions,
+        MinRegraspOptions,
+        plan_greedy,
+        plan_min_regrasp,
+        plan_random,
+    )
     from planner.task import task_from_dict
 
     task = task_from_dict(task_dict, f"{category}[{ti}]")

@@ -122,7 +122,8 @@ class ArmKinematics:
         active = np.ones(P * R, dtype=bool)
         done = np.zeros(P * R, dtype=bool)
         eye = np.eye(6)
-        for _ in range(options.max_iterations):
+        prev_err = np.full(P * R, np.inf)
+        for it in range(options.max_iterations):
             idx = np.flatnonzero(active)
             if idx.size == 0:
                 break
@@ -137,6 +138,12 @@ class ArmKinematics:
                 np.linalg.norm(eo, axis=1) < options.tolerance)
             done[idx[ok]] = True
             active[idx[ok]] = False
+            if it % 25 == 24:
+                # drop restarts that stall far from the target (at a joint limit or out of reach)
+                en = np.linalg.norm(err, axis=1)
+                stalled = ~ok & (en > 0.02) & (en > 0.9 * prev_err[idx])
+                active[idx[stalled]] = False
+                prev_err[idx] = en
             keep = ~ok
             if not keep.any():
                 break

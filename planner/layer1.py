@@ -183,12 +183,15 @@ class Layer1Problem:
         """A :class:`StabilityTable` for the configurations ``pairs`` (n, 2)."""
         geoms = []
         grips = []
+        keys = []
         L, R = self.reach.states["left"], self.reach.states["right"]
         for left, right in pairs:
             gr = self.grips(int(left), int(right))
-            geoms.append(self._pair_cache.get((L[left].grasp, R[right].grasp), gr[0].grasp, gr[1].grasp))
+            key = (L[left].grasp, R[right].grasp)
+            geoms.append(self._pair_cache.get(key, gr[0].grasp, gr[1].grasp))
             grips.append(gr)
-        return StabilityTable(geoms, grips, self.box)
+            keys.append(key)
+        return StabilityTable(geoms, grips, self.box, keys=keys, cache=self._pair_cache)
 
     def stability(self, pairs: np.ndarray) -> tuple[np.ndarray, int]:
         """stable[c, i] for configurations ``pairs`` and every task force, and the checks spent."""

@@ -8,8 +8,12 @@ set) for the process (the IK cache the issue allows across tasks).
 
 from __future__ import annotations
 
+import hashlib
 import logging
+import os
+import tempfile
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -19,6 +23,8 @@ from planner.ik import ArmKinematics, IKOptions
 from planner.robot import ARMS, Baxter
 
 log = logging.getLogger(__name__)
+
+CACHE_VERSION = 1
 
 
 @dataclass(frozen=True)
@@ -48,7 +54,8 @@ class Reachability:
     """
 
     def __init__(self, robot: Baxter, grasps: GraspSet, pose: tuple[float, ...],
-                 rng: np.random.Generator, ik: IKOptions) -> None:
+                 rng: np.random.Generator, ik: IKOptions,
+                 solutions: dict[str, list[tuple[int, np.ndarray]]] | None = None) -> None:
         self.robot = robot
         self.grasps = grasps
         self.pose = tuple(pose)
@@ -58,11 +65,14 @@ class Reachability:
         self.by_grasp: dict[str, dict[int, list[int]]] = {}
         targets = np.array([(T * g.se3).homogeneous for g in grasps.grasps])
         for arm in ARMS:
-            sols = ArmKinematics(robot, arm).solve(targets, rng, ik)
+            if solutions is None:
+                sols = ArmKinematics(robot, arm).solve(targets, rng, ik)
+                flat = [(gi, q) for gi, s in enumerate(sols) for q in s]
+            else:
+                flat = solutions[arm]
             states: list[ArmState] = []
-            for gi, s in enumerate(sols):
-                for q in s:
-                    states.append(ArmState(arm, gi, q, robot.gripper_jacobian(arm, q)))
+            for gi, q in flat:
+                states.append(ArmState(arm, int(gi), np.asarray(q, dtype=float), robot.gripper_jacobian(arm, q)))
             self.states[arm] = states
             self.grasp_of[arm] = np.array([s.grasp for s in states], dtype=int)
             bg: dict[int, list[int]] = {}
@@ -83,17 +93,58 @@ class Reachability:
 _CACHE: dict[tuple, Reachability] = {}
 
 
+def _disk_path(grasps: GraspSet, pose: tuple[float, ...], ik: IKOptions, seed: int) -> Path | None:
+    if os.environ.get("FORCEPLAN_NO_DISK_CACHE"):
+        return None
+    root = Path(os.environ.get("FORCEPLAN_CACHE", Path.home() / ".cache" / "forceplan")) / "ik"
+    h = hashlib.sha256()
+    h.update(repr((CACHE_VERSION, [round(float(x), 9) for x in pose], ik, seed)).encode())
+    for g in grasps.grasps:
+        h.update(np.round(g.se3.homogeneous, 9).tobytes())
+    return root / f"{h.hexdigest()[:24]}.npz"
+
+
+def _load(path: Path) -> dict[str, list[tuple[int, np.ndarray]]] | None:
+    try:
+        with np.load(path) as z:
+            return {arm: list(zip(z[f"{arm}_grasp"].tolist(), z[f"{arm}_q"], strict=True)) for arm in ARMS}
+    except (OSError, KeyError, ValueError):
+        return None
+
+
+def _save(path: Path, r: Reachability) -> None:
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        arrays = {}
+        for arm in ARMS:
+            arrays[f"{arm}_grasp"] = np.array([s.grasp for s in r.states[arm]], dtype=int)
+            arrays[f"{arm}_q"] = np.array([s.q for s in r.states[arm]]).reshape(-1, 7)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".npz")
+        with os.fdopen(fd, "wb") as f:
+            np.savez(f, **arrays)
+        os.replace(tmp, path)
+    except OSError as e:  # a read-only home is not an error
+        log.debug("IK cache not written: %s", e)
+
+
 def reachability(robot: Baxter, grasps: GraspSet, pose: tuple[float, ...], ik: IKOptions,
                  seed: int = 0) -> Reachability:
     """Cached :class:`Reachability` for (grasp set, pose, IK options).
 
-    The IK restarts draw from ``numpy.random.default_rng(seed)`` so that the cache
-    content does not depend on which task asked first.
+    Cached in the process and on disk (``$FORCEPLAN_CACHE/ik``, default
+    ``~/.cache/forceplan/ik``; ``FORCEPLAN_NO_DISK_CACHE=1`` disables it): IK
+    depends only on (pose, grasp), never on the task. The IK restarts draw from
+    ``numpy.random.default_rng(seed)`` so that the cache content does not depend
+    on which task asked first.
     """
     key = (id(grasps), tuple(round(float(x), 9) for x in pose), ik, seed)
     r = _CACHE.get(key)
     if r is None:
-        r = Reachability(robot, grasps, pose, np.random.default_rng(seed), ik)
+        path = _disk_path(grasps, pose, ik, seed)
+        sols = _load(path) if path is not None and path.exists() else None
+        r = Reachability(robot, grasps, pose, np.random.default_rng(seed), ik, solutions=sols)
+        if sols is None and path is not None:
+            _save(path, r)
         _CACHE[key] = r
     return r
 

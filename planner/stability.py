@@ -118,6 +118,7 @@ class ConfigurationCheck:
         self.counters = CheckCounters()
         self._highs: highspy.Highs | None = None
         self._geom = None
+        self._facets = None
         if self.k == 1:
             self._Winv = np.linalg.inv(W)
         elif not lp_only:
@@ -152,6 +153,11 @@ class ConfigurationCheck:
             self.counters.lp += n
             return np.array([self.lp(x) for x in w], dtype=bool)
         g = self._geom
+        if self._facets is None:
+            from planner.zonotope import pair_facets
+
+            self._facets = pair_facets([g])[0]
+        fc = self._facets
         out = np.zeros(n, dtype=bool)
         f = g.f0 + w @ g.K.T
         acc = self._box_ok(f) & self._torque_ok(f)
@@ -160,8 +166,8 @@ class ConfigurationCheck:
         rest = np.flatnonzero(~acc)
         if rest.size == 0:
             return out
-        d = np.abs(-w[rest] @ g.normals.T - g.center)
-        outside = np.any(d > g.halfwidth * (1 + 1e-7) + 1e-7, axis=1)
+        d = np.abs(-w[rest] @ fc.normals.T - fc.center)
+        outside = np.any(d > fc.halfwidth * (1 + 1e-7) + 1e-7, axis=1)
         self.counters.rejected_by_zonotope += int(outside.sum())
         for i in rest[~outside]:
             self.counters.lp += 1

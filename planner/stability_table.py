@@ -21,16 +21,21 @@ import pinocchio as pin
 
 from planner.stability import TOL, CheckCounters, ConfigurationCheck, Grip
 from planner.wrench import WrenchBox
-from planner.zonotope import PairGeometry, pair_geometry
+from planner.zonotope import Facets, PairGeometry, pair_facets, pair_geometry
 
 log = logging.getLogger(__name__)
 
 class GraspPairCache:
-    """Per grasp pair factorisations, keyed by (left grasp index, right grasp index)."""
+    """Per grasp pair factorisations, keyed by (left grasp index, right grasp index).
+
+    The zonotope facets are computed only for the pairs that need them (a
+    wrench neither rejected by the grasp-line test nor accepted by a candidate).
+    """
 
     def __init__(self, box: WrenchBox) -> None:
         self.box = box
         self._d: dict[tuple[int, int], PairGeometry] = {}
+        self._f: dict[tuple[int, int], Facets] = {}
 
     def get(self, key: tuple[int, int], gl: pin.SE3, gr: pin.SE3) -> PairGeometry:
         g = self._d.get(key)
@@ -38,6 +43,12 @@ class GraspPairCache:
             g = pair_geometry(gl, gr, self.box)
             self._d[key] = g
         return g
+
+    def facets(self, keys: list[tuple[int, int]]) -> list[Facets]:
+        missing = [k for k in dict.fromkeys(keys) if k not in self._f]
+        for k, f in zip(missing, pair_facets([self._d[k] for k in missing]), strict=True):
+            self._f[k] = f
+        return [self._f[k] for k in keys]
 
     def __len__(self) -> int:
         return len(self._d)
@@ -53,7 +64,10 @@ class StabilityTable:
     """
 
     def __init__(self, geometries: list[PairGeometry], grips: list[list[Grip]], box: WrenchBox,
-                 chunk: int = 4096) -> None:
+                 chunk: int = 4096, keys: list[tuple[int, int]] | None = None,
+                 cache: GraspPairCache | None = None) -> None:
+        self._keys = keys
+        self._cache = cache
         self.box = box
         self.grips = grips
         self.C = len(geometries)
@@ -94,9 +108,20 @@ class StabilityTable:
         self._K2 = -HW @ S
         self._f02 = hb - np.einsum("cij,cj->ci", HW @ S, np.einsum("cij,cj->ci", W, hb))
         self._W = W
-        self._normals = np.array([g.normals for g in self.geoms]).reshape(self.C, -1, 6)
-        self._center = np.array([g.center for g in self.geoms]).reshape(self.C, -1)
-        self._halfwidth = np.array([g.halfwidth for g in self.geoms]).reshape(self.C, -1)
+        self._facets: dict[int, Facets] = {}
+
+    def _facets_of(self, configs: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Stacked facets (normals, center, halfwidth) of configurations ``configs`` (P,)."""
+        need = [int(k) for k in dict.fromkeys(configs.tolist()) if int(k) not in self._facets]
+        if need:
+            if self._cache is not None and self._keys is not None:
+                fs = self._cache.facets([self._keys[k] for k in need])
+            else:
+                fs = pair_facets([self.geoms[k] for k in need])
+            self._facets.update(zip(need, fs, strict=True))
+        F = [self._facets[int(k)] for k in configs]
+        return (np.array([f.normals for f in F]), np.array([f.center for f in F]),
+                np.array([f.halfwidth for f in F]))
 
     def _feasible(self, f: np.ndarray, c: np.ndarray) -> np.ndarray:
         """Whether candidate gripper wrenches f (P,12) of configurations c (P,) satisfy every bound."""
@@ -161,8 +186,9 @@ class StabilityTable:
         # 3. exact rejection by the facets of W(box)
         for s in range(0, ci.size, self.chunk):
             c, j = ci[s : s + self.chunk], mi[s : s + self.chunk]
-            d = np.abs(np.einsum("pfj,pj->pf", self._normals[c], -w[j]) - self._center[c])
-            outside = np.any(d > self._halfwidth[c] * (1 + 1e-7) + 1e-7, axis=1)
+            Nn, Nc, Nh = self._facets_of(c)
+            d = np.abs(np.einsum("pfj,pj->pf", Nn, -w[j]) - Nc)
+            outside = np.any(d > Nh * (1 + 1e-7) + 1e-7, axis=1)
             self.counters.rejected_by_zonotope += int(outside.sum())
             c, j = c[~outside], j[~outside]
             # 4. exact acceptance by alternating projections (affine set <-> shrunken box)

@@ -29,21 +29,34 @@ class PairGeometry:
         W: Grasp matrix. Shape (6, 12).
         f0: Least-norm candidate offset. Shape (12,).
         K: Least-norm candidate map, f = f0 + K w. Shape (12, 6).
-        normals: Unit facet normals of W(box), one per 5-subset of generators. Shape (792, 6).
-        center: normals @ W c (box centre c). Shape (792,).
-        halfwidth: Zonotope half-width along each normal. Shape (792,).
         line_dir: Unit moment-about-the-grasp-line functional. Shape (6,).
-        line_limit: Its bound. Scalar.
+        line_limit: Its bound [N·m].
+        G: Zonotope generators (W scaled by the box half-widths). Shape (6, 12).
+        Wc: Zonotope centre (W times the box centre). Shape (6,).
     """
 
     W: np.ndarray
     f0: np.ndarray
     K: np.ndarray
+    line_dir: np.ndarray
+    line_limit: float
+    G: np.ndarray
+    Wc: np.ndarray
+
+
+@dataclass(frozen=True)
+class Facets:
+    """The H-representation of the zonotope W(box): |n·(y - Wc)| <= h for each normal n.
+
+    Attributes:
+        normals: Unit facet normals, one per 5-subset of generators. Shape (792, 6).
+        center: normals @ Wc. Shape (792,).
+        halfwidth: Zonotope half-width along each normal. Shape (792,).
+    """
+
     normals: np.ndarray
     center: np.ndarray
     halfwidth: np.ndarray
-    line_dir: np.ndarray
-    line_limit: float
 
 
 def pair_geometry(gl: pin.SE3, gr: pin.SE3, box: WrenchBox) -> PairGeometry:
@@ -56,17 +69,6 @@ def pair_geometry(gl: pin.SE3, gr: pin.SE3, box: WrenchBox) -> PairGeometry:
     d2 = half**2
     P = (d2[:, None] * W.T) @ np.linalg.inv(W @ (d2[:, None] * W.T))
     f0 = c - P @ (W @ c)
-    K = -P
-    G = W * half[None, :]
-    sub = G[:, _SUBSETS5].transpose(1, 0, 2)  # (792, 6, 5)
-    Q, _ = np.linalg.qr(sub, mode="complete")
-    # The last column of the complete Q is a unit vector orthogonal to the 5
-    # generators. For a rank-5 subset it is a facet normal; for a rank-deficient
-    # one it is some other direction, whose support bound is just as valid
-    # (every direction gives a valid inequality), so no rank test is needed.
-    normals = Q[:, :, 5]
-    center = normals @ (W @ c)
-    halfwidth = np.abs(normals @ G).sum(axis=1)
     # moment of w about the line through both grasp points: only gripper moments act on it
     u = gr.translation - gl.translation
     u = u / np.linalg.norm(u)
@@ -75,6 +77,66 @@ def pair_geometry(gl: pin.SE3, gr: pin.SE3, box: WrenchBox) -> PairGeometry:
     lim = 0.0
     for T in (gl, gr):
         lim += float(np.abs(T.rotation.T @ u) @ np.asarray(box.limits[3:]))
-    return PairGeometry(W, f0, K, normals, center, halfwidth, line, lim)
+    return PairGeometry(W, f0, -P, line, lim, W * half[None, :], W @ c)
+
+
+def _wedge_tables() -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """Index tables to build (k+1)-vectors from k-vectors and a vector in R^6."""
+    tabs = []
+    for k in range(1, 5):
+        src = {S: i for i, S in enumerate(itertools.combinations(range(6), k))}
+        outs = list(itertools.combinations(range(6), k + 1))
+        idx = np.zeros((len(outs), k + 1), dtype=int)
+        s = np.zeros((len(outs), k + 1), dtype=int)
+        sg = np.zeros((len(outs), k + 1))
+        for o, S in enumerate(outs):
+            for t, e in enumerate(S):
+                idx[o, t] = src[tuple(x for x in S if x != e)]
+                s[o, t] = e
+                sg[o, t] = (-1) ** (k - t)
+        tabs.append((idx, s, sg))
+    return tabs
+
+
+_WEDGE = _wedge_tables()
+_COMP = np.array([next(c for c in range(6) if c not in S) for S in itertools.combinations(range(6), 5)])
+
+
+def facet_normals(G: np.ndarray) -> np.ndarray:
+    """Normals of the hyperplanes spanned by each 5-subset of 12 generators in R^6.
+
+    The generalised cross product g1 ∧ … ∧ g5 (Hodge dual), built by successive
+    wedge products with index tables, vectorised over pairs and subsets. For a
+    rank-deficient subset it is zero (then that subset has no facet).
+
+    Args:
+        G: Generators. Shape (B, 6, 12).
+
+    Returns:
+        Unnormalised normals. Shape (B, 792, 6).
+    """
+    V = G[:, :, _SUBSETS5].transpose(0, 2, 3, 1)  # (B, 792, 5, 6)
+    W = V[:, :, 0, :]
+    for k, (idx, s, sg) in enumerate(_WEDGE):
+        W = (W[:, :, idx] * V[:, :, k + 1, :][:, :, s] * sg).sum(-1)
+    n = np.empty_like(W)
+    n[:, :, _COMP] = W * ((-1.0) ** _COMP)
+    return n
+
+
+def pair_facets(geoms: list[PairGeometry]) -> list[Facets]:
+    """The zonotope facets of several grasp pairs at once."""
+    if not geoms:
+        return []
+    G = np.array([g.G for g in geoms])
+    N = facet_normals(G)
+    norm = np.linalg.norm(N, axis=2)
+    scale = np.maximum(norm.max(axis=1, keepdims=True), 1e-300)
+    good = norm > 1e-12 * scale
+    N = np.where(good[:, :, None], N / np.where(good, norm, 1.0)[:, :, None], 0.0)
+    center = np.einsum("bfj,bj->bf", N, np.array([g.Wc for g in geoms]))
+    half = np.abs(np.einsum("bfj,bjk->bfk", N, G)).sum(axis=2)
+    half = np.where(good, half, np.inf)  # no facet: no constraint
+    return [Facets(N[i], center[i], half[i]) for i in range(len(geoms))]
 
 

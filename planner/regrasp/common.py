@@ -104,6 +104,12 @@ class Stability:
         self._lo = box.lower
         self._hi = box.upper
 
+    def box_ok(self, object_pose: pin.SE3, grasp: pin.SE3) -> bool:
+        """One grip's wrench box alone against gravity (necessary for single-grip stability)."""
+        w = self.board.gravity_wrench(np.array(se3_to_pose(object_pose)))
+        f = -np.linalg.solve(wrench_adjoint(grasp), w)
+        return bool(np.all(f >= self._lo - 1e-9) and np.all(f <= self._hi + 1e-9))
+
     def stable(self, object_pose: pin.SE3, grips: dict[str, tuple[pin.SE3, np.ndarray]]) -> bool:
         """Whether the holding grippers hold the board against gravity.
 

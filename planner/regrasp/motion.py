@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import logging
 import time
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -77,7 +78,7 @@ class RegraspOptions:
     """
 
     intersection_samples: int = 20
-    pose_tries: int = 400
+    pose_tries: int = 192
     extra_grasps: int = 6
     max_graph_attempts: int = 4
     rrt_time: float = 1.0
@@ -311,8 +312,11 @@ class RegraspPlanner:
         return None if path is None else [state(x) for x in path]
 
     def closed_chain(self, q: dict[str, np.ndarray], X0: pin.SE3, X1: pin.SE3,
-                     g: dict[str, int]) -> list[State] | None:
-        """Both grippers hold grasps g; the object moves from X0 (joints q) to X1."""
+                     g: dict[str, int], q_goal: dict[str, np.ndarray] | None = None) -> list[State] | None:
+        """Both grippers hold grasps g; the object moves from X0 (joints q) to X1.
+
+        ``q_goal`` (an IK solution at X1) is a second seed of the planner's IK.
+        """
         o = self.options
 
         def track(poses: list[pin.SE3]) -> list[State] | None:
@@ -346,13 +350,18 @@ class RegraspPlanner:
 
         def ok(v: np.ndarray) -> bool:
             X = to_pose(v)
-            nq = {}
-            for arm in ARMS:
-                s = dls(self.kin[arm], q[arm], (X * self.grasp_se3(g[arm])).homogeneous, 60)
-                if s is None:
-                    return False
-                nq[arm] = s
-            return self.valid(nq, X, g)
+            for seed in seeds:
+                nq = {}
+                for arm in ARMS:
+                    s = dls(self.kin[arm], seed[arm], (X * self.grasp_se3(g[arm])).homogeneous, 60)
+                    if s is None:
+                        break
+                    nq[arm] = s
+                if len(nq) == 2 and self.valid(nq, X, g):
+                    return True
+            return False
+
+        seeds = [q] if q_goal is None else [q, q_goal]
 
         lo = np.concatenate([o.workspace_lo, -np.pi * np.ones(3)])
         hi = np.concatenate([o.workspace_hi, np.pi * np.ones(3)])
@@ -370,14 +379,17 @@ class RegraspPlanner:
         return track(poses)
 
     # ------------------------------------------------------------ layer 3
-    def _sample_rotations(self, n: int, holder_grasp: int) -> np.ndarray:
-        """Half uniform rotations, half with the centre of mass on the vertical through the grip."""
+    def _sample_rotations(self, n: int, holder_grasp: int, R_near: np.ndarray) -> np.ndarray:
+        """Orientations: a third near ``R_near`` (0.5 rad), a third uniform, a third with the
+        centre of mass on the vertical through the holder's grip (where one grip holds best)."""
         out = np.empty((n, 3, 3))
         c = np.asarray(self.board.com, dtype=float)
         d = c - self.grasp_se3(holder_grasp).translation
         d /= max(np.linalg.norm(d), 1e-9)
         for i in range(n):
-            if i % 2 == 0:
+            if i % 3 == 0:
+                out[i] = R_near @ pin.exp3(self.rng.normal(0.0, 0.3, 3))
+            elif i % 3 == 1:
                 qv = self.rng.normal(size=4)
                 qv /= np.linalg.norm(qv)
                 out[i] = pin.Quaternion(qv[3], qv[0], qv[1], qv[2]).matrix()
@@ -394,13 +406,14 @@ class RegraspPlanner:
         return out
 
     def sample_intersection(self, g: dict[str, int], holder: str, first: list[State] | None = None
-                            ) -> list[State]:
+                            ) -> Iterator[State]:
         """SampleIntersection(g bimanual, holder's unimanual grasp): up to m stable samples.
 
         Each sample: an object pose in the workspace box, IK of both grippers, kept
         when collision-free, stable under both grips and under the holder's grip
         alone. ``first`` (e.g. the current state, for a direct release) is tried
-        before sampling and kept when it qualifies.
+        before sampling and kept when it qualifies. Lazy: poses are sampled (in
+        batches of 32) only when the depth-first search asks for another sample.
         """
         t0 = time.perf_counter()
         o = self.options
@@ -408,16 +421,26 @@ class RegraspPlanner:
         for s in first or []:
             if self.valid(s[0], s[1], g) and self.stable(s[0], s[1], {holder: g[holder]}):
                 out.append(s)
+                self.time_intersections += time.perf_counter() - t0
+                yield s
+                t0 = time.perf_counter()
         tries = 0
         ik = IKOptions(max_iterations=120, restarts=6, max_solutions=1)
+        centre = first[0][1] if first else pin.SE3(np.eye(3), (np.array(o.workspace_lo) + o.workspace_hi) / 2)
+        Gh = self.grasp_se3(g[holder])
         while len(out) < o.intersection_samples and tries < o.pose_tries:
             self._check_time()
             n = 32
             tries += n
-            P = self.rng.uniform(o.workspace_lo, o.workspace_hi, size=(n, 3))
-            Rs = self._sample_rotations(n, g[holder])
+            # positions: around the current pose (reachable), clipped to the workspace box
+            P = np.clip(centre.translation + self.rng.normal(0.0, 0.12, size=(n, 3)), o.workspace_lo,
+                        o.workspace_hi)
+            Rs = self._sample_rotations(n, g[holder], centre.rotation)
             Xs = [pin.SE3(Rs[i], P[i]) for i in range(n)]
-            # cheap first: single-grip gravity does not depend on the arm for the wrench box
+            # cheap filter first: the holder's wrench box alone (no IK needed)
+            Xs = [X for X in Xs if self.stability.box_ok(X, Gh)]
+            if not Xs:
+                continue
             sols = {}
             for arm in ARMS:
                 tg = np.array([(X * self.grasp_se3(g[arm])).homogeneous for X in Xs])
@@ -428,11 +451,13 @@ class RegraspPlanner:
                 q = {arm: sols[arm][i][0] for arm in ARMS}
                 if self.stable(q, X, {holder: g[holder]}) and self.valid(q, X, g):
                     out.append((q, X))
+                    self.time_intersections += time.perf_counter() - t0
+                    yield (q, X)
+                    t0 = time.perf_counter()
                     if len(out) >= o.intersection_samples:
                         break
         self.time_intersections += time.perf_counter() - t0
         log.debug("intersection %s / %s: %d samples from %d poses", g, holder, len(out), tries)
-        return out
 
     # ------------------------------------------------------------ layer 4
     def _bimanual(self, path: list[Node], graph: GraspGraph, j: int) -> dict[str, int]:
@@ -455,33 +480,24 @@ class RegraspPlanner:
         gn = self._bimanual(path, graph, j + 2)
         is_target = nxt == ("T",)
         failure: ConnectFailed | None = None
-        cand1 = self.sample_intersection(g, h, first=[state])
-        if not cand1:
-            raise ConnectFailed((path[j], u), f"no stable intersection of {path[j]} and {u}")
-        for X1q, X1 in cand1:
-            cc = self.closed_chain(q, X, X1, g)
+        any1 = False
+        for X1q, X1 in self.sample_intersection(g, h, first=[state]):
+            any1 = True
+            cc = self.closed_chain(q, X, X1, g, X1q)
             if cc is None or not self.stable(cc[-1][0], X1, {h: g[h]}):
                 continue
             q1 = cc[-1][0]
             # intersections of (u, next bimanual): candidate states at the next grasp
             if is_target:
                 tq, tX = target
-                raw = self.sample_intersection(gn, h, first=[target])
-                cand2 = []
-                for s in raw:
-                    if s[1] is tX:
-                        cand2.append((s, [target]))
-                        continue
-                    back = self.closed_chain(tq, tX, s[1], gn)
-                    if back is not None and self.stable(back[-1][0], s[1], {h: gn[h]}):
-                        cand2.append((back[-1], back[::-1]))
+                cand2 = self._target_candidates(gn, h, target)
             else:
                 first = []
                 sol = self.kin[f].solve((X1 * self.grasp_se3(gn[f])).homogeneous[None], self.rng,
                                         IKOptions(restarts=6, max_solutions=1))[0]
                 if sol:
                     first = [({h: q1[h], f: sol[0]}, X1)]
-                cand2 = [(s, [s]) for s in self.sample_intersection(gn, h, first=first)]
+                cand2 = ((s, [s]) for s in self.sample_intersection(gn, h, first=first))
             for (q2, X2), tail in cand2:
                 self._check_time()
                 segs = self._unimanual(h, g, gn, q1, X1, q2, X2)
@@ -496,7 +512,21 @@ class RegraspPlanner:
                     failure = e
             if failure is None:
                 failure = ConnectFailed((u, nxt), f"no motion in {u} from {path[j]} to {nxt}")
+        if not any1:
+            raise ConnectFailed((path[j], u), f"no stable intersection of {path[j]} and {u}")
         raise failure or ConnectFailed((path[j], u), f"no closed-chain motion of {path[j]} to a release pose")
+
+    def _target_candidates(self, gn: dict[str, int], h: str, target: State
+                           ) -> Iterator[tuple[State, list[State]]]:
+        """Intersection samples of (u, T), each reached from q_t backwards by a closed chain."""
+        tq, tX = target
+        for s in self.sample_intersection(gn, h, first=[target]):
+            if s[1] is tX:
+                yield s, [target]
+                continue
+            back = self.closed_chain(tq, tX, s[1], gn, s[0])
+            if back is not None and self.stable(back[-1][0], s[1], {h: gn[h]}):
+                yield back[-1], back[::-1]
 
     def _unimanual(self, h: str, g: dict[str, int], gn: dict[str, int], q1: dict[str, np.ndarray],
                    X1: pin.SE3, q2: dict[str, np.ndarray], X2: pin.SE3) -> Segment | None:

@@ -209,6 +209,7 @@ def plan_with_motion(task: Task, planner: str = "min-regrasp", seed: int = 0, ti
             if S is None:
                 raise RegraspFailedError(last_fail, bad[0], bad[0] + 1)
             allowed[row[bad[1]]] = False
+            attempts -= 1  # a collision filter is not a regrasp attempt
             continue
         # regrasps
         trajectories: list[dict] = []

@@ -11,7 +11,7 @@ from planner.grasps import grasp_rotation
 from planner.stability import ConfigurationCheck, Grip, force_wrench, is_stable_linprog
 from planner.stability_table import StabilityTable
 from planner.wrench import WrenchBox
-from planner.zonotope import pair_geometry
+from planner.zonotope import facet_normals, pair_facets, pair_geometry
 
 BOX = WrenchBox()
 BIG = np.full(7, 1e6)  # effort limits that never bind
@@ -115,8 +115,23 @@ def test_zonotope_contains_images_of_box_points():
     rng = np.random.default_rng(3)
     gl, gr = edge_grip(-0.3, 0.05, (1, 0)), edge_grip(0.1, 0.2, (0, -1))
     g = pair_geometry(gl.grasp, gr.grasp, BOX)
+    fc = pair_facets([g])[0]
     lo, hi = np.tile(BOX.lower, 2), np.tile(BOX.upper, 2)
     f = rng.uniform(lo, hi, size=(200, 12))
     y = f @ g.W.T
-    d = np.abs(y @ g.normals.T - g.center)
-    assert np.all(d <= g.halfwidth + 1e-9)
+    d = np.abs(y @ fc.normals.T - fc.center)
+    assert np.all(d <= fc.halfwidth + 1e-9)
+    # a box vertex maximises some facet functional: the bound is tight
+    assert np.isclose(np.min(fc.halfwidth - np.abs((np.where(fc.normals @ g.G > 0, 1, -1) * (fc.normals @ g.G)).sum(1))), 0)
+
+
+def test_facet_normals_are_orthogonal_to_their_generators():
+    import itertools
+
+    rng = np.random.default_rng(5)
+    G = rng.normal(size=(2, 6, 12))
+    N = facet_normals(G)
+    for b in range(2):
+        for f, S in enumerate(itertools.combinations(range(12), 5)):
+            n = N[b, f] / np.linalg.norm(N[b, f])
+            assert np.abs(n @ G[b][:, list(S)]).max() < 1e-10

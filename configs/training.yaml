@@ -1,0 +1,30 @@
+# Training of the learned grasp proposer (training/config.py parses this into
+# the frozen TrainingConfig; `forceplan train --config` reads it).
+seed: 0
+env:
+  categories: [random-drilling, tick-drilling, drilling-cutting, circle-cutting]
+  mass: light            # light | heavy | kg
+  n_pairs: 256           # actions: slot pairs drawn once with pair_seed
+  pair_seed: 0
+  unstable_penalty: 5.0
+# Stage 1: supervised stability head on the environment's exact verdicts.
+pretrain:
+  tasks: 160             # training tasks (seeds seed*1000 + k); labels = every pair x every force
+  epochs: 60
+  batch_size: 256
+  learning_rate: 3.0e-3
+# Stage 2: MaskablePPO on the online selection task.
+ppo:
+  total_timesteps: 2048
+  n_envs: 1
+  n_steps: 256
+  batch_size: 64
+  n_epochs: 4
+  learning_rate: 3.0e-4
+  gamma: 0.99
+  gae_lambda: 0.95
+  clip_range: 0.2
+  ent_coef: 0.0
+  hidden: 128
+  keep_prior: 12.0   # logit bonus per kept gripper: above the stability logits range, so moves dominate
+checkpoint_every: 1024   # env steps between checkpoints

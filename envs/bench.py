@@ -1,0 +1,47 @@
+"""Steps per second of ``forceplan/BaxterForceSequence-v0`` (``python -m envs.bench``).
+
+Prints the rate with random actions (one check per step) and with random
+masked actions (one batched check of every pair per step), resets included.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import gymnasium as gym
+import numpy as np
+
+from envs import ENV_ID
+
+
+def steps_per_second(masked: bool, seconds: float = 5.0, seed: int = 0, **kwargs) -> float:
+    """Environment steps per second in this process over ``seconds`` of wall time."""
+    env = gym.make(ENV_ID, **kwargs).unwrapped
+    env.reset(seed=seed)
+    rng = np.random.default_rng(seed)
+    n, t0 = 0, time.perf_counter()
+    while time.perf_counter() - t0 < seconds:
+        if masked:
+            ok = np.flatnonzero(env.action_masks())
+            a = int(rng.choice(ok)) if len(ok) else 0
+        else:
+            a = int(rng.integers(env.action_space.n))
+        _, _, done, _, _ = env.step(a)
+        n += 1
+        if done:
+            env.reset()
+    return n / (time.perf_counter() - t0)
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__)
+    p.add_argument("--seconds", type=float, default=5.0)
+    a = p.parse_args()
+    gym.make(ENV_ID)  # warm the IK / slot caches outside the timing
+    print(f"random actions:        {steps_per_second(False, a.seconds):8.0f} steps/s")
+    print(f"masked random actions: {steps_per_second(True, a.seconds):8.0f} steps/s")
+
+
+if __name__ == "__main__":
+    main()

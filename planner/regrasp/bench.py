@@ -1,0 +1,115 @@
+"""Table II: per-layer planning time for light and heavy boards (``forceplan bench timing``)."""
+
+from __future__ import annotations
+
+import json
+import logging
+import time
+from pathlib import Path
+
+import numpy as np
+
+from planner.errors import ForceplanError
+from planner.regrasp.outer import plan_with_motion
+from planner.regrasp.verify import verify_trajectories
+from planner.taskgen import generate_tasks
+
+log = logging.getLogger(__name__)
+
+#: The paper's Table II, mean (std) [s]: category -> object -> (StabSeq, SampInt, Connect).
+PAPER_TABLE_II: dict[str, dict[str, tuple[str, str, str]]] = {
+    "random-drilling": {"heavy": ("11.2(2.5)", "50.1(4.7)", "440.0(62.3)"),
+                        "light": ("10.9(2.8)", "17.8(1.9)", "155.5(11.4)")},
+    "tick-drilling": {"heavy": ("11.7(0.8)", "12.8(1.0)", "114.4(17.3)"),
+                      "light": ("11.9(0.8)", "5.0(0.3)", "39.8(8.3)")},
+    "drilling-cutting": {"heavy": ("2.2(0.2)", "20.6(1.2)", "139.1(25.0)"),
+                         "light": ("1.9(0.4)", "6.6(0.7)", "71(14.1)")},
+}
+KEYS = ("stable_sequence", "sample_intersections", "connect")
+
+
+def _one(category: str, i: int, task, mass: str, seed: int, time_limit: float) -> dict:
+    rec: dict = {"category": category, "task": task.name, "planner": "min-regrasp", "seed": seed,
+                 "object": mass, "gripper_moves": None, "success": False,
+                 "timing_s": dict.fromkeys(KEYS, 0.0), "intermediate_poses": [], "error": None}
+    t0 = time.perf_counter()
+    try:
+        mp = plan_with_motion(task, "min-regrasp", seed, time_limit)
+        plan = mp.to_plan("min-regrasp", seed)
+        errs = verify_trajectories(plan)
+        rec.update(gripper_moves=mp.sequence.gripper_moves, success=not errs, timing_s=mp.timing_s,
+                   intermediate_poses=[r["intermediate_pose"] for r in mp.regrasps[1:]],
+                   verify_errors=errs[:5])
+    except ForceplanError as e:
+        rec["error"] = f"{type(e).__name__}: {e}"
+    rec["total_s"] = time.perf_counter() - t0
+    return rec
+
+
+def bench_timing(tasks: int, seed: int, out_dir: Path, jobs: int = 1, time_limit: float = 120.0,
+                 categories: tuple[str, ...] = tuple(PAPER_TABLE_II)) -> list[dict]:
+    """Plan with motion on ``tasks`` tasks per category, light and heavy; write results.json, summary.md.
+
+    Args:
+        tasks: Tasks per category and object.
+        seed: Task-generation and planning seed.
+        out_dir: Output folder.
+        jobs: Parallel processes (1: in this process).
+        time_limit: Budget per task [s].
+        categories: Categories to run.
+
+    Returns:
+        The records (see module doc of SPEC §4: category, task, planner, seed, object,
+        gripper_moves, success, timing_s, intermediate_poses).
+    """
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    work = []
+    for mass in ("light", "heavy"):
+        for cat in categories:
+            for i, t in enumerate(generate_tasks(cat, tasks, seed, mass=mass)):
+                work.append((cat, i, t, mass, seed, time_limit))
+    if jobs > 1:
+        from concurrent.futures import ProcessPoolExecutor
+
+        with ProcessPoolExecutor(jobs) as ex:
+            recs = list(ex.map(_one_star, work))
+    else:
+        recs = []
+        for k, w in enumerate(work):
+            log.info("bench timing %d/%d: %s %s", k + 1, len(work), w[0], w[3])
+            recs.append(_one(*w))
+    (out_dir / "results.json").write_text(json.dumps(recs, indent=1))
+    (out_dir / "summary.md").write_text(summary(recs))
+    return recs
+
+
+def _one_star(w: tuple) -> dict:
+    return _one(*w)
+
+
+def summary(recs: list[dict]) -> str:
+    """Markdown table: mean (std) per layer beside the paper's figures, success, intermediate poses."""
+    lines = ["# Table II: planning time per layer [s], mean (std) over successful tasks", "",
+             "| category | object | tasks | success | StabSeq | SampInt | Connect | median total | "
+             "regrasps with intermediate pose | paper StabSeq | paper SampInt | paper Connect |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    cats = sorted({r["category"] for r in recs})
+    for cat in cats:
+        for mass in ("light", "heavy"):
+            rs = [r for r in recs if r["category"] == cat and r["object"] == mass]
+            if not rs:
+                continue
+            ok = [r for r in rs if r["success"]]
+            cells = []
+            for k in KEYS:
+                v = np.array([r["timing_s"][k] for r in ok])
+                cells.append(f"{v.mean():.1f} ({v.std():.1f})" if len(v) else "-")
+            tot = np.median([r["total_s"] for r in rs])
+            ip = [x for r in ok for x in r["intermediate_poses"]]
+            frac = f"{np.mean(ip):.2f} of {len(ip)}" if ip else "-"
+            paper = PAPER_TABLE_II.get(cat, {}).get(mass, ("-", "-", "-"))
+            lines.append(f"| {cat} | {mass} | {len(rs)} | {len(ok) / len(rs):.2f} | {' | '.join(cells)} | "
+                         f"{tot:.1f} | {frac} | {' | '.join(paper)} |")
+    lines += ["", "Our times: this machine, 2 shared CPU cores; the paper: OpenRAVE on its own hardware."]
+    return "\n".join(lines) + "\n"

@@ -1,0 +1,248 @@
+"""The learned grasp proposer: a torch module scoring every slot pair for a force.
+
+:class:`GraspProposer` is an SB3 features extractor (pass it through
+``policy_kwargs``; :class:`ProposerPolicy` does). For an observation of
+``forceplan/BaxterForceSequence-v0`` it computes one logit per slot pair:
+
+    logit_j = keep_l·[left_j = current left] + keep_r·[right_j = current right]
+              + gain·stability_j(force, board) + preference_j(observation)
+
+``stability_j`` is a head trained to predict the Eq. 1 verdict of pair j
+(supervised on the environment's masks, :mod:`training.train`), the keep terms
+start at a greedy-like prior (moving a gripper costs ``e^-keep``) and PPO tunes
+everything. Its features are [logits (P), context (hidden)]: the policy reads
+the logits as its action logits and the value head reads both.
+
+:class:`LearnedProposer` adapts a checkpoint to the planner's
+:data:`planner.layer1.Proposer` signature. The proposer only proposes; every
+proposal is still checked by the planner.
+"""
+
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch as th
+from gymnasium import spaces
+from sb3_contrib.common.maskable.policies import MaskableActorCriticPolicy
+from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
+from torch import nn
+
+from planner.errors import ForceplanError
+from planner.task import Task
+
+log = logging.getLogger(__name__)
+
+DEFAULT_CHECKPOINT = Path(__file__).resolve().parent / "checkpoints" / "proposer.zip"
+
+
+class ProposerError(ForceplanError):
+    """A proposer checkpoint is missing, unreadable or does not fit the task."""
+
+
+def _scale_inputs(force: th.Tensor, board: th.Tensor) -> th.Tensor:
+    """Network input from the ``force`` (B, 9) and ``board`` (B, 4) observations. (B, 13)."""
+    f = th.cat([force[:, :3] * 4.0, force[:, 3:6] / 30.0, force[:, 6:9] / 10.0], dim=1)
+    b = th.cat([board[:, :1], board[:, 1:3] * 2.0, board[:, 3:4]], dim=1)
+    return th.cat([f, b], dim=1)
+
+
+class GraspProposer(BaseFeaturesExtractor):
+    """Scores every slot pair of the environment for the revealed force.
+
+    Args:
+        observation_space: The environment's Dict observation space.
+        pair_slots: The environment's slot pairs (left slot, right slot). Shape (P, 2).
+        hidden: Width of the hidden layers.
+        keep_prior: Initial logit bonus for keeping each gripper's slot.
+
+    The features are [logits (P), context (hidden)], ``features_dim = P + hidden``.
+    """
+
+    def __init__(self, observation_space: spaces.Dict, pair_slots: list[list[int]] | np.ndarray,
+                 hidden: int = 128, keep_prior: float = 4.0) -> None:
+        pairs = np.asarray(pair_slots, dtype=np.int64).reshape(-1, 2)
+        P = len(pairs)
+        super().__init__(observation_space, features_dim=P + hidden)
+        n_slot_values = int(observation_space["slots"].nvec[0])  # slots + "none"
+        self.n_pairs = P
+        self.n_slot_values = n_slot_values
+        self.stability = nn.Sequential(nn.Linear(13, hidden), nn.ReLU(), nn.Linear(hidden, hidden),
+                                       nn.ReLU(), nn.Linear(hidden, P))
+        ctx_in = 13 + 12 + 2
+        self.context = nn.Sequential(nn.Linear(ctx_in, hidden), nn.ReLU(), nn.Linear(hidden, hidden), nn.ReLU())
+        self.preference = nn.Linear(hidden, P)
+        nn.init.zeros_(self.preference.weight)
+        nn.init.zeros_(self.preference.bias)
+        self.keep = nn.Parameter(th.tensor([keep_prior, keep_prior], dtype=th.float32))
+        self.gain = nn.Parameter(th.tensor(1.0))
+        eye = th.eye(n_slot_values)
+        self.register_buffer("left_onehot", eye[th.as_tensor(pairs[:, 0])].T.contiguous())  # (S+1, P)
+        self.register_buffer("right_onehot", eye[th.as_tensor(pairs[:, 1])].T.contiguous())
+        self.register_buffer("pair_slots", th.as_tensor(pairs))
+
+    def stability_logits(self, force: th.Tensor, board: th.Tensor) -> th.Tensor:
+        """Predicted log-odds that each pair resists the force. (B, 9), (B, 4) -> (B, P)."""
+        return self.stability(_scale_inputs(force, board))
+
+    def forward(self, observations: dict[str, th.Tensor]) -> th.Tensor:
+        force, board = observations["force"], observations["board"]
+        slots = observations["slots"]  # preprocessed by SB3: one-hot, (B, 2 (S+1))
+        S1 = self.n_slot_values
+        if slots.shape[-1] != 2 * S1:  # raw indices (standalone use)
+            oh = nn.functional.one_hot(slots.long(), S1).float()
+            slots = oh.reshape(oh.shape[0], -1)
+        keep_l = slots[:, :S1] @ self.left_onehot
+        keep_r = slots[:, S1:] @ self.right_onehot
+        x = _scale_inputs(force, board)
+        stab = self.stability(x)
+        ctx = self.context(th.cat([x, observations["grasps"].reshape(len(x), -1),
+                                   observations["progress"]], dim=1))
+        logits = self.keep[0] * keep_l + self.keep[1] * keep_r + self.gain * stab + self.preference(ctx)
+        return th.cat([logits, ctx], dim=1)
+
+    def slot_marginals(self, logits: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
+        """Per-gripper distributions over grasp slots from pair logits (B, P) -> 2 × (B, S+1)."""
+        p = th.softmax(logits, dim=-1)
+        return p @ self.left_onehot.T, p @ self.right_onehot.T
+
+
+class _FirstColumns(nn.Module):
+    """Takes the first ``n`` features (the pair logits) as the action logits."""
+
+    def __init__(self, n: int) -> None:
+        super().__init__()
+        self.n = n
+
+    def forward(self, x: th.Tensor) -> th.Tensor:
+        return x[..., : self.n]
+
+
+class ProposerPolicy(MaskableActorCriticPolicy):
+    """MaskablePPO policy whose action logits are :class:`GraspProposer`'s pair logits.
+
+    Defaults: the extractor is :class:`GraspProposer`, no extra policy layers, a
+    64-64 value MLP, no orthogonal re-initialisation (it would erase the priors).
+    ``features_extractor_kwargs`` must carry ``pair_slots``.
+    """
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        kwargs.setdefault("features_extractor_class", GraspProposer)
+        kwargs.setdefault("net_arch", {"pi": [], "vf": [64, 64]})
+        kwargs.setdefault("ortho_init", False)
+        super().__init__(*args, **kwargs)
+
+    def _build(self, lr_schedule: Any) -> None:
+        super()._build(lr_schedule)
+        self.action_net = _FirstColumns(self.features_extractor.n_pairs)
+        self.optimizer = self.optimizer_class(self.parameters(), lr=lr_schedule(1), **self.optimizer_kwargs)
+
+
+def load_model(checkpoint: str | Path | None = None):
+    """Load a MaskablePPO checkpoint on the CPU (default: the shipped one).
+
+    Raises:
+        ProposerError: the file is missing or is not a proposer checkpoint.
+    """
+    from sb3_contrib import MaskablePPO
+
+    path = Path(checkpoint) if checkpoint is not None else DEFAULT_CHECKPOINT
+    if not path.is_file():
+        raise ProposerError(f"proposer checkpoint {path} does not exist (train one with `forceplan train`)")
+    try:
+        model = MaskablePPO.load(str(path), device="cpu")
+    except Exception as e:  # zip / pickle errors of every kind
+        raise ProposerError(f"cannot load proposer checkpoint {path}: {e}") from e
+    if not isinstance(model.policy.features_extractor, GraspProposer):
+        raise ProposerError(f"{path} is not a grasp-proposer checkpoint (features extractor "
+                            f"{type(model.policy.features_extractor).__name__})")
+    return model
+
+
+class LearnedProposer:
+    """The planner's :data:`planner.layer1.Proposer`, sampling from a trained proposer.
+
+    For a task, each force gets an equal share of the proposals, drawn without
+    replacement from ``softmax(stability_logits / temperature)`` over the slot
+    pairs reachable at the planner's pose, with the planner's ``rng`` (so a
+    seeded planner stays deterministic). Slots map to arm states by the first IK
+    solution of each grasp (:func:`envs.slots.slot_states`).
+
+    Args:
+        checkpoint: MaskablePPO zip; None for the shipped checkpoint.
+        task: The task whose forces the proposals target (see :meth:`bind`).
+        temperature: Softmax temperature (> 0); lower is greedier.
+    """
+
+    def __init__(self, checkpoint: str | Path | None = None, task: Task | None = None,
+                 temperature: float = 0.5, _model: Any = None) -> None:
+        if temperature <= 0:
+            raise ProposerError(f"temperature must be > 0, got {temperature}")
+        self.model = _model if _model is not None else load_model(checkpoint)
+        self.net: GraspProposer = self.model.policy.features_extractor
+        self.net.eval()
+        self.pair_slots = self.net.pair_slots.cpu().numpy()
+        self.task = task
+        self.temperature = float(temperature)
+        self._probs: np.ndarray | None = None
+
+    def bind(self, task: Task) -> LearnedProposer:
+        """A proposer for ``task`` sharing this one's network."""
+        return LearnedProposer(task=task, temperature=self.temperature, _model=self.model)
+
+    def logits(self, task: Task) -> np.ndarray:
+        """Stability logits of every slot pair for every force of ``task``. Shape (m, P)."""
+        from envs.force_sequence import encode_board, encode_force
+
+        f = th.as_tensor(np.stack([encode_force(x) for x in task.forces]))
+        b = th.as_tensor(np.repeat(encode_board(task.board)[None], len(task.forces), axis=0))
+        with th.no_grad():
+            return self.net.stability_logits(f, b).numpy().astype(np.float64)
+
+    def probabilities(self, task: Task) -> np.ndarray:
+        """Proposal distribution over slot pairs for each force. Shape (m, P), rows sum to 1."""
+        z = self.logits(task) / self.temperature
+        z -= z.max(axis=1, keepdims=True)
+        p = np.exp(z)
+        return p / p.sum(axis=1, keepdims=True)
+
+    def __call__(self, reach: Any, rng: np.random.Generator, n: int) -> np.ndarray:
+        """``n`` (left state, right state) proposals for the bound task. Shape (n', 2), n' <= n."""
+        from envs.slots import slot_states
+
+        if self.task is None:
+            raise ProposerError("LearnedProposer needs a task: use proposer.bind(task)")
+        if n <= 0:
+            return np.zeros((0, 2), dtype=int)
+        states = slot_states(reach, self.pair_slots)
+        valid = (states >= 0).all(axis=1)
+        if not valid.any():
+            return np.zeros((0, 2), dtype=int)
+        if self._probs is None:
+            self._probs = self.probabilities(self.task)
+        m = len(self._probs)
+        quota = [n // m + (1 if i < n % m else 0) for i in range(m)]
+        chosen: list[np.ndarray] = []
+        for i in range(m):
+            if quota[i] == 0:
+                continue
+            p = np.where(valid, self._probs[i], 0.0)
+            p /= p.sum()
+            k = min(quota[i], int((p > 0).sum()))
+            chosen.append(rng.choice(len(p), size=k, replace=False, p=p))
+        return states[np.concatenate(chosen)]
+
+    def order(self, task: Task, force_index: int, rng: np.random.Generator) -> np.ndarray:
+        """A random proposal order of all slot pairs for one force (sampling without
+        replacement from the proposal distribution). Shape (P,) int."""
+        if self._probs is None or self.task is not task:
+            probs = self.probabilities(task)
+        else:
+            probs = self._probs
+        p = probs[force_index]
+        # Gumbel top-k == sequential sampling without replacement
+        g = rng.gumbel(size=len(p))
+        return np.argsort(-(np.log(np.maximum(p, 1e-300)) + g))

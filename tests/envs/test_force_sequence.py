@@ -1,0 +1,119 @@
+"""The Gymnasium environment: API conformance, determinism, masks against the planner's check."""
+
+from __future__ import annotations
+
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import envs
+from envs import ENV_ID
+from envs.slots import EnvConfigError
+from planner.stability import ConfigurationCheck
+
+KW = {"n_pairs": 48, "categories": ["random-drilling"]}
+
+
+@pytest.fixture(scope="module")
+def env():
+    e = gym.make(ENV_ID, **KW)
+    yield e
+    e.close()
+
+
+def test_registered_idempotently():
+    envs.register_envs()
+    envs.register_envs()
+    assert ENV_ID in gym.registry
+
+
+def test_check_env_no_warnings():
+    e = gym.make(ENV_ID, render_mode="rgb_array", **KW)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        check_env(e.unwrapped)
+    img = e.unwrapped.render()
+    assert img.dtype == np.uint8 and img.ndim == 3 and img.shape[2] == 3
+
+
+def _rollout(env, seed):
+    obs, _ = env.reset(seed=seed)
+    env.action_space.seed(seed)
+    trace = []
+    done = False
+    while not done:
+        a = int(env.action_space.sample())
+        obs, r, done, trunc, info = env.step(a)
+        trace.append((a, r, info["verdict"], info["moves"], obs["force"].tobytes(), obs["slots"].tobytes()))
+        done = done or trunc
+    return trace
+
+
+def test_two_rollouts_identical(env):
+    assert _rollout(env, 3) == _rollout(env, 3)
+    assert _rollout(env, 3) != _rollout(env, 4)
+
+
+def test_masks_are_exactly_the_stable_choices(env):
+    u = env.unwrapped
+    u.reset(seed=5)
+    mask = u.action_masks()
+    assert mask.shape == (u.action_space.n,) and mask.dtype == bool
+    table = u.space.at_pose(u.task.pose)
+    w = u.task.wrenches()[0]
+    rng = np.random.default_rng(0)
+    picks = list(rng.choice(np.flatnonzero(mask), min(4, int(mask.sum())), replace=False))
+    picks += list(rng.choice(np.flatnonzero(~mask), 4, replace=False))
+    for j in picks:
+        left, right = table.states[j]
+        if left < 0:
+            assert not mask[j]
+            continue
+        chk = ConfigurationCheck(table.grips(int(left), int(right)), u.space.box)
+        assert bool(chk.check(w[None])[0]) == bool(mask[j]), j
+
+
+def test_step_reward_and_info(env):
+    u = env.unwrapped
+    u.reset(seed=7)
+    mask = u.action_masks()
+    j = int(np.flatnonzero(mask)[0])
+    _, r, term, trunc, info = u.step(j)
+    assert r == 0.0 and info["verdict"] == "stable" and info["moves"] == 0 and info["checks"] > 0
+    bad = np.flatnonzero(~u.action_masks())
+    if len(bad):
+        _, r, _, _, info = u.step(int(bad[0]))
+        assert r == -5.0 and info["verdict"] in ("unstable", "unreachable") and info["failed_choices"] == 1
+
+
+def test_reset_options(env):
+    from planner.taskgen import generate_task
+
+    task = generate_task("random-drilling", np.random.default_rng(0))
+    obs, info = env.reset(seed=0, options={"task": task.to_dict()})
+    assert info["forces"] == len(task.forces)
+    with pytest.raises(EnvConfigError):
+        env.reset(options={"category": "disc-drilling"})
+    with pytest.raises(EnvConfigError):
+        env.reset(options={"bogus": 1})
+
+
+def test_vector_envs():
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    v = gym.make_vec(ENV_ID, num_envs=2, vectorization_mode="sync", **KW)
+    obs, _ = v.reset(seed=0)
+    assert obs["force"].shape == (2, 9)
+    obs, r, term, trunc, info = v.step(np.array([0, 1]))
+    assert r.shape == (2,)
+    v.close()
+    d = DummyVecEnv([lambda: gym.make(ENV_ID, **KW)] * 2)
+    d.seed(0)
+    d.reset()
+    masks = np.stack(d.env_method("action_masks"))
+    assert masks.shape == (2, 48)
+    d.step(np.array([0, 0]))
+    d.close()

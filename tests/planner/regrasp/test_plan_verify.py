@@ -1,0 +1,65 @@
+"""A planned motion verifies; plans edited to break each check fail naming the waypoint."""
+
+from __future__ import annotations
+
+import copy
+
+import numpy as np
+import pytest
+
+from planner.regrasp.outer import plan_with_motion
+from planner.regrasp.verify import verify_trajectories
+from planner.task import task_from_dict
+
+
+@pytest.fixture(scope="module")
+def plan() -> dict:
+    task = task_from_dict({"forces": [{"kind": "drill", "point": [0.0, 0.0, 0.01], "force": [0, 0, -10.0]}]})
+    mp = plan_with_motion(task, seed=0, time_limit=60.0)
+    p = mp.to_plan("min-regrasp", 0)
+    # a closed-chain hold at the first configuration (both grippers, object at x)
+    last = p["trajectories"][-1]["segments"][-1]["waypoints"][-1]
+    p["trajectories"].append({"from": 1, "to": 1, "segments": [{
+        "holding": "both", "grasps": p["configurations"][0]["grasps"],
+        "waypoints": [copy.deepcopy(last), copy.deepcopy(last)]}]})
+    return p
+
+
+def test_planned_trajectory_verifies(plan: dict) -> None:
+    assert plan["trajectories"][0]["segments"]
+    assert verify_trajectories(plan) == []
+
+
+def test_joint_limit_break_is_named(plan: dict) -> None:
+    p = copy.deepcopy(plan)
+    p["trajectories"][0]["segments"][0]["waypoints"][3]["joint_positions"]["left_s0"] = 5.0
+    msgs = verify_trajectories(p)
+    assert any("segment 0 waypoint 3" in m and "left_s0" in m and "outside" in m for m in msgs), msgs
+
+
+def test_collision_break_is_named(plan: dict) -> None:
+    p = copy.deepcopy(plan)
+    wp = p["trajectories"][0]["segments"][0]["waypoints"][2]
+    wp["object_pose"] = [0.85, 0.0, -0.40, 0, 0, 0, 1]  # board inside the table
+    msgs = verify_trajectories(p)
+    assert any("segment 0 waypoint 2" in m and "collision" in m for m in msgs), msgs
+
+
+def test_grasp_drift_break_is_named(plan: dict) -> None:
+    p = copy.deepcopy(plan)
+    wp = p["trajectories"][-1]["segments"][0]["waypoints"][1]
+    wp["object_pose"][2] += 0.02
+    msgs = verify_trajectories(p)
+    assert any("waypoint 1" in m and "off its grasp" in m for m in msgs), msgs
+
+
+def test_gravity_break_is_named(plan: dict) -> None:
+    p = copy.deepcopy(plan)
+    p["task"]["object"]["mass"] = 5.0
+    seg = p["trajectories"][-1]["segments"][0]
+    seg["holding"] = "left"
+    seg["free_grasps"] = {"right": [seg["grasps"]["right"]]}  # the right gripper just opened
+    seg["grasps"] = {"left": seg["grasps"]["left"]}
+    msgs = verify_trajectories(p)
+    assert any("waypoint 0" in m and "not stable against gravity" in m for m in msgs), msgs
+    assert np.isfinite(p["task"]["object"]["mass"])

@@ -1,0 +1,128 @@
+"""``forceplan bench proposer``: min-regrasp seeded by the learned proposer vs uniform sampling.
+
+Per held-out task:
+
+- ``uniform``: ``plan_min_regrasp`` with the configs' sample count, uniform sampling.
+- ``learned``: ``plan_min_regrasp`` with ``learned_samples`` (default a fifth)
+  samples, a fraction ``1 - mix`` of them proposed by
+  :class:`policies.proposer.LearnedProposer` bound to the task.
+
+``proposals_to_first_stable`` is, averaged over the task's forces, how many
+pairs the sampler proposes (without replacement) before the first one that
+resists the force: uniform over compatible arm-state pairs, or from the
+learned distribution over slot pairs. ``stability_checks`` counts the planner's
+(configuration, force) verdicts.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from planner.errors import InfeasibleTaskError
+from planner.layer1 import Layer1Problem
+from planner.planners import MinRegraspOptions, plan_min_regrasp
+from planner.taskgen import generate_tasks
+from training.train import atomic_write_text
+
+log = logging.getLogger(__name__)
+
+CAP = 500  # most proposals drawn for one force
+
+
+def _first_stable(problem: Layer1Problem, candidates: np.ndarray, w: np.ndarray) -> int:
+    """1 + index of the first candidate arm-state pair resisting w (CAP+1 if none within CAP)."""
+    for k, pair in enumerate(candidates[:CAP]):
+        if problem.table(pair[None]).check(w[None])[0, 0]:
+            return k + 1
+    return CAP + 1
+
+
+def proposals_uniform(problem: Layer1Problem, rng: np.random.Generator) -> float:
+    """Mean over forces of the uniform sampler's proposals to the first stable pair."""
+    allp = np.argwhere(problem.reach.compatible)
+    return float(np.mean([_first_stable(problem, allp[rng.permutation(len(allp))[:CAP]], w)
+                          for w in problem.wrenches]))
+
+
+def proposals_learned(problem: Layer1Problem, proposer: Any, rng: np.random.Generator) -> float:
+    """Mean over forces of the learned sampler's proposals to the first stable pair."""
+    from envs.slots import slot_states
+
+    states = slot_states(problem.reach, proposer.pair_slots)
+    out = []
+    for i, w in enumerate(problem.wrenches):
+        order = proposer.order(problem.task, i, rng)
+        cand = states[order]
+        cand = cand[(cand >= 0).all(axis=1)]
+        out.append(_first_stable(problem, cand, w))
+    return float(np.mean(out))
+
+
+def bench_proposer(policy: str | Path | None, tasks: int, seed: int, out: str | Path,
+                   samples: int | None = None, learned_samples: int | None = None, mix: float = 0.2,
+                   categories: list[str] | None = None) -> str:
+    """Run the benchmark and write ``results.json`` and ``summary.md`` into ``out``."""
+    from policies.proposer import LearnedProposer
+
+    base = LearnedProposer(policy)
+    kw = getattr(base.model, "forceplan_env_kwargs", {})
+    cats = list(categories or kw.get("categories") or ["random-drilling"])
+    records: list[dict[str, Any]] = []
+    for ci, cat in enumerate(cats):
+        for k, task in enumerate(generate_tasks(cat, tasks, seed + ci, mass=kw.get("mass"))):
+            problem = Layer1Problem(task)
+            n = samples or problem.defaults.samples
+            nl = learned_samples or max(n // 5, 1)
+            common = {"category": cat, "task": task.name, "seed": seed + ci, "forces": len(task.forces)}
+            for sampler in ("uniform", "learned"):
+                rng = np.random.default_rng([seed + ci, k])
+                prop = base.bind(task) if sampler == "learned" else None
+                opts = MinRegraspOptions(samples=n if prop is None else nl, mix=mix)
+                try:
+                    r = plan_min_regrasp(problem, rng, opts, proposer=prop)
+                    res = {"success": True, "gripper_moves": r.gripper_moves,
+                           "stability_checks": r.stability_checks, "samples": r.samples}
+                except InfeasibleTaskError as e:
+                    res = {"success": False, "gripper_moves": None, "stability_checks": None,
+                           "samples": opts.samples, "error": str(e)}
+                prng = np.random.default_rng([seed + ci, k, 1])
+                pf = proposals_learned(problem, prop, prng) if prop else proposals_uniform(problem, prng)
+                records.append({**common, "sampler": sampler, "planner": "min-regrasp", **res,
+                                "proposals_to_first_stable": pf})
+            log.info("bench proposer: %s %d/%d", cat, k + 1, tasks)
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    atomic_write_text(out / "results.json", json.dumps(records, indent=1))
+    text = summarize(records, tasks, seed)
+    atomic_write_text(out / "summary.md", text)
+    return text
+
+
+def summarize(records: list[dict[str, Any]], tasks: int, seed: int) -> str:
+    """Markdown table per category and sampler."""
+    def ms(v: list[float]) -> str:
+        return f"{np.mean(v):.2f} ± {np.std(v):.2f}" if v else "-"
+
+    lines = [f"# Learned vs uniform sampling for min-regrasp ({tasks} tasks per category, seed {seed})", "",
+             "| category | sampler | success | gripper moves | stability checks | proposals to first stable |",
+             "| --- | --- | --- | --- | --- | --- |"]
+    for c in sorted({r["category"] for r in records}):
+        for s in ("uniform", "learned"):
+            rr = [r for r in records if r["category"] == c and r["sampler"] == s]
+            ok = [r for r in rr if r["success"]]
+            lines.append(f"| {c} | {s} | {len(ok)}/{len(rr)} | {ms([r['gripper_moves'] for r in ok])} | "
+                         f"{ms([r['stability_checks'] for r in ok])} | "
+                         f"{ms([r['proposals_to_first_stable'] for r in rr])} |")
+    u = [r for r in records if r["sampler"] == "uniform" and r["success"]]
+    learned = [r for r in records if r["sampler"] == "learned" and r["success"]]
+    if u and learned:
+        ratio = np.mean([r["stability_checks"] for r in u]) / np.mean([r["stability_checks"] for r in learned])
+        lines += ["", f"Checks ratio uniform / learned: {ratio:.1f}x; mean moves uniform "
+                  f"{np.mean([r['gripper_moves'] for r in u]):.2f}, learned "
+                  f"{np.mean([r['gripper_moves'] for r in learned]):.2f}."]
+    return "\n".join(lines) + "\n"

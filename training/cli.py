@@ -1,0 +1,103 @@
+"""Command line of the learned proposer: ``forceplan train``, ``forceplan evaluate`` and
+``forceplan bench proposer`` (:func:`bench_proposer`; the lead wires it under ``bench``).
+
+Also runnable alone: ``python -m training.cli train --config configs/training.yaml --out DIR``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+
+from planner.errors import ForceplanError
+
+log = logging.getLogger(__name__)
+
+
+def _train(args: argparse.Namespace) -> int:
+    from training.config import load_config
+    from training.train import train
+
+    cfg = load_config(args.config).with_overrides(seed=args.seed, steps=args.steps)
+    r = train(cfg, args.out, resume=args.resume)
+    print(f"trained in {r.seconds:.1f} s ({r.timesteps} PPO steps): {r.checkpoint}")
+    return 0
+
+
+def _evaluate(args: argparse.Namespace) -> int:
+    from training.evaluate import evaluate
+
+    s = evaluate(args.policy, args.tasks, args.seed, args.out, categories=args.categories)
+    print(s)
+    return 0
+
+
+def add_bench_proposer_arguments(p: argparse.ArgumentParser) -> None:
+    """The options of ``forceplan bench proposer`` (for the lead's ``bench`` parser)."""
+    p.add_argument("--tasks", type=int, default=5, help="tasks per category (default 5)")
+    p.add_argument("--seed", type=int, default=1_000_000, help="first held-out task seed")
+    p.add_argument("--out", required=True, help="output folder (results.json, summary.md)")
+    p.add_argument("--policy", default=None, help="proposer checkpoint (default: the shipped one)")
+    p.add_argument("--samples", type=int, default=None, help="uniform min-regrasp samples (default: configs)")
+    p.add_argument("--learned-samples", type=int, default=None,
+                   help="samples of the learned-seeded min-regrasp (default: samples / 5)")
+    p.add_argument("--mix", type=float, default=0.2, help="fraction of uniform samples with the learned proposer")
+    p.add_argument("--categories", nargs="+", default=None, help="task categories (default: the box ones)")
+
+
+def bench_proposer(args: argparse.Namespace) -> int:
+    """``forceplan bench proposer``: min-regrasp seeded by the learned proposer vs uniform."""
+    from training.bench import bench_proposer as run
+
+    s = run(policy=getattr(args, "policy", None), tasks=args.tasks, seed=args.seed, out=args.out,
+            samples=getattr(args, "samples", None), learned_samples=getattr(args, "learned_samples", None),
+            mix=getattr(args, "mix", 0.2), categories=getattr(args, "categories", None))
+    print(s)
+    return 0
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    """Add ``train`` and ``evaluate`` to a ``forceplan`` subparsers object (each sets ``func``)."""
+    from training.config import DEFAULT_CONFIG
+
+    t = subparsers.add_parser("train", help="train the learned grasp proposer (MaskablePPO)",
+                              description="Supervised stability head, then MaskablePPO on "
+                                          "forceplan/BaxterForceSequence-v0.")
+    t.add_argument("--config", default=str(DEFAULT_CONFIG), help="training YAML (default configs/training.yaml)")
+    t.add_argument("--out", required=True, help="output folder: proposer.zip, logs, checkpoints/")
+    t.add_argument("--seed", type=int, default=None, help="override the config's seed")
+    t.add_argument("--steps", type=int, default=None, help="override ppo.total_timesteps")
+    t.add_argument("--resume", default=None, help="checkpoint to continue PPO from")
+    t.set_defaults(func=_train)
+    e = subparsers.add_parser("evaluate", help="learned selector vs greedy, min-regrasp and random",
+                              description="Online selection on held-out task seeds.")
+    e.add_argument("--policy", default=None, help="checkpoint (default policies/checkpoints/proposer.zip)")
+    e.add_argument("--tasks", type=int, default=10, help="tasks per category (default 10)")
+    e.add_argument("--seed", type=int, default=1_000_000, help="first held-out task seed (default 1000000)")
+    e.add_argument("--out", required=True, help="output folder: results.json, summary.md, selectors.png")
+    e.add_argument("--categories", nargs="+", default=None, help="task categories (default: the policy's)")
+    e.set_defaults(func=_evaluate)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Stand-alone entry point (``python -m training.cli``)."""
+    parser = argparse.ArgumentParser(prog="python -m training.cli")
+    sub = parser.add_subparsers(dest="command", required=True)
+    register(sub)
+    b = sub.add_parser("bench-proposer", help="forceplan bench proposer")
+    add_bench_proposer_arguments(b)
+    b.set_defaults(func=bench_proposer)
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(message)s")
+    logging.getLogger("planner").setLevel(logging.WARNING)
+    try:
+        return int(args.func(args))
+    except ForceplanError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())
+

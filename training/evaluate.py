@@ -1,0 +1,224 @@
+"""``forceplan evaluate``: online grasp-pair selectors on held-out tasks.
+
+Every selector plays the same task over the same slot pairs (the
+environment's actions) with the same exact verdicts:
+
+- ``learned``: the policy ranks the pairs by its (unmasked) logits and the
+  first stable one in that order is taken, i.e. the masked argmax;
+  ``checks_per_force`` is the rank of that pair (the checks it needs online).
+- ``greedy``: keep the pair while it resists the force (1 check), else a stable
+  pair with the fewest gripper moves, ties at random (every pair checked).
+- ``min-regrasp``: the offline optimum over the same pairs (knows all forces;
+  :func:`planner.graph_search.search_layers`), every pair checked for every force.
+- ``random``: the paper's random planner: keep while stable, else uniformly
+  random pairs until a stable one.
+
+Tasks with a force that none of the pairs resists are skipped (and counted).
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch as th
+
+from planner.graph_search import search_layers
+from planner.taskgen import generate_tasks
+from training.train import atomic_write_text
+
+log = logging.getLogger(__name__)
+
+HELD_OUT_SEED = 1_000_000
+SELECTORS = ("learned", "greedy", "min-regrasp", "random")
+
+
+def _moves(a: np.ndarray, b: np.ndarray) -> int:
+    return int(a[0] != b[0]) + int(a[1] != b[1])
+
+
+def greedy_select(S: np.ndarray, slots: np.ndarray, rng: np.random.Generator) -> tuple[list[int], int]:
+    """Greedy over a verdict matrix S (P, m). Returns (pair per force, checks)."""
+    cur, seq, checks = -1, [], 0
+    for i in range(S.shape[1]):
+        if cur >= 0:
+            checks += 1
+            if S[cur, i]:
+                seq.append(cur)
+                continue
+        checks += S.shape[0]
+        cand = np.flatnonzero(S[:, i])
+        if cur < 0:
+            cost = np.zeros(len(cand))
+        else:
+            cost = (slots[cand, 0] != slots[cur, 0]).astype(int) + (slots[cand, 1] != slots[cur, 1])
+        best = cand[cost == cost.min()]
+        cur = int(best[rng.integers(len(best))])
+        seq.append(cur)
+    return seq, checks
+
+
+def random_select(S: np.ndarray, rng: np.random.Generator) -> tuple[list[int], int]:
+    """The paper's random planner over S (P, m). Returns (pair per force, checks)."""
+    cur, seq, checks = -1, [], 0
+    for i in range(S.shape[1]):
+        if cur >= 0:
+            checks += 1
+            if S[cur, i]:
+                seq.append(cur)
+                continue
+        for j in rng.permutation(S.shape[0]):
+            checks += 1
+            if S[j, i]:
+                cur = int(j)
+                break
+        seq.append(cur)
+    return seq, checks
+
+
+def count(seq: list[int] | np.ndarray, slots: np.ndarray) -> int:
+    """Gripper moves of a per-force pair sequence."""
+    return sum(_moves(slots[a], slots[b]) for a, b in zip(seq[:-1], seq[1:], strict=True))
+
+
+def policy_logits(model: Any, obs: dict[str, np.ndarray]) -> np.ndarray:
+    """Unmasked action logits of a MaskablePPO proposer policy for one observation. Shape (P,)."""
+    pol = model.policy
+    t, _ = pol.obs_to_tensor(obs)
+    with th.no_grad():
+        feats = pol.extract_features(t, pol.pi_features_extractor)
+        latent_pi = pol.mlp_extractor.forward_actor(feats)
+        return pol.action_net(latent_pi)[0].numpy()
+
+
+def learned_play(env: Any, model: Any, S: np.ndarray) -> tuple[int, int, int]:
+    """Play the env's current task with the policy (verdicts already in the env). (moves, failed, checks)."""
+    obs = env._obs()
+    checks = 0
+    done = False
+    info: dict[str, Any] = {}
+    while not done:
+        i = env.force_index
+        order = np.argsort(-policy_logits(model, obs), kind="stable")
+        ok = S[order, i]
+        rank = int(np.argmax(ok)) if ok.any() else len(order) - 1
+        checks += rank + 1
+        obs, _, done, _, info = env.step(int(order[rank]))
+    return int(info["gripper_moves"]), int(info["failed_choices"]), checks
+
+
+def evaluate(policy: str | Path | None, tasks: int, seed: int, out: str | Path,
+             categories: list[str] | None = None) -> str:
+    """Run the four selectors on ``tasks`` held-out tasks per category; write results.
+
+    Writes ``results.json`` (records with selector, category, task, seed,
+    gripper_moves, failed_choices, checks_per_force, forces), ``summary.md`` and
+    ``selectors.png`` into ``out``. Returns the summary text.
+    """
+    import gymnasium as gym
+
+    import envs  # noqa: F401
+    from envs import ENV_ID
+    from policies.proposer import ProposerError, load_model
+
+    model = load_model(policy)
+    kw = dict(getattr(model, "forceplan_env_kwargs", {}))
+    if categories:
+        kw["categories"] = list(categories)
+    env = gym.make(ENV_ID, **kw).unwrapped
+    slots = env.pair_slots
+    if not np.array_equal(model.policy.features_extractor.pair_slots.numpy(), slots):
+        raise ProposerError("the checkpoint's slot pairs differ from the environment's (board/pose/config changed)")
+    records: list[dict[str, Any]] = []
+    skipped: dict[str, int] = {}
+    rng = np.random.default_rng(seed)
+    for ci, cat in enumerate(env.categories):
+        for k, task in enumerate(generate_tasks(cat, tasks, seed + ci)):
+            env.reset(seed=seed + k, options={"task": task})
+            S = env.stability_matrix()
+            m = S.shape[1]
+            if not S.any(axis=0).all():
+                skipped[cat] = skipped.get(cat, 0) + 1
+                continue
+            base = {"category": cat, "task": task.name, "seed": seed + ci, "forces": m}
+            mv, failed, chk = learned_play(env, model, S)
+            records.append({**base, "selector": "learned", "gripper_moves": mv, "failed_choices": failed,
+                            "checks_per_force": chk / m})
+            seq, chk = greedy_select(S, slots, rng)
+            records.append({**base, "selector": "greedy", "gripper_moves": count(seq, slots),
+                            "failed_choices": 0, "checks_per_force": chk / m})
+            path = search_layers(S, slots, np.array([1.0, 1.0]))
+            assert path is not None
+            records.append({**base, "selector": "min-regrasp", "gripper_moves": int(round(path.cost)),
+                            "failed_choices": 0, "checks_per_force": float(S.shape[0])})
+            seq, chk = random_select(S, rng)
+            records.append({**base, "selector": "random", "gripper_moves": count(seq, slots),
+                            "failed_choices": 0, "checks_per_force": chk / m})
+        log.info("evaluate: %s done (%d skipped)", cat, skipped.get(cat, 0))
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    atomic_write_text(out / "results.json", json.dumps(records, indent=1))
+    text = summarize(records, skipped, tasks, seed)
+    atomic_write_text(out / "summary.md", text)
+    plot(records, out / "selectors.png")
+    return text
+
+
+def _ms(v: list[float]) -> str:
+    return f"{np.mean(v):.2f} ± {np.std(v):.2f}" if v else "-"
+
+
+def summarize(records: list[dict[str, Any]], skipped: dict[str, int], tasks: int, seed: int) -> str:
+    """Markdown table: mean ± std of gripper moves, failed choices and checks per force."""
+    cats = sorted({r["category"] for r in records})
+    lines = [f"# Online selectors on held-out tasks ({tasks} per category, seed {seed})", "",
+             "| category | selector | gripper moves | failed choices | checks / force |",
+             "| --- | --- | --- | --- | --- |"]
+    gaps = []
+    for c in cats:
+        for s in SELECTORS:
+            rr = [r for r in records if r["category"] == c and r["selector"] == s]
+            lines.append(f"| {c} | {s} | {_ms([r['gripper_moves'] for r in rr])} | "
+                         f"{_ms([r['failed_choices'] for r in rr])} | {_ms([r['checks_per_force'] for r in rr])} |")
+        mean = {s: np.mean([r["gripper_moves"] for r in records if r["category"] == c and r["selector"] == s])
+                for s in SELECTORS}
+        gap = mean["greedy"] - mean["min-regrasp"]
+        closed = (mean["greedy"] - mean["learned"]) / gap if gap > 0 else float("nan")
+        gaps.append(f"- {c}: learned {mean['learned']:.2f}, greedy {mean['greedy']:.2f}, "
+                    f"min-regrasp {mean['min-regrasp']:.2f} moves; gap greedy -> min-regrasp closed: "
+                    f"{100 * closed:.0f}%")
+    lines += ["", "Gap closed by the learned selector (greedy - learned) / (greedy - min-regrasp):", ""]
+    lines += gaps
+    if skipped:
+        lines += ["", "Skipped (a force no slot pair resists): "
+                  + ", ".join(f"{k}: {v}" for k, v in sorted(skipped.items()))]
+    lines += ["", "![selectors](selectors.png)", ""]
+    return "\n".join(lines)
+
+
+def plot(records: list[dict[str, Any]], path: Path) -> None:
+    """Bar chart of mean gripper moves per category and selector (written atomically)."""
+    import os
+
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    cats = sorted({r["category"] for r in records})
+    fig = Figure(figsize=(7, 3.5))
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot(111)
+    w = 0.2
+    for k, s in enumerate(SELECTORS):
+        vals = [np.mean([r["gripper_moves"] for r in records if r["category"] == c and r["selector"] == s] or [0])
+                for c in cats]
+        ax.bar(np.arange(len(cats)) + (k - 1.5) * w, vals, w, label=s)
+    ax.set_xticks(np.arange(len(cats)), cats, fontsize=8)
+    ax.set_ylabel("gripper moves")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp.png")
+    fig.savefig(tmp)
+    os.replace(tmp, path)

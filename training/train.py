@@ -1,0 +1,220 @@
+"""Training of the grasp proposer: supervised stability head, then MaskablePPO.
+
+Stage 1 labels every slot pair against every force of ``pretrain.tasks``
+training tasks with the environment's exact Eq. 1 check and fits
+:meth:`policies.proposer.GraspProposer.stability_logits` (binary
+cross-entropy). Stage 2 runs MaskablePPO on ``forceplan/BaxterForceSequence-v0``.
+Logs: ``pretrain.csv`` and SB3's ``progress.csv`` in the output folder;
+checkpoints every ``checkpoint_every`` steps under ``checkpoints/``; the final
+model is ``proposer.zip`` (written atomically) with ``train_meta.json``.
+Training tasks use seeds below 1,000,000; evaluation uses seeds from 1,000,000
+(:data:`training.evaluate.HELD_OUT_SEED`).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import logging
+import os
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import torch as th
+
+from training.config import TrainingConfig
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class TrainResult:
+    """What a training run produced.
+
+    Attributes:
+        checkpoint: The final model.
+        seconds: Wall-clock time of the run [s].
+        pretrain_loss: Final supervised loss (nan when skipped).
+        timesteps: PPO environment steps taken in total.
+    """
+
+    checkpoint: Path
+    seconds: float
+    pretrain_loss: float
+    timesteps: int
+
+
+def make_env(cfg: TrainingConfig, seed: int | None = None) -> gym.Env:
+    """One environment of the configuration (``seed`` only seeds its action space)."""
+    import envs  # noqa: F401  (registers the id)
+    from envs import ENV_ID
+
+    env = gym.make(ENV_ID, **cfg.env.kwargs())
+    if seed is not None:
+        env.action_space.seed(seed)
+    return env
+
+
+def make_vec_env(cfg: TrainingConfig):
+    """SB3 ``DummyVecEnv`` of ``ppo.n_envs`` monitored environments, seeded from ``cfg.seed``."""
+    from stable_baselines3.common.monitor import Monitor
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    vec = DummyVecEnv([lambda: Monitor(make_env(cfg)) for _ in range(cfg.ppo.n_envs)])
+    vec.seed(cfg.seed)
+    return vec
+
+
+def collect_labels(cfg: TrainingConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+    """Exact verdicts of every slot pair against the forces of the training tasks.
+
+    Returns:
+        (force (N, 9), board (N, 4), stable (N, P) bool, checks spent).
+    """
+    from envs.force_sequence import encode_board, encode_force
+
+    env = make_env(cfg).unwrapped
+    F, B, Y = [], [], []
+    checks = 0
+    for k in range(cfg.pretrain.tasks):
+        env.reset(seed=cfg.seed * 1000 + k)
+        S = env.stability_matrix()
+        checks += env._checks_total
+        t = env.task
+        for i, f in enumerate(t.forces):
+            F.append(encode_force(f))
+            B.append(encode_board(t.board))
+            Y.append(S[:, i])
+        if (k + 1) % 20 == 0:
+            log.info("labels: %d/%d tasks, %d forces", k + 1, cfg.pretrain.tasks, len(Y))
+    env.close()
+    return np.array(F), np.array(B), np.array(Y), checks
+
+
+def pretrain(net: Any, F: np.ndarray, B: np.ndarray, Y: np.ndarray, cfg: TrainingConfig,
+             log_path: Path | None = None) -> float:
+    """Fit the stability head (BCE with logits), seeded by ``cfg.seed``. Returns the last epoch's loss."""
+    g = th.Generator().manual_seed(cfg.seed)
+    f, b, y = th.as_tensor(F), th.as_tensor(B), th.as_tensor(Y, dtype=th.float32)
+    pos = y.mean().clamp(1e-3, 1 - 1e-3)
+    opt = th.optim.Adam(net.stability.parameters(), lr=cfg.pretrain.learning_rate)
+    loss_fn = th.nn.BCEWithLogitsLoss()
+    n = len(y)
+    rows: list[tuple[int, float, float]] = []
+    last = float("nan")
+    for epoch in range(cfg.pretrain.epochs):
+        perm = th.randperm(n, generator=g)
+        tot, cnt = 0.0, 0
+        for s in range(0, n, cfg.pretrain.batch_size):
+            idx = perm[s : s + cfg.pretrain.batch_size]
+            loss = loss_fn(net.stability_logits(f[idx], b[idx]), y[idx])
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+            tot += loss.item() * len(idx)
+            cnt += len(idx)
+        last = tot / max(cnt, 1)
+        with th.no_grad():
+            acc = float(((net.stability_logits(f, b) > 0) == (y > 0.5)).float().mean())
+        rows.append((epoch, last, acc))
+        if epoch % 10 == 0 or epoch == cfg.pretrain.epochs - 1:
+            log.info("pretrain epoch %d: loss %.4f accuracy %.3f (stable rate %.3f)", epoch, last, acc, float(pos))
+    if log_path is not None:
+        with open(log_path, "w", newline="") as fh:
+            w = csv.writer(fh)
+            w.writerow(["epoch", "loss", "accuracy"])
+            w.writerows(rows)
+    return last
+
+
+def atomic_save(model: Any, path: Path) -> None:
+    """Save an SB3 model to ``path`` through a temporary file and ``os.replace``."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.stem}.{os.getpid()}.tmp.zip")
+    model.save(str(tmp))
+    os.replace(tmp, path)
+
+
+def atomic_write_text(path: Path, text: str) -> None:
+    """Write a text file through a temporary file and ``os.replace``."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+
+
+def train(cfg: TrainingConfig, out: str | Path, resume: str | Path | None = None) -> TrainResult:
+    """Run a training and write ``proposer.zip`` into ``out``.
+
+    Args:
+        cfg: The configuration.
+        out: Output folder (created).
+        resume: A checkpoint to continue from: pretraining is skipped and PPO runs
+            until ``ppo.total_timesteps`` steps in total.
+    """
+    from sb3_contrib import MaskablePPO
+    from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback
+    from stable_baselines3.common.logger import configure
+    from stable_baselines3.common.utils import set_random_seed
+
+    from policies.proposer import ProposerError, ProposerPolicy
+
+    t0 = time.perf_counter()
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    set_random_seed(cfg.seed)
+    vec = make_vec_env(cfg)
+    loss = float("nan")
+    if resume is not None:
+        rp = Path(resume)
+        if not rp.is_file():
+            raise ProposerError(f"--resume checkpoint {rp} does not exist")
+        model = MaskablePPO.load(str(rp), env=vec, device="cpu")
+        log.info("resumed %s at %d steps", rp, model.num_timesteps)
+    else:
+        env0 = vec.envs[0].unwrapped
+        p = cfg.ppo
+        model = MaskablePPO(
+            ProposerPolicy, vec, learning_rate=p.learning_rate, n_steps=p.n_steps, batch_size=p.batch_size,
+            n_epochs=p.n_epochs, gamma=p.gamma, gae_lambda=p.gae_lambda, clip_range=p.clip_range,
+            ent_coef=p.ent_coef, seed=cfg.seed, device="cpu", verbose=0,
+            policy_kwargs={"features_extractor_kwargs": {
+                "pair_slots": env0.pair_slots.tolist(), "hidden": p.hidden, "keep_prior": p.keep_prior}})
+        if cfg.pretrain.tasks > 0 and cfg.pretrain.epochs > 0:
+            F, B, Y, checks = collect_labels(cfg)
+            log.info("pretraining on %d forces x %d pairs (%d checks, %.1f s so far)",
+                     len(Y), Y.shape[1], checks, time.perf_counter() - t0)
+            loss = pretrain(model.policy.features_extractor, F, B, Y, cfg, out / "pretrain.csv")
+    model.forceplan_env_kwargs = cfg.env.kwargs()
+    model.set_logger(configure(str(out), ["csv"]))
+
+    class _Progress(BaseCallback):
+        def __init__(self, every: int) -> None:
+            super().__init__()
+            self.every = every
+
+        def _on_step(self) -> bool:
+            if self.num_timesteps % self.every == 0:
+                log.info("ppo: %d / %d steps (%.0f s)", self.num_timesteps, cfg.ppo.total_timesteps,
+                         time.perf_counter() - t0)
+            return True
+
+    remaining = cfg.ppo.total_timesteps - (model.num_timesteps if resume is not None else 0)
+    if remaining > 0:
+        cbs = [CheckpointCallback(max(cfg.checkpoint_every // cfg.ppo.n_envs, 1), str(out / "checkpoints"),
+                                  name_prefix="proposer"), _Progress(max(cfg.ppo.n_steps, 1))]
+        model.learn(total_timesteps=remaining, callback=cbs, reset_num_timesteps=resume is None)
+    final = out / "proposer.zip"
+    atomic_save(model, final)
+    vec.close()
+    secs = time.perf_counter() - t0
+    meta = {"config": cfg.to_dict(), "seconds": secs, "timesteps": int(model.num_timesteps),
+            "pretrain_loss": loss, "resumed_from": str(resume) if resume else None,
+            "torch_threads": th.get_num_threads(), "checkpoint_bytes": final.stat().st_size}
+    atomic_write_text(out / "train_meta.json", json.dumps(meta, indent=2, default=str))
+    log.info("trained in %.1f s -> %s (%d bytes)", secs, final, final.stat().st_size)
+    return TrainResult(final, secs, loss, int(model.num_timesteps))
