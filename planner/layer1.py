@@ -140,35 +140,47 @@ class Layer1Problem:
     # ---------------------------------------------------------------- sampling
     def sample_pairs(self, n: int, rng: np.random.Generator, proposer: Proposer | None = None,
                      mix: float = 0.5) -> np.ndarray:
-        """n distinct compatible (left state, right state) pairs.
+        """n distinct compatible, collision-free (left state, right state) pairs.
 
-        Uniform over compatible arm-state pairs; with a proposer, a fraction ``mix``
-        comes from uniform sampling so the sampler stays complete.
+        Uniform over compatible arm-state pairs; with a proposer, its proposals come
+        first and a fraction ``mix`` of the samples is still drawn uniformly, so the
+        sampler stays complete.
 
         Returns:
             Shape (n', 2) int, n' <= n (fewer when fewer pairs exist).
         """
         comp = self.reach.compatible
-        total = int(comp.sum())
-        n = min(n, total)
+        nl, nr = comp.shape
         if proposer is not None:
             k = int(round(n * (1 - mix)))
             prop = np.asarray(proposer(self.reach, rng, k), dtype=int).reshape(-1, 2)
         else:
             prop = np.zeros((0, 2), dtype=int)
-        if n >= total * 0.5:
-            allp = np.argwhere(comp)
-            idx = rng.permutation(len(allp))
-            uni = allp[idx]
-        else:
-            nl, nr = comp.shape
-            cand = np.column_stack([rng.integers(0, nl, 3 * n + 16), rng.integers(0, nr, 3 * n + 16)])
-            uni = cand[comp[cand[:, 0], cand[:, 1]]]
-        pairs = np.concatenate([prop, uni]) if len(prop) else uni
-        # distinct, order of first appearance
-        _, first = np.unique(pairs[:, 0] * comp.shape[1] + pairs[:, 1], return_index=True)
-        pairs = pairs[np.sort(first)][:n]
-        return pairs
+        seen: set[int] = set()
+        out: list[tuple[int, int]] = []
+
+        def take(cands: np.ndarray) -> None:
+            for a, b in cands:
+                a, b = int(a), int(b)
+                key = a * nr + b
+                if key in seen or len(out) >= n:
+                    continue
+                seen.add(key)
+                if comp[a, b] and self.reach.pair_free(a, b):
+                    out.append((a, b))
+
+        take(prop)
+        # uniform over compatible pairs: a random permutation, consumed until n are collision-free
+        allp = np.argwhere(comp)
+        for start in range(0, len(allp), 4 * n + 64):
+            if len(out) >= n:
+                break
+            if start == 0:
+                order = rng.permutation(len(allp))
+            take(allp[order[start : start + 4 * n + 64]])
+        if not out:
+            return np.zeros((0, 2), dtype=int)
+        return np.array(out, dtype=int)
 
     def grips(self, left: int, right: int) -> list[Grip]:
         """The two :class:`Grip` of configuration (left state, right state)."""

@@ -1,7 +1,9 @@
 """Which grasps each arm reaches at an object pose, with their IK solutions.
 
 An *arm state* is one gripper's grasp on the object together with one IK
-solution of its arm; a configuration of layer 1 is a pair of arm states. IK
+solution of its arm, collision-free at the pose (the arm against the torso,
+head, table and board, the other arm parked); a configuration of layer 1 is a
+pair of arm states that are also free of each other. IK
 depends only on (pose, grasp), so :func:`reachability` caches per (pose, grasp
 set) for the process (the IK cache the issue allows across tasks).
 """
@@ -24,7 +26,7 @@ from planner.robot import ARMS, Baxter
 
 log = logging.getLogger(__name__)
 
-CACHE_VERSION = 1
+CACHE_VERSION = 2  # 2: arm states colliding at the pose are dropped
 
 
 @dataclass(frozen=True)
@@ -70,6 +72,8 @@ class Reachability:
                 flat = [(gi, q) for gi, s in enumerate(sols) for q in s]
             else:
                 flat = solutions[arm]
+            if solutions is None:
+                flat = [(gi, q) for gi, q in flat if self._state_free(arm, q, T)]
             states: list[ArmState] = []
             for gi, q in flat:
                 states.append(ArmState(arm, int(gi), np.asarray(q, dtype=float), robot.gripper_jacobian(arm, q)))
@@ -83,8 +87,33 @@ class Reachability:
         gl, gr = self.grasp_of["left"], self.grasp_of["right"]
         pl, pr = grasps.point_of[gl], grasps.point_of[gr]
         self.compatible = grasps._point_ok[pl[:, None], pr[None, :]]  # (nL, nR)
+        self._pair_free: dict[tuple[int, int], bool] = {}
         log.info("reachability at %s: %d left, %d right arm states", pose,
                  len(self.states["left"]), len(self.states["right"]))
+
+    def _checker(self):
+        from planner.regrasp.scene import collision_checker
+
+        b = self.grasps.board
+        return collision_checker(self.robot, b.shape, tuple(b.size))
+
+    def _state_free(self, arm: str, q: np.ndarray, T) -> bool:
+        """Whether one arm at q, holding the board at T, collides with nothing (the other
+        arm parked straight out to its side): torso, head, table, the board itself."""
+        park = np.zeros(7)
+        ql, qr = (q, park) if arm == "left" else (park, q)
+        return self._checker().collision(ql, qr, T, frozenset({arm})) is None
+
+    def pair_free(self, left: int, right: int) -> bool:
+        """Whether both arms at their states collide with nothing (cached per pair)."""
+        key = (left, right)
+        v = self._pair_free.get(key)
+        if v is None:
+            T = pose_to_se3(np.array(self.pose))
+            v = self._checker().collision(self.states["left"][left].q, self.states["right"][right].q, T,
+                                          frozenset({"left", "right"})) is None
+            self._pair_free[key] = v
+        return v
 
     def reachable_grasps(self, arm: str) -> list[int]:
         return sorted(self.by_grasp[arm])
