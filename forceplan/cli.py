@@ -127,9 +127,10 @@ def _cmd_bench_growth(args: argparse.Namespace) -> int:
 
     rows = bench_growth(args.seed)
     write_json(Path(args.out) / "results.json", rows)
-    print("samples  forces  layer-1 s  us per (sample x force)")
+    print("samples  forces  cold s  warm s  warm us per (sample x force)")
     for r in rows:
-        print(f"{r['samples']:7d} {r['forces']:7d} {r['seconds']:9.3f} {r['per_check_us']:9.2f}")
+        print(f"{r['samples']:7d} {r['forces']:7d} {r['cold_seconds']:7.3f} {r['seconds']:7.3f} "
+              f"{r['per_check_us']:9.2f}")
     return 0
 
 

@@ -208,7 +208,12 @@ def bench_stability(pairs: int, seed: int, out_dir: Path | None = None) -> dict[
 
 
 def bench_growth(seed: int, base_samples: int = 375, base_forces: int = 10, steps: int = 3) -> list[dict[str, Any]]:
-    """Layer-1 time of min-regrasp as samples and forces double (warm IK cache)."""
+    """Layer-1 time of min-regrasp as samples and forces double.
+
+    IK is warm throughout; for each (samples, forces) the first run also fills the
+    per-pair caches (collision, factorisations) and is reported as ``cold_seconds``;
+    ``seconds`` is the best of two further runs on the same samples.
+    """
     from dataclasses import replace
 
     from planner.layer1 import Layer1Problem
@@ -228,10 +233,12 @@ def bench_growth(seed: int, base_samples: int = 375, base_forces: int = 10, step
             task = replace(base, forces=tuple(forces[:m]))
             problem = Layer1Problem(task)
             times = []
-            for r in range(2):
-                seq = plan_min_regrasp(problem, np.random.default_rng([seed, s, f, r]), MinRegraspOptions(samples=n))
+            for _ in range(3):  # the first run fills the per-pair caches (IK is already warm)
+                seq = plan_min_regrasp(problem, np.random.default_rng([seed, s, f]), MinRegraspOptions(samples=n))
                 times.append(seq.timing_s["stable_sequence"])
-            out.append({"samples": n, "forces": m, "seconds": min(times), "per_check_us": 1e6 * min(times) / (n * m)})
+            warm = min(times[1:])
+            out.append({"samples": n, "forces": m, "cold_seconds": times[0], "seconds": warm,
+                        "per_check_us": 1e6 * warm / (n * m)})
     return out
 
 

@@ -110,18 +110,36 @@ class StabilityTable:
         self._W = W
         self._facets: dict[int, Facets] = {}
 
-    def _facets_of(self, configs: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Stacked facets (normals, center, halfwidth) of configurations ``configs`` (P,)."""
-        need = [int(k) for k in dict.fromkeys(configs.tolist()) if int(k) not in self._facets]
+    def _outside_zonotope(self, c: np.ndarray, w: np.ndarray) -> np.ndarray:
+        """Whether -w lies outside W(box) for pairs (configuration c, wrench w).
+
+        Grouped by configuration, so each one's (792, 6) facet matrix multiplies all
+        its wrenches at once.
+
+        Args:
+            c: Configuration indices. Shape (P,).
+            w: Wrenches. Shape (P, 6).
+
+        Returns:
+            Shape (P,) bool.
+        """
+        uniq, inv = np.unique(c, return_inverse=True)
+        need = [int(k) for k in uniq if int(k) not in self._facets]
         if need:
             if self._cache is not None and self._keys is not None:
                 fs = self._cache.facets([self._keys[k] for k in need])
             else:
                 fs = pair_facets([self.geoms[k] for k in need])
             self._facets.update(zip(need, fs, strict=True))
-        F = [self._facets[int(k)] for k in configs]
-        return (np.array([f.normals for f in F]), np.array([f.center for f in F]),
-                np.array([f.halfwidth for f in F]))
+        out = np.zeros(len(c), dtype=bool)
+        order = np.argsort(inv, kind="stable")
+        bounds = np.searchsorted(inv[order], np.arange(len(uniq) + 1))
+        for u, k in enumerate(uniq):
+            rows = order[bounds[u] : bounds[u + 1]]
+            fc = self._facets[int(k)]
+            d = np.abs(-w[rows] @ fc.normals.T - fc.center)
+            out[rows] = np.any(d > fc.halfwidth * (1 + 1e-7) + 1e-7, axis=1)
+        return out
 
     def _feasible(self, f: np.ndarray, c: np.ndarray) -> np.ndarray:
         """Whether candidate gripper wrenches f (P,12) of configurations c (P,) satisfy every bound."""
@@ -129,16 +147,20 @@ class StabilityTable:
         tau = np.einsum("pki,pi->pk", self.A[c], f)
         return box_ok & np.all(np.abs(tau) <= self.t[c] * (1 + TOL) + TOL, axis=-1)
 
-    def _project(self, c: np.ndarray, w: np.ndarray, iterations: int = 60) -> np.ndarray:
+    def _project(self, c: np.ndarray, w: np.ndarray, iterations: int = 200) -> np.ndarray:
         """Try to find a feasible f for pairs (configuration c, wrench w) by projections.
 
-        Alternates the (box-weighted) projection onto {W f = -w} with clipping to
-        the box shrunk by 1e-6 of its size, so iterates that converge do so to the
-        interior and become exact certificates after finitely many steps.
+        Cyclic projections onto the convex sets whose intersection is Eq. 1's
+        feasible set: the box and the 14 joint-torque slabs, both shrunk by 1e-6 of
+        their size, then the (box-weighted) affine set {W f = -w}. Iterates that
+        converge do so towards the interior, so after finitely many steps the
+        affine-projected point satisfies every bound: an exact certificate. Pairs
+        not certified stay undecided (the LP decides them).
 
         Args:
             c: Configuration indices. Shape (P,).
             w: Wrenches. Shape (P, 6).
+            iterations: Projection sweeps.
 
         Returns:
             Shape (P,) bool: a certificate was found (feasible); False: undecided.
@@ -147,13 +169,25 @@ class StabilityTable:
         lo, hi = self.lo + margin, self.hi - margin
         K = self.K[c]
         W = self._W[c]
+        A = self.A[c]  # (P, 14, 12)
+        t = self.t[c] * (1 - 1e-6)  # (P, 14)
+        an2 = np.maximum(np.einsum("pki,pki->pk", A, A), 1e-300)
         f = self.f0[c] + np.einsum("pij,pj->pi", K, w)
         ok = np.zeros(len(c), dtype=bool)
+        live = np.arange(len(c))
         for it in range(iterations):
             f = np.clip(f, lo, hi)
-            f = f + np.einsum("pij,pj->pi", K, np.einsum("pij,pj->pi", W, f) + w)
+            tau = np.einsum("pki,pi->pk", A[live], f)
+            excess = tau - np.clip(tau, -t[live], t[live])
+            f = f - np.einsum("pk,pki->pi", excess / an2[live], A[live]) / 2.0
+            f = f + np.einsum("pij,pj->pi", K[live], np.einsum("pij,pj->pi", W[live], f) + w[live])
             if it % 10 == 9 or it == iterations - 1:
-                ok |= self._feasible(f, c)
+                good = self._feasible(f, c[live])
+                ok[live[good]] = True
+                keep = ~good
+                live, f = live[keep], f[keep]
+                if live.size == 0:
+                    break
         return ok
 
     def check(self, wrenches: np.ndarray) -> np.ndarray:
@@ -186,9 +220,7 @@ class StabilityTable:
         # 3. exact rejection by the facets of W(box)
         for s in range(0, ci.size, self.chunk):
             c, j = ci[s : s + self.chunk], mi[s : s + self.chunk]
-            Nn, Nc, Nh = self._facets_of(c)
-            d = np.abs(np.einsum("pfj,pj->pf", Nn, -w[j]) - Nc)
-            outside = np.any(d > Nh * (1 + 1e-7) + 1e-7, axis=1)
+            outside = self._outside_zonotope(c, w[j])
             self.counters.rejected_by_zonotope += int(outside.sum())
             c, j = c[~outside], j[~outside]
             # 4. exact acceptance by alternating projections (affine set <-> shrunken box)

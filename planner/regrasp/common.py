@@ -81,6 +81,52 @@ def dls(kin: ArmKinematics, q: np.ndarray, target: np.ndarray, iterations: int =
     return None
 
 
+def dls_batch(kin: ArmKinematics, q0: np.ndarray, targets: np.ndarray, iterations: int = 40,
+              tol: float = 1e-5, max_step: float = 0.2) -> tuple[np.ndarray, np.ndarray]:
+    """Seeded damped least squares for many gripper poses at once (vectorised :func:`dls`).
+
+    Args:
+        kin: The arm.
+        q0: Seeds. Shape (B, 7) or (7,) (one seed for all) [rad].
+        targets: Gripper poses in ``base``. Shape (B, 4, 4).
+        iterations: Iteration limit.
+        tol: Position [m] / orientation [rad] tolerance.
+        max_step: Largest joint change per iteration [rad].
+
+    Returns:
+        (q, ok): solutions clipped to the joint limits (B, 7) [rad] and which converged (B,).
+    """
+    from planner.ik import _rotvec
+
+    B = targets.shape[0]
+    q = np.broadcast_to(np.asarray(q0, dtype=float), (B, 7)).copy()
+    ok = np.zeros(B, dtype=bool)
+    idx = np.arange(B)
+    for _ in range(iterations):
+        if idx.size == 0:
+            break
+        T, axes, origins = kin.forward(q[idx])
+        tg = targets[idx]
+        ep = tg[:, :3, 3] - T[:, :3, 3]
+        eo = _rotvec(tg[:, :3, :3] @ np.transpose(T[:, :3, :3], (0, 2, 1)))
+        conv = (np.linalg.norm(ep, axis=1) < tol) & (np.linalg.norm(eo, axis=1) < tol)
+        ok[idx[conv]] = True
+        keep = ~conv
+        idx, ep, eo = idx[keep], ep[keep], eo[keep]
+        if idx.size == 0:
+            break
+        axes, origins, pe = axes[keep], origins[keep], T[keep, :3, 3]
+        Jv = np.cross(axes, pe[:, None, :] - origins)
+        J = np.concatenate([Jv, axes], axis=2).transpose(0, 2, 1)  # (b,6,7)
+        err = np.concatenate([ep, eo], axis=1)
+        dq = (J.transpose(0, 2, 1) @ np.linalg.solve(J @ J.transpose(0, 2, 1) + 1e-6 * np.eye(6),
+                                                     err[:, :, None]))[:, :, 0]
+        n = np.max(np.abs(dq), axis=1, keepdims=True)
+        dq *= np.minimum(1.0, max_step / np.maximum(n, 1e-12))
+        q[idx] = np.clip(q[idx] + dq, kin.lower, kin.upper)
+    return q, ok
+
+
 class Stability:
     """Gravity stability of a board held by one or two grippers (Eq. 1, weight only).
 
@@ -120,13 +166,14 @@ class Stability:
         w = self.board.gravity_wrench(np.array(se3_to_pose(object_pose)))
         arms = list(grips)
         Ws = [wrench_adjoint(grips[a][0]) for a in arms]
-        Js = [self.robot.gripper_jacobian(a, grips[a][1]) for a in arms]
-        eff = [self.robot.arms[a].effort for a in arms]
         tol = 1e-9
         if len(arms) == 1:
             f = -np.linalg.solve(Ws[0], w)
             return bool(np.all(f >= self._lo - tol) and np.all(f <= self._hi + tol)
-                        and np.all(np.abs(Js[0].T @ f) <= eff[0] + tol))
+                        and np.all(np.abs(self.robot.gripper_jacobian(arms[0], grips[arms[0]][1]).T @ f)
+                                   <= self.robot.arms[arms[0]].effort + tol))
+        Js = [self.robot.gripper_jacobian(a, grips[a][1]) for a in arms]
+        eff = [self.robot.arms[a].effort for a in arms]
         W = np.hstack(Ws)
         half = np.tile((self._hi - self._lo) / 2, len(arms))
         mid = np.tile((self._hi + self._lo) / 2, len(arms))

@@ -46,6 +46,7 @@ from planner.regrasp.common import (
     WAYPOINT_STEP_RAD,
     Stability,
     dls,
+    dls_batch,
     interpolate_se3,
     other,
     se3_steps,
@@ -71,17 +72,19 @@ class RegraspOptions:
         extra_grasps: Sampled unimanual grasps per arm added to the grasp graph.
         max_graph_attempts: Grasp-graph searches per regrasp (PlanRegrasp's bound).
         rrt_time: Time limit of one OMPL solve [s].
+        rrt_retries: OMPL solves per joint-space query (each with a fresh tree).
         approach_depth: Retreat / approach distance along the gripper's approach axis [m].
         workspace_lo: Lower corner of the object-position sampling box in ``base``. [m]
         workspace_hi: Upper corner. [m]
         max_joint_jump: Largest joint change between tracked closed-chain states [rad].
     """
 
-    intersection_samples: int = 20
-    pose_tries: int = 192
+    intersection_samples: int = 8
+    pose_tries: int = 256
     extra_grasps: int = 6
     max_graph_attempts: int = 4
     rrt_time: float = 1.0
+    rrt_retries: int = 2
     approach_depth: float = 0.08
     workspace_lo: tuple[float, float, float] = (0.45, -0.45, 0.05)
     workspace_hi: tuple[float, float, float] = (0.95, 0.45, 0.55)
@@ -244,12 +247,19 @@ class RegraspPlanner:
     # ------------------------------------------------------------ primitives
     def _rrt(self, arm: str, start: np.ndarray, goal: np.ndarray, valid) -> list[np.ndarray] | None:
         """Joint-space path of one arm: the straight line if valid, else OMPL RRTConnect."""
+        if not valid(start) or not valid(goal):
+            return None  # OMPL would spend its whole time limit on an invalid end
         line = densify([start, goal], WAYPOINT_STEP_RAD)
         if all(valid(x) for x in line):
             return line
-        self._check_time()
-        t = min(self.options.rrt_time, max(0.05, self.deadline - time.perf_counter()))
-        path = _ompl_rrt_connect(self.lower[arm], self.upper[arm], start, goal, valid, t, WAYPOINT_STEP_RAD)
+        path = None
+        for _ in range(self.options.rrt_retries):
+            self._check_time()
+            t = min(self.options.rrt_time, max(0.05, self.deadline - time.perf_counter()))
+            path = _ompl_rrt_connect(self.lower[arm], self.upper[arm], start, goal, valid, t,
+                                     WAYPOINT_STEP_RAD)
+            if path is not None:
+                break
         if path is None:
             return None
         dense = densify(path, WAYPOINT_STEP_RAD)
@@ -368,6 +378,8 @@ class RegraspPlanner:
         v0 = np.concatenate([X0.translation, np.zeros(3)])
         v1 = np.concatenate([X1.translation, pin.log3(R0.T @ X1.rotation)])
         lo, hi = np.minimum(lo, np.minimum(v0, v1)), np.maximum(hi, np.maximum(v0, v1))
+        if not ok(v0) or not ok(v1):
+            return None
         t = min(o.rrt_time, max(0.05, self.deadline - time.perf_counter()))
         path = _ompl_rrt_connect(lo, hi, v0, v1, ok, t, 0.02)
         if path is None:
@@ -379,41 +391,71 @@ class RegraspPlanner:
         return track(poses)
 
     # ------------------------------------------------------------ layer 3
-    def _sample_rotations(self, n: int, holder_grasp: int, R_near: np.ndarray) -> np.ndarray:
-        """Orientations: a third near ``R_near`` (0.5 rad), a third uniform, a third with the
-        centre of mass on the vertical through the holder's grip (where one grip holds best)."""
-        out = np.empty((n, 3, 3))
-        c = np.asarray(self.board.com, dtype=float)
-        d = c - self.grasp_se3(holder_grasp).translation
-        d /= max(np.linalg.norm(d), 1e-9)
+    def _candidate_poses(self, n: int, holder_grasp: int, centre: pin.SE3) -> list[pin.SE3]:
+        """Object poses where the holder's grip alone is likely to hold the board.
+
+        Three kinds, built around the holder's gripper pose at ``centre``:
+
+        * about half *balanced*: the gripper rotated (by the least rotation, then a
+          yaw about the vertical mostly near zero) so that the centre of mass lies
+          on the vertical through the grip point, below or above it; the weight then
+          puts no moment on the grip (the single-grip check needs only force
+          bounds). The gripper is raised 0-25 cm so a hanging board clears the table;
+        * a quarter *tilted*: the current orientation tilted by ~0.3 rad;
+        * a quarter *uniform*: random orientations near the current position.
+
+        Returns:
+            Up to n poses in ``base`` whose object position is inside the workspace box.
+        """
+        o = self.options
+        Gh = self.grasp_se3(holder_grasp)
+        Gw = centre * Gh
+        r = Gh.rotation.T @ (np.asarray(self.board.com, dtype=float) - Gh.translation)  # gripper frame
+        rn = float(np.linalg.norm(r))
+        out: list[pin.SE3] = []
         for i in range(n):
-            if i % 3 == 0:
-                out[i] = R_near @ pin.exp3(self.rng.normal(0.0, 0.3, 3))
-            elif i % 3 == 1:
+            kind = i % 4
+            p = Gw.translation + self.rng.normal(0.0, 0.04, 3)
+            if kind in (0, 1) and rn > 1e-6:
+                s = 1.0 if kind == 0 else -1.0  # COM below / above the grip
+                d = Gw.rotation @ (r / rn)
+                tgt = np.array([0.0, 0.0, -s])
+                ax = np.cross(d, tgt)
+                sa = float(np.linalg.norm(ax))
+                ang = float(np.arctan2(sa, float(d @ tgt)))
+                if sa > 1e-9:
+                    D = pin.exp3(ax / sa * ang)
+                elif d @ tgt > 0:
+                    D = np.eye(3)
+                else:
+                    D = pin.exp3(np.array([np.pi, 0.0, 0.0]))
+                yaw = self.rng.normal(0.0, 0.4) if self.rng.random() < 0.7 else self.rng.uniform(-np.pi, np.pi)
+                R = pin.exp3(np.array([0.0, 0.0, yaw])) @ D @ Gw.rotation
+                p[2] += self.rng.uniform(0.0, 0.25) if s > 0 else self.rng.uniform(-0.05, 0.15)
+            elif kind == 2:
+                R = pin.exp3(self.rng.normal(0.0, 0.3, 3)) @ Gw.rotation
+            else:
                 qv = self.rng.normal(size=4)
                 qv /= np.linalg.norm(qv)
-                out[i] = pin.Quaternion(qv[3], qv[0], qv[1], qv[2]).matrix()
-            else:
-                s = 1.0 if self.rng.random() < 0.5 else -1.0
-                tgt = np.array([0.0, 0.0, s])
-                ax = np.cross(d, tgt)
-                ang = np.arctan2(np.linalg.norm(ax), float(d @ tgt))
-                R0 = pin.exp3(ax / max(np.linalg.norm(ax), 1e-12) * ang) if np.linalg.norm(ax) > 1e-12 \
-                    else (np.eye(3) if s * d[2] > 0 else pin.exp3(np.array([np.pi, 0, 0])))
-                Rz = pin.exp3(np.array([0.0, 0.0, self.rng.uniform(-np.pi, np.pi)]))
-                Rd = pin.exp3(d * self.rng.uniform(-np.pi, np.pi))
-                out[i] = Rz @ R0 @ Rd
+                R = pin.Quaternion(qv[3], qv[0], qv[1], qv[2]).matrix()
+            X = pin.SE3(R, p) * Gh.inverse()
+            if np.all(X.translation >= np.array(o.workspace_lo) - 1e-9) and np.all(
+                    X.translation <= np.array(o.workspace_hi) + 1e-9):
+                out.append(X)
         return out
 
     def sample_intersection(self, g: dict[str, int], holder: str, first: list[State] | None = None
                             ) -> Iterator[State]:
         """SampleIntersection(g bimanual, holder's unimanual grasp): up to m stable samples.
 
-        Each sample: an object pose in the workspace box, IK of both grippers, kept
-        when collision-free, stable under both grips and under the holder's grip
-        alone. ``first`` (e.g. the current state, for a direct release) is tried
-        before sampling and kept when it qualifies. Lazy: poses are sampled (in
-        batches of 32) only when the depth-first search asks for another sample.
+        Each sample: an object pose (:meth:`_candidate_poses`), kept when the holder's
+        wrench box alone balances the weight (closed form), then IK of both grippers
+        for the whole batch at once (DLS seeded by the arms' current joints, which
+        keeps the closed chain to the sample short, then random restarts for the
+        rest), kept when collision-free, stable under both grips and under the
+        holder's grip alone. ``first`` (the current state: a direct release) is
+        tried before sampling and kept when it qualifies. Lazy: poses are sampled
+        (in batches of 64) only when the depth-first search asks for another sample.
         """
         t0 = time.perf_counter()
         o = self.options
@@ -425,31 +467,47 @@ class RegraspPlanner:
                 yield s
                 t0 = time.perf_counter()
         tries = 0
-        ik = IKOptions(max_iterations=120, restarts=6, max_solutions=1)
-        centre = first[0][1] if first else pin.SE3(np.eye(3), (np.array(o.workspace_lo) + o.workspace_hi) / 2)
+        if first:
+            centre, seed_q = first[0][1], first[0][0]
+        else:
+            centre = pin.SE3(np.eye(3), (np.array(o.workspace_lo) + o.workspace_hi) / 2)
+            seed_q = {a: (self.lower[a] + self.upper[a]) / 2 for a in ARMS}
         Gh = self.grasp_se3(g[holder])
+        ik = IKOptions(max_iterations=100, restarts=4, max_solutions=1)
+        cnt = np.zeros(5, dtype=int)  # box ok, holder IK, both IK, holder alone stable, valid
         while len(out) < o.intersection_samples and tries < o.pose_tries:
             self._check_time()
-            n = 32
+            n = 64
             tries += n
-            # positions: around the current pose (reachable), clipped to the workspace box
-            P = np.clip(centre.translation + self.rng.normal(0.0, 0.12, size=(n, 3)), o.workspace_lo,
-                        o.workspace_hi)
-            Rs = self._sample_rotations(n, g[holder], centre.rotation)
-            Xs = [pin.SE3(Rs[i], P[i]) for i in range(n)]
-            # cheap filter first: the holder's wrench box alone (no IK needed)
-            Xs = [X for X in Xs if self.stability.box_ok(X, Gh)]
+            Xs = [X for X in self._candidate_poses(n, g[holder], centre) if self.stability.box_ok(X, Gh)]
+            cnt[0] += len(Xs)
             if not Xs:
                 continue
-            sols = {}
-            for arm in ARMS:
+            sols: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+            for arm in (holder, other(holder)):
                 tg = np.array([(X * self.grasp_se3(g[arm])).homogeneous for X in Xs])
-                sols[arm] = self.kin[arm].solve(tg, self.rng, ik)
+                q, okm = dls_batch(self.kin[arm], seed_q[arm], tg)
+                miss = np.flatnonzero(~okm)
+                if miss.size and arm != holder:
+                    # only poses the holder reaches need the free arm's restarts
+                    miss = miss[sols[holder][1][miss]]
+                if miss.size:
+                    rs = self.kin[arm].solve(tg[miss], self.rng, ik)
+                    for k, sol in zip(miss, rs, strict=True):
+                        if sol:
+                            q[k], okm[k] = sol[0], True
+                sols[arm] = (q, okm)
+            cnt[1] += int(sols[holder][1].sum())
             for i, X in enumerate(Xs):
-                if not sols["left"][i] or not sols["right"][i]:
+                if not (sols["left"][1][i] and sols["right"][1][i]):
                     continue
-                q = {arm: sols[arm][i][0] for arm in ARMS}
-                if self.stable(q, X, {holder: g[holder]}) and self.valid(q, X, g):
+                cnt[2] += 1
+                q = {arm: sols[arm][0][i].copy() for arm in ARMS}
+                if not self.stable(q, X, {holder: g[holder]}):
+                    continue
+                cnt[3] += 1
+                if self.valid(q, X, g):
+                    cnt[4] += 1
                     out.append((q, X))
                     self.time_intersections += time.perf_counter() - t0
                     yield (q, X)
@@ -457,7 +515,9 @@ class RegraspPlanner:
                     if len(out) >= o.intersection_samples:
                         break
         self.time_intersections += time.perf_counter() - t0
-        log.debug("intersection %s / %s: %d samples from %d poses", g, holder, len(out), tries)
+        log.debug("intersection %s / %s: %d samples from %d poses (box ok %d, holder IK %d, both IK %d, "
+                  "holder alone stable %d, collision-free and two-grip stable %d)", g, holder, len(out), tries,
+                  *cnt)
 
     # ------------------------------------------------------------ layer 4
     def _bimanual(self, path: list[Node], graph: GraspGraph, j: int) -> dict[str, int]:
@@ -490,13 +550,11 @@ class RegraspPlanner:
             # intersections of (u, next bimanual): candidate states at the next grasp
             if is_target:
                 tq, tX = target
-                cand2 = self._target_candidates(gn, h, target)
+                # regrasp where the free arm let go (X1), else at x, else sampled poses
+                via = [] if X1 is tX else self._regrasp_here(f, h, q1, X1, gn[f], tq[f])
+                cand2 = self._target_candidates(gn, h, target, via)
             else:
-                first = []
-                sol = self.kin[f].solve((X1 * self.grasp_se3(gn[f])).homogeneous[None], self.rng,
-                                        IKOptions(restarts=6, max_solutions=1))[0]
-                if sol:
-                    first = [({h: q1[h], f: sol[0]}, X1)]
+                first = self._regrasp_here(f, h, q1, X1, gn[f], q1[f])
                 cand2 = ((s, [s]) for s in self.sample_intersection(gn, h, first=first))
             for (q2, X2), tail in cand2:
                 self._check_time()
@@ -516,11 +574,24 @@ class RegraspPlanner:
             raise ConnectFailed((path[j], u), f"no stable intersection of {path[j]} and {u}")
         raise failure or ConnectFailed((path[j], u), f"no closed-chain motion of {path[j]} to a release pose")
 
-    def _target_candidates(self, gn: dict[str, int], h: str, target: State
+    def _regrasp_here(self, f: str, h: str, q1: dict[str, np.ndarray], X1: pin.SE3, grasp: int,
+                      seed: np.ndarray) -> list[State]:
+        """The state with the holder still at q1 and the free arm f at ``grasp`` on the object at X1
+        (IK seeded by ``seed``, else random restarts); empty when f does not reach it."""
+        tg = (X1 * self.grasp_se3(grasp)).homogeneous[None]
+        q, ok = dls_batch(self.kin[f], seed, tg, iterations=60)
+        if ok[0]:
+            return [({h: q1[h], f: q[0]}, X1)]
+        sol = self.kin[f].solve(tg, self.rng, IKOptions(restarts=6, max_solutions=1))[0]
+        return [({h: q1[h], f: sol[0]}, X1)] if sol else []
+
+    def _target_candidates(self, gn: dict[str, int], h: str, target: State, via: list[State] = ()
                            ) -> Iterator[tuple[State, list[State]]]:
-        """Intersection samples of (u, T), each reached from q_t backwards by a closed chain."""
+        """Intersection samples of (u, T), each reached from q_t backwards by a closed chain.
+
+        Tried first: the target itself (regrasp at x), then the ``via`` states."""
         tq, tX = target
-        for s in self.sample_intersection(gn, h, first=[target]):
+        for s in self.sample_intersection(gn, h, first=[target, *via]):
             if s[1] is tX:
                 yield s, [target]
                 continue

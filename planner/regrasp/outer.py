@@ -10,12 +10,17 @@ complete plan is found whenever one exists among the samples (within the time
 budget); regrasps already planned are reused. Configurations that collide
 at x (layer 1 does not check collisions) are removed the same way.
 
-q_0 -> q_1: the board is assumed to be handed over at x (held there by
-someone else): each arm in turn moves freely from q_0 into its first grasp
-(segments with ``holding: "none"``).
+Start q_0. The paper's q_0 is the robot already holding the object at x, so
+when the task gives no ``start`` the plan begins at q_1 (the first
+configuration) and has no approach trajectory. When the task gives a
+``start`` (arm joints away from the board), the board is assumed to be handed
+over at x (held there by someone else): each arm in turn moves freely from
+q_0 into its first grasp (segments with ``holding: "none"``), as trajectory
+``{"from": 0, "to": 1}``.
 
 Trajectory indices: ``from``/``to`` index Q with q_0 the start, so trajectory
-``{"from": i, "to": i+1}`` ends at ``configurations[i]`` of the plan file.
+``{"from": i, "to": i+1}`` ends at ``configurations[i]`` of the plan file
+(without a start the first trajectory is ``{"from": 1, "to": 2}``).
 """
 
 from __future__ import annotations
@@ -72,7 +77,9 @@ class MotionPlan:
         regrasps: Per trajectory: ``from``, ``to``, ``intermediate_pose`` (the object left x),
             ``grasp_path`` (grasp sequence G), ``graph_attempts``.
         sequence_attempts: Layered-graph searches spent.
-        start: q_0 {joint: rad}.
+        start: q_0 {joint: rad} (empty: the task gave none and the plan starts at q_1).
+        planner: Layer-1 planner used.
+        seed: Seed used.
     """
 
     sequence: StableSequence
@@ -82,6 +89,8 @@ class MotionPlan:
     regrasps: list[dict]
     sequence_attempts: int
     start: dict[str, float] = field(default_factory=dict)
+    planner: str = "min-regrasp"
+    seed: int = 0
 
     def configurations(self) -> list[dict]:
         """SPEC §3 ``configurations``."""
@@ -100,18 +109,24 @@ class MotionPlan:
         return out
 
     def to_plan(self, planner: str, seed: int) -> dict:
-        """The whole SPEC §3 plan dict (``start`` added: q_0)."""
-        return {
+        """The whole SPEC §3 plan dict (``start`` added: q_0, only when the task gave one)."""
+        out = {
             "format": "forceplan.plan/1",
             "task": self.problem.task.to_dict(),
             "planner": planner,
             "seed": seed,
             "configurations": self.configurations(),
             "gripper_moves": self.sequence.gripper_moves,
-            "start": dict(self.start),
             "trajectories": self.trajectories,
             "timing_s": dict(self.timing_s),
         }
+        if self.start:
+            out["start"] = dict(self.start)
+        return out
+
+    def to_plan_dict(self) -> dict:
+        """:meth:`to_plan` with the planner and seed this plan was made with (the CLI's call)."""
+        return self.to_plan(self.planner, self.seed)
 
 
 def _state_of(problem: Layer1Problem, c: SelectedConfiguration) -> tuple[dict[str, np.ndarray], tuple[int, int]]:
@@ -126,7 +141,8 @@ def plan_with_motion(task: Task, planner: str = "min-regrasp", seed: int = 0, ti
     """Alg. 1: stable sequence, then regrasp motions, re-searching on failures.
 
     Args:
-        task: The task (its ``start`` is q_0; None: :data:`DEFAULT_START`).
+        task: The task (its ``start`` is q_0, joints it omits from :data:`DEFAULT_START`;
+            None: the plan starts at q_1, see the module doc).
         planner: Layer-1 planner: ``min-regrasp`` (re-searched on failures) or ``greedy`` /
             ``random`` (one sequence, no re-search).
         seed: Seed of the one ``numpy.random.Generator`` used throughout.
@@ -168,8 +184,8 @@ def plan_with_motion(task: Task, planner: str = "min-regrasp", seed: int = 0, ti
     checker = collision_checker(robot, task.board.shape, tuple(task.board.size))
     rp = RegraspPlanner(robot, task.board, problem.grasps, problem.box, checker, rng, options, deadline)
     X = pose_to_se3(np.array(task.pose))
-    q0 = joints_arrays({**DEFAULT_START, **(task.start or {})})
-    if checker.collision(q0["left"], q0["right"], X) is not None:
+    q0 = joints_arrays({**DEFAULT_START, **task.start}) if task.start else None
+    if q0 is not None and checker.collision(q0["left"], q0["right"], X) is not None:
         raise RegraspFailedError(f"the start q_0 collides: {checker.collision(q0['left'], q0['right'], X)}",
                                  0, 1)
     allowed = np.ones(len(pairs), dtype=bool)
@@ -219,6 +235,10 @@ def plan_with_motion(task: Task, planner: str = "min-regrasp", seed: int = 0, ti
         prev_state = (q0, X)
         prev_grasps: tuple[int, int] | None = None
         for i, c in enumerate(seq.configurations):
+            if q0 is None and i == 0:  # no start: the plan begins holding the object at q_1
+                q, grasps = _state_of(problem, c)
+                prev_key, prev_state, prev_grasps = (c.left, c.right), (q, X), grasps
+                continue
             key = (prev_key, (c.left, c.right))
             q, grasps = _state_of(problem, c)
             if key not in cache:
@@ -253,8 +273,8 @@ def plan_with_motion(task: Task, planner: str = "min-regrasp", seed: int = 0, ti
             t_int = rp.time_intersections
             timing = {"stable_sequence": t_layer1, "sample_intersections": t_int,
                       "connect": max(0.0, t_connect0 - t_int)}
-            start = joints_dict(q0)
-            return MotionPlan(seq, problem, trajectories, timing, regrasps, attempts, start)
+            start = joints_dict(q0) if q0 is not None else {}
+            return MotionPlan(seq, problem, trajectories, timing, regrasps, attempts, start, planner, seed)
         i, why, k = failed
         forces = seq.configurations[i].forces
         last_fail = f"regrasp {i} -> {i + 1} (into the configuration for forces {list(forces)}): {why}"
