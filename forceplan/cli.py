@@ -2,14 +2,20 @@
 
 from __future__ import annotations
 
-import argparse
-import json
-import logging
-import sys
-from pathlib import Path
+import os
 
-from planner.config import configs_dir
-from planner.errors import ForceplanError
+# Our matrices are small: BLAS threads only oversubscribe the cores (and --jobs workers).
+for _v in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_v, "1")
+
+import argparse  # noqa: E402
+import json  # noqa: E402
+import logging  # noqa: E402
+import sys  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+from planner.config import configs_dir  # noqa: E402
+from planner.errors import ForceplanError  # noqa: E402
 
 DEFAULT_TASK = configs_dir() / "tasks" / "drilling-cutting.yaml"
 

@@ -27,9 +27,9 @@ def plan_random(problem: Layer1Problem, rng: np.random.Generator,
                 options: RandomOptions = RandomOptions()) -> StableSequence:
     """The paper's random planner.
 
-    A sample is a uniformly random compatible pair of arm states at x (a
-    configuration that holds the object at x: unreachable grasps are not
-    configurations and are not counted). ``samples_per_force`` is the mean
+    A sample is a uniformly random compatible, collision-free pair of arm states
+    at x (a configuration that holds the object at x: unreachable or colliding
+    grasps are not configurations and are not counted). ``samples_per_force`` is the mean
     number of samples over the forces that needed sampling (the paper: 35.8).
     """
     clock = timed()
@@ -53,7 +53,7 @@ def plan_random(problem: Layer1Problem, rng: np.random.Generator,
         sampled_forces += 1
         for _ in range(options.max_samples_per_force):
             left, right = int(rng.integers(nl)), int(rng.integers(nr))
-            if not comp[left, right]:
+            if not comp[left, right] or not problem.reach.pair_free(left, right):
                 continue
             total_samples += 1
             chk = ConfigurationCheck(problem.grips(left, right), problem.box, lp_only=True)

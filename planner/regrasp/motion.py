@@ -86,8 +86,8 @@ class RegraspOptions:
     rrt_time: float = 1.0
     rrt_retries: int = 2
     approach_depth: float = 0.08
-    workspace_lo: tuple[float, float, float] = (0.45, -0.45, 0.05)
-    workspace_hi: tuple[float, float, float] = (0.95, 0.45, 0.55)
+    workspace_lo: tuple[float, float, float] = (0.25, -0.75, -0.05)
+    workspace_hi: tuple[float, float, float] = (1.05, 0.75, 0.75)
     max_joint_jump: float = 0.1
 
 
@@ -400,7 +400,7 @@ class RegraspPlanner:
           yaw about the vertical mostly near zero) so that the centre of mass lies
           on the vertical through the grip point, below or above it; the weight then
           puts no moment on the grip (the single-grip check needs only force
-          bounds). The gripper is raised 0-25 cm so a hanging board clears the table;
+          bounds). The gripper is raised 10-35 cm so a hanging board clears the table;
         * a quarter *tilted*: the current orientation tilted by ~0.3 rad;
         * a quarter *uniform*: random orientations near the current position.
 
@@ -431,7 +431,7 @@ class RegraspPlanner:
                     D = pin.exp3(np.array([np.pi, 0.0, 0.0]))
                 yaw = self.rng.normal(0.0, 0.4) if self.rng.random() < 0.7 else self.rng.uniform(-np.pi, np.pi)
                 R = pin.exp3(np.array([0.0, 0.0, yaw])) @ D @ Gw.rotation
-                p[2] += self.rng.uniform(0.0, 0.25) if s > 0 else self.rng.uniform(-0.05, 0.15)
+                p[2] += self.rng.uniform(0.1, 0.35) if s > 0 else self.rng.uniform(-0.05, 0.15)
             elif kind == 2:
                 R = pin.exp3(self.rng.normal(0.0, 0.3, 3)) @ Gw.rotation
             else:
@@ -545,6 +545,7 @@ class RegraspPlanner:
             any1 = True
             cc = self.closed_chain(q, X, X1, g, X1q)
             if cc is None or not self.stable(cc[-1][0], X1, {h: g[h]}):
+                log.debug("connect %s: no closed chain to a release pose", path[j])
                 continue
             q1 = cc[-1][0]
             # intersections of (u, next bimanual): candidate states at the next grasp
@@ -607,11 +608,13 @@ class RegraspPlanner:
         # 1. the free arm retreats from its grasp
         ret = self.corridor(f, q1[f], X1, g[f])
         if ret is None:
+            log.debug("unimanual %s: no straight retreat of the %s gripper", gn, f)
             return None
         states: list[State] = []
         for x in ret:
             s = {h: q1[h], f: x}
             if not self.valid(s, X1, hold, frozenset({f})):
+                log.debug("unimanual %s: the %s gripper's retreat collides", gn, f)
                 return None
             states.append((s, X1))
         cur = dict(states[-1][0])
@@ -619,6 +622,7 @@ class RegraspPlanner:
         if np.max(np.abs(q2[h] - cur[h])) > 1e-9:
             tr = self.transfer(h, cur, g[h], q2[h])
             if tr is None:
+                log.debug("unimanual %s: no transfer by the %s arm", gn, h)
                 return None
             states.extend(tr[1:])
             cur = dict(tr[-1][0])
@@ -628,6 +632,7 @@ class RegraspPlanner:
         # 3. the free arm moves to its pre-grasp at X2 and approaches
         fm = self.free_arm(f, cur, X2, hold, None, q2[f], gn[f])
         if fm is None:
+            log.debug("unimanual %s: no free motion of the %s arm to its new grasp", gn, f)
             return None
         states.extend(fm[1:])
         return Segment(h, dict(hold), {f: [g[f], gn[f]]}, states)
