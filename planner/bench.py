@@ -41,7 +41,8 @@ def _run_task(args: tuple) -> list[dict[str, Any]]:
     task = task_from_dict(task_dict, f"{category}[{ti}]")
     out = []
     for pi, planner in enumerate(BENCH_PLANNERS):
-        rng = np.random.default_rng([seed, ci, ti, pi])
+        # min-regrasp and greedy draw the same samples (same stream); random its own
+        rng = np.random.default_rng([seed, ci, ti, 0 if planner == "random" else 1])
         rec: dict[str, Any] = {"category": category, "task": ti, "planner": planner, "seed": seed}
         t0 = time.perf_counter()
         try:
@@ -75,8 +76,9 @@ def bench_regrasps(tasks: int, seed: int, out_dir: Path, jobs: int = 1, samples:
                    categories: tuple[str, ...] = BENCH_CATEGORIES, progress: bool = True) -> list[dict[str, Any]]:
     """Table I: the three planners on the same ``tasks`` tasks per category.
 
-    Task i of a category and planner p draw from ``default_rng([seed, category, i, p])``,
-    so ``jobs`` changes only the wall time, never a result.
+    Task i of a category draws from ``default_rng([seed, category, i, k])`` (k = 1 for
+    min-regrasp and greedy, which thus share their samples, k = 0 for random), so
+    ``jobs`` changes only the wall time, never a result.
     """
     from planner.config import load_defaults
     from planner.taskgen import generate_tasks
