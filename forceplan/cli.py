@@ -46,9 +46,13 @@ def _cmd_plan(args: argparse.Namespace) -> int:
         try:
             from planner.regrasp.outer import plan_with_motion
         except ImportError as e:  # pragma: no cover
-            raise ForceplanError(f"motion planning is not available ({e}); use --no-motion") from None
+            raise ForceplanError(
+                f"motion planning is not available ({e}); use --no-motion"
+            ) from None
         t0 = time.perf_counter()
-        mp = plan_with_motion(task, args.planner, args.seed, time_limit=args.time_limit, samples=args.samples)
+        mp = plan_with_motion(
+            task, args.planner, args.seed, time_limit=args.time_limit, samples=args.samples
+        )
         plan = mp.to_plan_dict() if hasattr(mp, "to_plan_dict") else mp
         logging.getLogger(__name__).info("planned with motion in %.1f s", time.perf_counter() - t0)
     out = Path(args.out)
@@ -56,9 +60,15 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     png = out.with_suffix(".png")
     write_atomic(png, plan_figure_png(plan))
     t = plan["timing_s"]
-    print(f"{args.planner}: {len(plan['configurations'])} configurations, {plan['gripper_moves']} gripper moves "
-          f"for {len(task.forces)} forces; layer 1 {t['stable_sequence']:.2f} s"
-          + ("" if args.no_motion else f", intersections {t['sample_intersections']:.2f} s, connect {t['connect']:.2f} s"))
+    print(
+        f"{args.planner}: {len(plan['configurations'])} configurations, {plan['gripper_moves']} gripper moves "
+        f"for {len(task.forces)} forces; layer 1 {t['stable_sequence']:.2f} s"
+        + (
+            ""
+            if args.no_motion
+            else f", intersections {t['sample_intersections']:.2f} s, connect {t['connect']:.2f} s"
+        )
+    )
     print(f"wrote {out} and {png}")
     del np
     return 0
@@ -76,8 +86,11 @@ def _cmd_verify(args: argparse.Namespace) -> int:
         print(f"{args.plan}: FAILED ({len(errors)} problems)", file=sys.stderr)
         return 1
     n = len(plan["configurations"])
-    print(f"{args.plan}: OK ({n} configurations, {plan['gripper_moves']} gripper moves"
-          + (f", {len(plan['trajectories'])} trajectories" if plan.get("trajectories") else "") + ")")
+    print(
+        f"{args.plan}: OK ({n} configurations, {plan['gripper_moves']} gripper moves"
+        + (f", {len(plan['trajectories'])} trajectories" if plan.get("trajectories") else "")
+        + ")"
+    )
     return 0
 
 
@@ -114,7 +127,9 @@ def _cmd_bench_regrasps(args: argparse.Namespace) -> int:
     from planner.bench import BENCH_CATEGORIES, bench_regrasps
 
     cats = tuple(args.categories.split(",")) if args.categories else BENCH_CATEGORIES
-    bench_regrasps(args.tasks, args.seed, Path(args.out), jobs=args.jobs, samples=args.samples, categories=cats)
+    bench_regrasps(
+        args.tasks, args.seed, Path(args.out), jobs=args.jobs, samples=args.samples, categories=cats
+    )
     print((Path(args.out) / "summary.md").read_text())
     return 0
 
@@ -135,8 +150,10 @@ def _cmd_bench_growth(args: argparse.Namespace) -> int:
     write_json(Path(args.out) / "results.json", rows)
     print("samples  forces  cold s  warm s  warm us per (sample x force)")
     for r in rows:
-        print(f"{r['samples']:7d} {r['forces']:7d} {r['cold_seconds']:7.3f} {r['seconds']:7.3f} "
-              f"{r['per_check_us']:9.2f}")
+        print(
+            f"{r['samples']:7d} {r['forces']:7d} {r['cold_seconds']:7.3f} {r['seconds']:7.3f} "
+            f"{r['per_check_us']:9.2f}"
+        )
     return 0
 
 
@@ -156,13 +173,26 @@ def _cmd_bench_coverage(args: argparse.Namespace) -> int:
         board = d.board(shape, None)
         t = Task(board, d.pose, ())
         cov = measure_coverage(t, np.random.default_rng(args.seed), samples=args.samples)
-        res[shape] = {"pose": list(d.pose), "drill_covered": cov.drill_fraction, "cut_covered": cov.cut_fraction,
-                      "points": len(cov.points), "configurations": cov.configurations}
-        write_atomic(out / f"coverage_{shape}.png", coverage_png(
-            cov, board, f"{shape} at {list(d.pose)[:3]}: drills {cov.drill_fraction:.0%}, "
-            f"60 N cuts {cov.cut_fraction:.0%} covered"))
-        print(f"{shape}: drill points covered {cov.drill_fraction:.1%}, 60 N cut directions covered "
-              f"{cov.cut_fraction:.1%} ({len(cov.points)} points, {cov.configurations} configurations)")
+        res[shape] = {
+            "pose": list(d.pose),
+            "drill_covered": cov.drill_fraction,
+            "cut_covered": cov.cut_fraction,
+            "points": len(cov.points),
+            "configurations": cov.configurations,
+        }
+        write_atomic(
+            out / f"coverage_{shape}.png",
+            coverage_png(
+                cov,
+                board,
+                f"{shape} at {list(d.pose)[:3]}: drills {cov.drill_fraction:.0%}, "
+                f"60 N cuts {cov.cut_fraction:.0%} covered",
+            ),
+        )
+        print(
+            f"{shape}: drill points covered {cov.drill_fraction:.1%}, 60 N cut directions covered "
+            f"{cov.cut_fraction:.1%} ({len(cov.points)} points, {cov.configurations} configurations)"
+        )
     write_json(out / "results.json", res)
     return 0
 
@@ -173,15 +203,27 @@ def build_parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="command", required=True)
 
     s = sub.add_parser("plan", help="plan a task")
-    s.add_argument("task", nargs="?", default=str(DEFAULT_TASK),
-                   help="task file (default: configs/tasks/drilling-cutting.yaml)")
+    s.add_argument(
+        "task",
+        nargs="?",
+        default=str(DEFAULT_TASK),
+        help="task file (default: configs/tasks/drilling-cutting.yaml)",
+    )
     s.add_argument("--planner", choices=("min-regrasp", "greedy", "random"), default="min-regrasp")
     s.add_argument("--seed", type=int, default=0)
-    s.add_argument("--object", choices=("light", "heavy"), default=None, help="override the board's mass")
-    s.add_argument("--samples", type=int, default=None, help="layer-1 samples (default from configs/)")
-    s.add_argument("--no-motion", action="store_true", help="stop after the stable sequence (layer 1)")
+    s.add_argument(
+        "--object", choices=("light", "heavy"), default=None, help="override the board's mass"
+    )
+    s.add_argument(
+        "--samples", type=int, default=None, help="layer-1 samples (default from configs/)"
+    )
+    s.add_argument(
+        "--no-motion", action="store_true", help="stop after the stable sequence (layer 1)"
+    )
     s.add_argument("--time-limit", type=float, default=120.0, help="planning budget [s]")
-    s.add_argument("--out", default="out/plan.json", help="plan file (its picture goes beside it as .png)")
+    s.add_argument(
+        "--out", default="out/plan.json", help="plan file (its picture goes beside it as .png)"
+    )
     s.set_defaults(func=_cmd_plan)
 
     s = sub.add_parser("verify", help="re-check every claim of a plan")
@@ -228,10 +270,10 @@ def build_parser() -> argparse.ArgumentParser:
     # the other packages' commands, when installed
     try:
         from planner.regrasp.cli import add_bench_timing
-
-        add_bench_timing(b)
     except ImportError:
         pass
+    else:
+        add_bench_timing(b)
     try:
         from envs.scene.cli import add_bench_agreement
         from envs.scene.cli import register as scene_register
@@ -247,7 +289,9 @@ def build_parser() -> argparse.ArgumentParser:
         pass
     else:
         training_register(sub)
-        s = b.add_parser("proposer", help="min-regrasp seeded by the learned proposer vs uniform sampling")
+        s = b.add_parser(
+            "proposer", help="min-regrasp seeded by the learned proposer vs uniform sampling"
+        )
         add_bench_proposer_arguments(s)
         s.set_defaults(func=bench_proposer)
     return p
@@ -256,8 +300,10 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
-                        format="%(levelname)s %(name)s: %(message)s")
+    logging.basicConfig(
+        level=logging.INFO if args.verbose else logging.WARNING,
+        format="%(levelname)s %(name)s: %(message)s",
+    )
     try:
         rc = args.func(args)
     except ForceplanError as e:

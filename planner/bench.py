@@ -22,7 +22,13 @@ PAPER_TABLE1 = {
     "tick-drilling": {"random": (48.7, 10.7), "greedy": (4.3, 2.4), "min-regrasp": (1.3, 1.0)},
     "drilling-cutting": {"random": (5.8, 2.1), "greedy": (3.1, 0.8), "min-regrasp": (2.0, 0.0)},
 }
-BENCH_CATEGORIES = ("random-drilling", "tick-drilling", "drilling-cutting", "circle-cutting", "disc-drilling")
+BENCH_CATEGORIES = (
+    "random-drilling",
+    "tick-drilling",
+    "drilling-cutting",
+    "circle-cutting",
+    "disc-drilling",
+)
 BENCH_PLANNERS = ("random", "greedy", "min-regrasp")
 
 
@@ -40,7 +46,7 @@ def _run_task(args: tuple) -> list[dict[str, Any]]:
 
     task = task_from_dict(task_dict, f"{category}[{ti}]")
     out = []
-    for pi, planner in enumerate(BENCH_PLANNERS):
+    for planner in BENCH_PLANNERS:
         # min-regrasp and greedy draw the same samples (same stream); random its own
         rng = np.random.default_rng([seed, ci, ti, 0 if planner == "random" else 1])
         rec: dict[str, Any] = {"category": category, "task": ti, "planner": planner, "seed": seed}
@@ -53,15 +59,27 @@ def _run_task(args: tuple) -> list[dict[str, Any]]:
                 s = plan_greedy(problem, rng, GreedyOptions(samples=samples))
             else:
                 s = plan_min_regrasp(problem, rng, MinRegraspOptions(samples=samples))
-            rec.update(success=True, gripper_moves=s.gripper_moves, configurations=len(s.configurations),
-                       stability_checks=s.stability_checks, samples=s.samples,
-                       timing_s={"stable_sequence": s.timing_s["stable_sequence"]})
+            rec.update(
+                success=True,
+                gripper_moves=s.gripper_moves,
+                configurations=len(s.configurations),
+                stability_checks=s.stability_checks,
+                samples=s.samples,
+                timing_s={"stable_sequence": s.timing_s["stable_sequence"]},
+            )
             if s.samples_per_force is not None:
                 rec["samples_per_force"] = s.samples_per_force
         except InfeasibleTaskError as e:
-            rec.update(success=False, gripper_moves=None, reason=e.reason, failed_force=e.force_index,
-                       failed_force_kind=task.forces[e.force_index].kind if e.force_index is not None else None,
-                       timing_s={"stable_sequence": time.perf_counter() - t0})
+            rec.update(
+                success=False,
+                gripper_moves=None,
+                reason=e.reason,
+                failed_force=e.force_index,
+                failed_force_kind=task.forces[e.force_index].kind
+                if e.force_index is not None
+                else None,
+                timing_s={"stable_sequence": time.perf_counter() - t0},
+            )
         out.append(rec)
     return out
 
@@ -72,8 +90,15 @@ def _progress(total: int, desc: str):
     return tqdm(total=total, desc=desc, unit="task", dynamic_ncols=True)
 
 
-def bench_regrasps(tasks: int, seed: int, out_dir: Path, jobs: int = 1, samples: int | None = None,
-                   categories: tuple[str, ...] = BENCH_CATEGORIES, progress: bool = True) -> list[dict[str, Any]]:
+def bench_regrasps(
+    tasks: int,
+    seed: int,
+    out_dir: Path,
+    jobs: int = 1,
+    samples: int | None = None,
+    categories: tuple[str, ...] = BENCH_CATEGORIES,
+    progress: bool = True,
+) -> list[dict[str, Any]]:
     """Table I: the three planners on the same ``tasks`` tasks per category.
 
     Task i of a category draws from ``default_rng([seed, category, i, k])`` (k = 1 for
@@ -130,15 +155,24 @@ def summary_regrasps(records: list[dict[str, Any]], tasks: int, seed: int, sampl
     for planner in BENCH_PLANNERS:
         row = [planner]
         for c in cats:
-            v = [r["gripper_moves"] for r in records if r["category"] == c and r["planner"] == planner and r["success"]]
+            v = [
+                r["gripper_moves"]
+                for r in records
+                if r["category"] == c and r["planner"] == planner and r["success"]
+            ]
             cell = _ms(v)
             if c in PAPER_TABLE1:
                 m, s = PAPER_TABLE1[c][planner]
                 cell += f" [{m} ({s})]"
             row.append(cell)
         lines.append("| " + " | ".join(row) + " |")
-    lines += ["", "## Success (a task fails when some force is resisted by no sampled configuration)", "",
-              "| planner | " + " | ".join(cats) + " |", "|---" * (len(cats) + 1) + "|"]
+    lines += [
+        "",
+        "## Success (a task fails when some force is resisted by no sampled configuration)",
+        "",
+        "| planner | " + " | ".join(cats) + " |",
+        "|---" * (len(cats) + 1) + "|",
+    ]
     for planner in BENCH_PLANNERS:
         row = [planner]
         for c in cats:
@@ -146,20 +180,41 @@ def summary_regrasps(records: list[dict[str, Any]], tasks: int, seed: int, sampl
             row.append(f"{sum(r['success'] for r in rs)}/{len(rs)}")
         lines.append("| " + " | ".join(row) + " |")
     spf = [r["samples_per_force"] for r in records if r.get("samples_per_force") is not None]
-    lines += ["", f"Random planner: {np.mean(spf):.1f} samples per force that needed sampling "
-              f"(std {np.std(spf):.1f}; paper: 35.8)." if spf else ""]
-    t = [r["timing_s"]["stable_sequence"] for r in records if r["planner"] == "min-regrasp" and r["success"]]
+    lines += [
+        "",
+        f"Random planner: {np.mean(spf):.1f} samples per force that needed sampling "
+        f"(std {np.std(spf):.1f}; paper: 35.8)."
+        if spf
+        else "",
+    ]
+    t = [
+        r["timing_s"]["stable_sequence"]
+        for r in records
+        if r["planner"] == "min-regrasp" and r["success"]
+    ]
     if t:
-        lines.append(f"min-regrasp layer-1 time per task: median {np.median(t):.2f} s, mean {np.mean(t):.2f} s.")
+        lines.append(
+            f"min-regrasp layer-1 time per task: median {np.median(t):.2f} s, mean {np.mean(t):.2f} s."
+        )
     fails = [r for r in records if not r["success"]]
     if fails:
         kinds: dict[str, int] = {}
         for r in fails:
-            kinds[str(r.get("failed_force_kind"))] = kinds.get(str(r.get("failed_force_kind")), 0) + 1
-        lines += ["", "Failures by the kind of the first unresisted force: "
-                  + ", ".join(f"{k}: {v}" for k, v in sorted(kinds.items())) + "."]
-    lines += ["", "Gripper moves count, per arm, each change of grasp or of arm posture between consecutive "
-              "configurations (SPEC §3); the first grasp is not a regrasp.", ""]
+            kinds[str(r.get("failed_force_kind"))] = (
+                kinds.get(str(r.get("failed_force_kind")), 0) + 1
+            )
+        lines += [
+            "",
+            "Failures by the kind of the first unresisted force: "
+            + ", ".join(f"{k}: {v}" for k, v in sorted(kinds.items()))
+            + ".",
+        ]
+    lines += [
+        "",
+        "Gripper moves count, per arm, each change of grasp or of arm posture between consecutive "
+        "configurations (SPEC §3); the first grasp is not a regrasp.",
+        "",
+    ]
     return "\n".join(lines)
 
 
@@ -196,20 +251,32 @@ def bench_stability(pairs: int, seed: int, out_dir: Path | None = None) -> dict[
     fast = time.perf_counter() - t0
     idx = [(c, j) for c in range(len(confs)) for j in range(m)][:pairs]
     t0 = time.perf_counter()
-    naive = [is_stable_linprog(problem.grips(*confs[c]), problem.wrenches[j], problem.box) for c, j in idx]
+    naive = [
+        is_stable_linprog(problem.grips(*confs[c]), problem.wrenches[j], problem.box)
+        for c, j in idx
+    ]
     naive_s = time.perf_counter() - t0
     fast_s = fast * len(idx) / S.size
     same = all(bool(S[c, j]) == v for (c, j), v in zip(idx, naive, strict=True))
-    res = {"pairs": len(idx), "configurations": len(confs), "forces": m, "naive_s": naive_s,
-           "fast_s": fast_s, "ratio": naive_s / fast_s, "verdicts_identical": bool(same),
-           "stable_fraction": float(np.mean(naive))}
+    res = {
+        "pairs": len(idx),
+        "configurations": len(confs),
+        "forces": m,
+        "naive_s": naive_s,
+        "fast_s": fast_s,
+        "ratio": naive_s / fast_s,
+        "verdicts_identical": bool(same),
+        "stable_fraction": float(np.mean(naive)),
+    }
     if out_dir is not None:
         out_dir.mkdir(parents=True, exist_ok=True)
         write_json(out_dir / "results.json", res)
     return res
 
 
-def bench_growth(seed: int, base_samples: int = 375, base_forces: int = 10, steps: int = 3) -> list[dict[str, Any]]:
+def bench_growth(
+    seed: int, base_samples: int = 375, base_forces: int = 10, steps: int = 3
+) -> list[dict[str, Any]]:
     """Layer-1 time of min-regrasp as samples and forces double.
 
     IK is warm throughout; for each (samples, forces) the first run also fills the
@@ -236,11 +303,20 @@ def bench_growth(seed: int, base_samples: int = 375, base_forces: int = 10, step
             problem = Layer1Problem(task)
             times = []
             for _ in range(3):  # the first run fills the per-pair caches (IK is already warm)
-                seq = plan_min_regrasp(problem, np.random.default_rng([seed, s, f]), MinRegraspOptions(samples=n))
+                seq = plan_min_regrasp(
+                    problem, np.random.default_rng([seed, s, f]), MinRegraspOptions(samples=n)
+                )
                 times.append(seq.timing_s["stable_sequence"])
             warm = min(times[1:])
-            out.append({"samples": n, "forces": m, "cold_seconds": times[0], "seconds": warm,
-                        "per_check_us": 1e6 * warm / (n * m)})
+            out.append(
+                {
+                    "samples": n,
+                    "forces": m,
+                    "cold_seconds": times[0],
+                    "seconds": warm,
+                    "per_check_us": 1e6 * warm / (n * m),
+                }
+            )
     return out
 
 

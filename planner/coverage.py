@@ -41,9 +41,15 @@ class Coverage:
         return float(self.cut.mean())
 
 
-def measure_coverage(task: Task, rng: np.random.Generator, samples: int = 3000,
-                     step: float = 0.05, margin: float = 0.05, drill: float = 15.0,
-                     cut: float = 60.0) -> Coverage:
+def measure_coverage(
+    task: Task,
+    rng: np.random.Generator,
+    samples: int = 3000,
+    step: float = 0.05,
+    margin: float = 0.05,
+    drill: float = 15.0,
+    cut: float = 60.0,
+) -> Coverage:
     """Coverage at ``task.pose`` for ``task.board`` (the task's forces are ignored)."""
     b = task.board
     if b.shape == "box":

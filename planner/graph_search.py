@@ -45,8 +45,9 @@ def _group_min(keys: np.ndarray, values: np.ndarray, n_keys: int) -> tuple[np.nd
     return best, arg
 
 
-def search_layers(stable: np.ndarray, keys: np.ndarray, weights: np.ndarray,
-                  allowed: np.ndarray | None = None) -> LayeredPath | None:
+def search_layers(
+    stable: np.ndarray, keys: np.ndarray, weights: np.ndarray, allowed: np.ndarray | None = None
+) -> LayeredPath | None:
     """Minimum-weight path visiting, for each force in order, a node stable against it.
 
     Args:

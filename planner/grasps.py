@@ -82,7 +82,9 @@ class GraspSet:
             for flip in flips:
                 for yd in yaws_deg:
                     R = grasp_rotation(n, int(flip), np.deg2rad(yd))
-                    grasps.append(Grasp(len(grasps), pi, p.copy(), R, int(flip), float(np.deg2rad(yd))))
+                    grasps.append(
+                        Grasp(len(grasps), pi, p.copy(), R, int(flip), float(np.deg2rad(yd)))
+                    )
         self.grasps = grasps
         self.point_of = np.array([g.point_index for g in grasps], dtype=int)
         d = np.linalg.norm(pts[:, None, :] - pts[None, :, :], axis=-1)
@@ -98,6 +100,8 @@ class GraspSet:
     def find(self, position: np.ndarray, rotation: np.ndarray, tol: float = 1e-6) -> int | None:
         """Index of the grasp with this object-frame pose, or None."""
         for g in self.grasps:
-            if np.allclose(g.position, position, atol=tol) and np.allclose(g.rotation, rotation, atol=1e-5):
+            if np.allclose(g.position, position, atol=tol) and np.allclose(
+                g.rotation, rotation, atol=1e-5
+            ):
                 return g.index
         return None

@@ -65,7 +65,9 @@ class ArmKinematics:
         self.robot = robot
         self.lower = a.lower.copy()
         self.upper = a.upper.copy()
-        self._M = np.array([m.jointPlacements[j].homogeneous for j in range(1, m.njoints)])  # (7,4,4)
+        self._M = np.array(
+            [m.jointPlacements[j].homogeneous for j in range(1, m.njoints)]
+        )  # (7,4,4)
         fr = m.frames[a.gripper_frame_id]
         assert fr.parentJoint == m.njoints - 1
         self._F = fr.placement.homogeneous  # (4,4) gripper frame in the last joint frame
@@ -99,8 +101,9 @@ class ArmKinematics:
             origins[:, j] = T[:, :3, 3]
         return T @ self._F, axes, origins
 
-    def solve(self, targets: np.ndarray, rng: np.random.Generator,
-              options: IKOptions = IKOptions()) -> list[list[np.ndarray]]:
+    def solve(
+        self, targets: np.ndarray, rng: np.random.Generator, options: IKOptions = IKOptions()
+    ) -> list[list[np.ndarray]]:
         """Distinct IK solutions for each of a batch of gripper poses.
 
         Args:
@@ -135,7 +138,8 @@ class ArmKinematics:
             eo = _rotvec(Rerr)
             err = np.concatenate([ep, eo], axis=1)
             ok = (np.linalg.norm(ep, axis=1) < options.tolerance) & (
-                np.linalg.norm(eo, axis=1) < options.tolerance)
+                np.linalg.norm(eo, axis=1) < options.tolerance
+            )
             done[idx[ok]] = True
             active[idx[ok]] = False
             if it % 25 == 24:
@@ -176,20 +180,27 @@ def _rotvec(R: np.ndarray) -> np.ndarray:
     """Rotation vectors of a batch of rotation matrices (B, 3, 3). Shape (B, 3)."""
     tr = np.clip((np.trace(R, axis1=1, axis2=2) - 1) / 2, -1.0, 1.0)
     ang = np.arccos(tr)
-    v = np.stack([R[:, 2, 1] - R[:, 1, 2], R[:, 0, 2] - R[:, 2, 0], R[:, 1, 0] - R[:, 0, 1]], axis=1)
+    v = np.stack(
+        [R[:, 2, 1] - R[:, 1, 2], R[:, 0, 2] - R[:, 2, 0], R[:, 1, 0] - R[:, 0, 1]], axis=1
+    )
     s = np.sin(ang)
     small = s < 1e-6
     scale = np.where(small, 0.5, ang / (2 * np.where(small, 1.0, s)))
     out = v * scale[:, None]
     # near pi: fall back to the diagonal-based axis
-    nearpi = (ang > np.pi - 1e-3)
+    nearpi = ang > np.pi - 1e-3
     if nearpi.any():
         for i in np.flatnonzero(nearpi):
             out[i] = pin.log3(R[i])
     return out
 
 
-def solve_ik(robot: Baxter, arm: str, target: pin.SE3, rng: np.random.Generator,
-             options: IKOptions = IKOptions()) -> list[np.ndarray]:
+def solve_ik(
+    robot: Baxter,
+    arm: str,
+    target: pin.SE3,
+    rng: np.random.Generator,
+    options: IKOptions = IKOptions(),
+) -> list[np.ndarray]:
     """Distinct IK solutions for one gripper pose ``target`` (in ``base``)."""
     return ArmKinematics(robot, arm).solve(target.homogeneous[None], rng, options)[0]

@@ -78,8 +78,15 @@ def count_moves(seq: list[SelectedConfiguration] | tuple[SelectedConfiguration, 
 
 
 @functools.lru_cache(maxsize=8)
-def grasp_set_for(shape: str, size: tuple[float, ...], spacing: float, corner_margin: float,
-                  yaws: tuple[float, ...], flips: tuple[int, ...], min_sep: float) -> GraspSet:
+def grasp_set_for(
+    shape: str,
+    size: tuple[float, ...],
+    spacing: float,
+    corner_margin: float,
+    yaws: tuple[float, ...],
+    flips: tuple[int, ...],
+    min_sep: float,
+) -> GraspSet:
     """The grasp candidates of a board geometry (cached; mass does not matter)."""
     from planner.board import Board
 
@@ -116,30 +123,43 @@ class Layer1Problem:
         defaults: Parsed configs/defaults.yaml.
     """
 
-    def __init__(self, task: Task, robot: Baxter | None = None, defaults: Defaults | None = None) -> None:
+    def __init__(
+        self, task: Task, robot: Baxter | None = None, defaults: Defaults | None = None
+    ) -> None:
         t0 = time.perf_counter()
         self.task = task
         self.robot = robot or load_baxter()
         self.defaults = defaults or load_defaults()
         g = self.defaults.grasps
         b = task.board
-        self.grasps = grasp_set_for(b.shape, tuple(b.size), g.spacing, g.corner_margin,
-                                    tuple(g.yaws_deg), tuple(g.flips), g.min_separation)
+        self.grasps = grasp_set_for(
+            b.shape,
+            tuple(b.size),
+            g.spacing,
+            g.corner_margin,
+            tuple(g.yaws_deg),
+            tuple(g.flips),
+            g.min_separation,
+        )
         self.box = self.defaults.wrench_box
-        self.reach: Reachability = reachability(self.robot, self.grasps, task.pose, self.defaults.ik)
+        self.reach: Reachability = reachability(
+            self.robot, self.grasps, task.pose, self.defaults.ik
+        )
         nl, nr = len(self.reach.states["left"]), len(self.reach.states["right"])
         if nl == 0 or nr == 0 or not self.reach.compatible.any():
             raise InfeasibleTaskError(
                 f"no grasp pair is reachable at pose {list(task.pose)}: {nl} left and {nr} right "
-                f"arm states of {len(self.grasps)} grasp candidates")
+                f"arm states of {len(self.grasps)} grasp candidates"
+            )
         self.wrenches = task.wrenches()
         self._pair_cache = pair_cache_for(self.grasps, self.box)
         #: Seconds spent here (grasp candidates, IK unless cached); layer-1 timings include it.
         self.setup_s = time.perf_counter() - t0
 
     # ---------------------------------------------------------------- sampling
-    def sample_pairs(self, n: int, rng: np.random.Generator, proposer: Proposer | None = None,
-                     mix: float = 0.5) -> np.ndarray:
+    def sample_pairs(
+        self, n: int, rng: np.random.Generator, proposer: Proposer | None = None, mix: float = 0.5
+    ) -> np.ndarray:
         """n distinct compatible, collision-free (left state, right state) pairs.
 
         Uniform over compatible arm-state pairs; with a proposer, its proposals come
@@ -227,7 +247,9 @@ def raise_uncovered(task: Task, S: np.ndarray, n: int) -> None:
         f = task.forces[i]
         raise InfeasibleTaskError(
             f"force {i} ({f.kind} {list(f.force)} N at {list(f.point)} m) is resisted by none of "
-            f"the {n} sampled configurations (weight {task.board.mass} kg included)", force_index=i)
+            f"the {n} sampled configurations (weight {task.board.mass} kg included)",
+            force_index=i,
+        )
 
 
 def timed() -> Callable[[], float]:

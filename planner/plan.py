@@ -14,7 +14,9 @@ from planner.robot import ARM_JOINTS
 FORMAT = "forceplan.plan/1"
 
 
-def configuration_dict(problem: Layer1Problem, left: int, right: int, forces: tuple[int, ...]) -> dict[str, Any]:
+def configuration_dict(
+    problem: Layer1Problem, left: int, right: int, forces: tuple[int, ...]
+) -> dict[str, Any]:
     """One entry of ``configurations``."""
     sl = problem.reach.states["left"][left]
     sr = problem.reach.states["right"][right]
@@ -31,17 +33,24 @@ def configuration_dict(problem: Layer1Problem, left: int, right: int, forces: tu
     }
 
 
-def plan_dict(problem: Layer1Problem, seq: StableSequence, planner: str, seed: int) -> dict[str, Any]:
+def plan_dict(
+    problem: Layer1Problem, seq: StableSequence, planner: str, seed: int
+) -> dict[str, Any]:
     """The plan file's content for a layer-1 result (no trajectories)."""
     d: dict[str, Any] = {
         "format": FORMAT,
         "task": problem.task.to_dict(),
         "planner": planner,
         "seed": seed,
-        "configurations": [configuration_dict(problem, c.left, c.right, c.forces) for c in seq.configurations],
+        "configurations": [
+            configuration_dict(problem, c.left, c.right, c.forces) for c in seq.configurations
+        ],
         "gripper_moves": seq.gripper_moves,
-        "timing_s": {"stable_sequence": seq.timing_s.get("stable_sequence", 0.0),
-                     "sample_intersections": 0.0, "connect": 0.0},
+        "timing_s": {
+            "stable_sequence": seq.timing_s.get("stable_sequence", 0.0),
+            "sample_intersections": 0.0,
+            "connect": 0.0,
+        },
         "stats": {"stability_checks": seq.stability_checks, "samples": seq.samples},
     }
     if seq.samples_per_force is not None:
@@ -77,7 +86,9 @@ def load_plan(path: str | Path) -> dict[str, Any]:
         for key in ("forces", "object_pose", "grasps", "joint_positions"):
             if key not in c:
                 raise TaskFileError(p, f"{f}.{key}", "missing")
-        if not isinstance(c["forces"], list) or not all(isinstance(x, int) and not isinstance(x, bool) for x in c["forces"]):
+        if not isinstance(c["forces"], list) or not all(
+            isinstance(x, int) and not isinstance(x, bool) for x in c["forces"]
+        ):
             raise TaskFileError(p, f"{f}.forces", "expected a list of force indices")
         if not isinstance(c["object_pose"], list) or len(c["object_pose"]) != 7:
             raise TaskFileError(p, f"{f}.object_pose", "expected 7 numbers")
@@ -86,6 +97,10 @@ def load_plan(path: str | Path) -> dict[str, Any]:
             raise TaskFileError(p, f"{f}.joint_positions", "expected the 14 arm joints")
         for arm in ("left", "right"):
             g = c["grasps"].get(arm) if isinstance(c["grasps"], dict) else None
-            if not isinstance(g, dict) or not isinstance(g.get("pose_in_object"), list) or len(g["pose_in_object"]) != 7:
+            if (
+                not isinstance(g, dict)
+                or not isinstance(g.get("pose_in_object"), list)
+                or len(g["pose_in_object"]) != 7
+            ):
                 raise TaskFileError(p, f"{f}.grasps.{arm}.pose_in_object", "expected 7 numbers")
     return d

@@ -55,9 +55,15 @@ class Reachability:
         by_grasp: arm -> {grasp index: [state indices]}.
     """
 
-    def __init__(self, robot: Baxter, grasps: GraspSet, pose: tuple[float, ...],
-                 rng: np.random.Generator, ik: IKOptions,
-                 solutions: dict[str, list[tuple[int, np.ndarray]]] | None = None) -> None:
+    def __init__(
+        self,
+        robot: Baxter,
+        grasps: GraspSet,
+        pose: tuple[float, ...],
+        rng: np.random.Generator,
+        ik: IKOptions,
+        solutions: dict[str, list[tuple[int, np.ndarray]]] | None = None,
+    ) -> None:
         self.robot = robot
         self.grasps = grasps
         self.pose = tuple(pose)
@@ -76,7 +82,11 @@ class Reachability:
                 flat = [(gi, q) for gi, q in flat if self._state_free(arm, q, T)]
             states: list[ArmState] = []
             for gi, q in flat:
-                states.append(ArmState(arm, int(gi), np.asarray(q, dtype=float), robot.gripper_jacobian(arm, q)))
+                states.append(
+                    ArmState(
+                        arm, int(gi), np.asarray(q, dtype=float), robot.gripper_jacobian(arm, q)
+                    )
+                )
             self.states[arm] = states
             self.grasp_of[arm] = np.array([s.grasp for s in states], dtype=int)
             bg: dict[int, list[int]] = {}
@@ -88,8 +98,12 @@ class Reachability:
         pl, pr = grasps.point_of[gl], grasps.point_of[gr]
         self.compatible = grasps._point_ok[pl[:, None], pr[None, :]]  # (nL, nR)
         self._pair_free: dict[tuple[int, int], bool] = {}
-        log.info("reachability at %s: %d left, %d right arm states", pose,
-                 len(self.states["left"]), len(self.states["right"]))
+        log.info(
+            "reachability at %s: %d left, %d right arm states",
+            pose,
+            len(self.states["left"]),
+            len(self.states["right"]),
+        )
 
     def _checker(self):
         from planner.regrasp.scene import collision_checker
@@ -110,8 +124,15 @@ class Reachability:
         v = self._pair_free.get(key)
         if v is None:
             T = pose_to_se3(np.array(self.pose))
-            v = self._checker().collision(self.states["left"][left].q, self.states["right"][right].q, T,
-                                          frozenset({"left", "right"})) is None
+            v = (
+                self._checker().collision(
+                    self.states["left"][left].q,
+                    self.states["right"][right].q,
+                    T,
+                    frozenset({"left", "right"}),
+                )
+                is None
+            )
             self._pair_free[key] = v
         return v
 
@@ -136,7 +157,10 @@ def _disk_path(grasps: GraspSet, pose: tuple[float, ...], ik: IKOptions, seed: i
 def _load(path: Path) -> dict[str, list[tuple[int, np.ndarray]]] | None:
     try:
         with np.load(path) as z:
-            return {arm: list(zip(z[f"{arm}_grasp"].tolist(), z[f"{arm}_q"], strict=True)) for arm in ARMS}
+            return {
+                arm: list(zip(z[f"{arm}_grasp"].tolist(), z[f"{arm}_q"], strict=True))
+                for arm in ARMS
+            }
     except (OSError, KeyError, ValueError):
         return None
 
@@ -156,8 +180,9 @@ def _save(path: Path, r: Reachability) -> None:
         log.debug("IK cache not written: %s", e)
 
 
-def reachability(robot: Baxter, grasps: GraspSet, pose: tuple[float, ...], ik: IKOptions,
-                 seed: int = 0) -> Reachability:
+def reachability(
+    robot: Baxter, grasps: GraspSet, pose: tuple[float, ...], ik: IKOptions, seed: int = 0
+) -> Reachability:
     """Cached :class:`Reachability` for (grasp set, pose, IK options).
 
     Cached in the process and on disk (``$FORCEPLAN_CACHE/ik``, default

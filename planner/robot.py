@@ -85,11 +85,7 @@ class Baxter:
         self.arms: dict[str, ArmModel] = {}
         for arm in ARMS:
             keep = set(ARM_JOINTS[arm])
-            lock = [
-                self.model.getJointId(n)
-                for n in self.model.names[1:]
-                if n not in keep
-            ]
+            lock = [self.model.getJointId(n) for n in self.model.names[1:] if n not in keep]
             red = pin.buildReducedModel(self.model, lock, pin.neutral(self.model))
             names = tuple(red.names[1:])
             assert names == ARM_JOINTS[arm], names

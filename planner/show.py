@@ -52,15 +52,24 @@ def plan_figure_png(plan: dict[str, Any]) -> bytes:
             T = pose_to_se3(np.array(c["grasps"][arm]["pose_in_object"]))
             p, z = T.translation, T.rotation[:, 2]
             ax.plot(p[0], p[1], "s", color=col, ms=7)
-            ax.arrow(p[0] - 0.06 * z[0], p[1] - 0.06 * z[1], 0.045 * z[0], 0.045 * z[1],
-                     width=0.004, color=col)
+            ax.arrow(
+                p[0] - 0.06 * z[0],
+                p[1] - 0.06 * z[1],
+                0.045 * z[0],
+                0.045 * z[1],
+                width=0.004,
+                color=col,
+            )
         ax.set_title(f"q{k + 1}: forces {c['forces'][0]}-{c['forces'][-1]}", fontsize=8)
         ax.set_aspect("equal")
         lim = max(task.board.size[:2]) * 0.6 + 0.05
         ax.set_xlim(-lim, lim)
         ax.set_ylim(-lim, lim)
-    fig.suptitle(f"{plan['planner']}: {n} configurations, {plan['gripper_moves']} gripper moves "
-                 "(blue left, orange right; x forward, y left)", fontsize=9)
+    fig.suptitle(
+        f"{plan['planner']}: {n} configurations, {plan['gripper_moves']} gripper moves "
+        "(blue left, orange right; x forward, y left)",
+        fontsize=9,
+    )
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=110, bbox_inches="tight")
     plt.close(fig)
@@ -72,7 +81,14 @@ def coverage_png(cov, board, title: str) -> bytes:
     fig, ax = plt.subplots(figsize=(5, 4))
     _board_outline(ax, board)
     col = np.where(cov.drill, "tab:green", "tab:red")
-    ax.scatter(cov.points[:, 0], cov.points[:, 1], c=col, s=20 + 80 * cov.cut, edgecolors="k", linewidths=0.3)
+    ax.scatter(
+        cov.points[:, 0],
+        cov.points[:, 1],
+        c=col,
+        s=20 + 80 * cov.cut,
+        edgecolors="k",
+        linewidths=0.3,
+    )
     ax.set_aspect("equal")
     ax.set_title(title, fontsize=8)
     ax.set_xlabel("x (forward) [m]")

@@ -191,7 +191,9 @@ class ConfigurationCheck:
             lp.row_upper_ = np.concatenate([-w, self.t])
             lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise
             cols = [np.flatnonzero(M[:, j]) for j in range(n)]
-            lp.a_matrix_.start_ = np.concatenate([[0], np.cumsum([len(c) for c in cols])]).astype(np.int32)
+            lp.a_matrix_.start_ = np.concatenate([[0], np.cumsum([len(c) for c in cols])]).astype(
+                np.int32
+            )
             lp.a_matrix_.index_ = np.concatenate(cols).astype(np.int32)
             lp.a_matrix_.value_ = np.concatenate([M[c, j] for j, c in enumerate(cols)])
             h.passModel(lp)
@@ -203,7 +205,10 @@ class ConfigurationCheck:
         st = h.getModelStatus()
         if st == highspy.HighsModelStatus.kOptimal:
             return True
-        if st in (highspy.HighsModelStatus.kInfeasible, highspy.HighsModelStatus.kUnboundedOrInfeasible):
+        if st in (
+            highspy.HighsModelStatus.kInfeasible,
+            highspy.HighsModelStatus.kUnboundedOrInfeasible,
+        ):
             return False
         log.debug("warm HiGHS ended %s; solving cold", st)
         return is_stable_linprog_matrices(self.W, self.A, self.t, self.lo, self.hi, w)
@@ -246,7 +251,9 @@ def is_stable_linprog_matrices(W, A, t, lo, hi, w) -> bool:
     return bool(res.status == 0)
 
 
-def force_wrench(point: np.ndarray, force: np.ndarray, torque: np.ndarray | None = None) -> np.ndarray:
+def force_wrench(
+    point: np.ndarray, force: np.ndarray, torque: np.ndarray | None = None
+) -> np.ndarray:
     """Wrench [f; p × f + torque] of a force at an object-frame point. Shape (6,)."""
     p = np.asarray(point, dtype=float)
     f = np.asarray(force, dtype=float)

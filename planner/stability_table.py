@@ -25,6 +25,7 @@ from planner.zonotope import Facets, PairGeometry, pair_facets, pair_geometry
 
 log = logging.getLogger(__name__)
 
+
 class GraspPairCache:
     """Per grasp pair factorisations, keyed by (left grasp index, right grasp index).
 
@@ -63,9 +64,15 @@ class StabilityTable:
         box: Grasp wrench box.
     """
 
-    def __init__(self, geometries: list[PairGeometry], grips: list[list[Grip]], box: WrenchBox,
-                 chunk: int = 4096, keys: list[tuple[int, int]] | None = None,
-                 cache: GraspPairCache | None = None) -> None:
+    def __init__(
+        self,
+        geometries: list[PairGeometry],
+        grips: list[list[Grip]],
+        box: WrenchBox,
+        chunk: int = 4096,
+        keys: list[tuple[int, int]] | None = None,
+        cache: GraspPairCache | None = None,
+    ) -> None:
         self._keys = keys
         self._cache = cache
         self.box = box
@@ -79,7 +86,9 @@ class StabilityTable:
             A[i, :7, :6] = gg[0].jacobian.T
             A[i, 7:, 6:] = gg[1].jacobian.T
         self.A = A
-        self.t = np.array([np.concatenate([gg[0].effort, gg[1].effort]) for gg in grips]).reshape(self.C, 14)
+        self.t = np.array([np.concatenate([gg[0].effort, gg[1].effort]) for gg in grips]).reshape(
+            self.C, 14
+        )
         self.geoms = geometries
         self.line_dir = np.array([g.line_dir for g in geometries]).reshape(self.C, 6)
         self.line_limit = np.array([g.line_limit for g in geometries])
@@ -143,7 +152,9 @@ class StabilityTable:
 
     def _feasible(self, f: np.ndarray, c: np.ndarray) -> np.ndarray:
         """Whether candidate gripper wrenches f (P,12) of configurations c (P,) satisfy every bound."""
-        box_ok = np.all((f >= self.lo - TOL * self._scale) & (f <= self.hi + TOL * self._scale), axis=-1)
+        box_ok = np.all(
+            (f >= self.lo - TOL * self._scale) & (f <= self.hi + TOL * self._scale), axis=-1
+        )
         tau = np.einsum("pki,pi->pk", self.A[c], f)
         return box_ok & np.all(np.abs(tau) <= self.t[c] * (1 + TOL) + TOL, axis=-1)
 

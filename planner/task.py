@@ -40,7 +40,11 @@ class Force:
         return force_wrench(np.array(self.point), np.array(self.force), np.array(self.torque))
 
     def to_dict(self) -> dict[str, Any]:
-        d: dict[str, Any] = {"kind": self.kind, "point": list(self.point), "force": list(self.force)}
+        d: dict[str, Any] = {
+            "kind": self.kind,
+            "point": list(self.point),
+            "force": list(self.force),
+        }
         if any(self.torque):
             d["torque"] = list(self.torque)
         return d
@@ -96,8 +100,12 @@ def _vec(path: str, fieldname: str, v: Any, n: int) -> tuple[float, ...]:
     return tuple(out)
 
 
-def task_from_dict(d: Any, path: str = "<task>", default_board: Board | None = None,
-                   default_pose: tuple[float, ...] | None = None) -> Task:
+def task_from_dict(
+    d: Any,
+    path: str = "<task>",
+    default_board: Board | None = None,
+    default_pose: tuple[float, ...] | None = None,
+) -> Task:
     """Validate and normalise a task mapping (SPEC §2).
 
     Raises:
@@ -106,7 +114,9 @@ def task_from_dict(d: Any, path: str = "<task>", default_board: Board | None = N
     from planner import config as cfg
 
     if not isinstance(d, dict):
-        raise TaskFileError(path, "<root>", "expected a mapping with keys object, pose, start, forces")
+        raise TaskFileError(
+            path, "<root>", "expected a mapping with keys object, pose, start, forces"
+        )
     unknown = set(d) - {"object", "pose", "start", "forces", "category", "name"}
     if unknown:
         raise TaskFileError(path, sorted(unknown)[0], "unknown key")
@@ -124,11 +134,20 @@ def task_from_dict(d: Any, path: str = "<task>", default_board: Board | None = N
         if shape not in SHAPES:
             raise TaskFileError(path, "object.shape", f"unknown shape {shape!r} (box or disc)")
         base = defaults.board(shape, None)
-        size = _vec(path, "object.size", obj["size"], 3 if shape == "box" else 2) if "size" in obj else base.size
+        size = (
+            _vec(path, "object.size", obj["size"], 3 if shape == "box" else 2)
+            if "size" in obj
+            else base.size
+        )
         if any(s <= 0 for s in size):
             raise TaskFileError(path, "object.size", "sizes must be positive")
         mass = obj.get("mass", base.mass)
-        if isinstance(mass, bool) or not isinstance(mass, (int, float)) or not math.isfinite(mass) or mass <= 0:
+        if (
+            isinstance(mass, bool)
+            or not isinstance(mass, (int, float))
+            or not math.isfinite(mass)
+            or mass <= 0
+        ):
             raise TaskFileError(path, "object.mass", f"expected a positive number, got {mass!r}")
         com = _vec(path, "object.com", obj["com"], 3) if "com" in obj else (0.0, 0.0, 0.0)
         board = Board(shape, tuple(size), float(mass), com)  # type: ignore[arg-type]
@@ -194,5 +213,7 @@ def load_task(path: str | Path) -> Task:
     try:
         d = json.loads(text) if p.endswith(".json") else yaml.safe_load(text)
     except (json.JSONDecodeError, yaml.YAMLError) as e:
-        raise TaskFileError(p, "<file>", f"not valid {'JSON' if p.endswith('.json') else 'YAML'}: {e}") from None
+        raise TaskFileError(
+            p, "<file>", f"not valid {'JSON' if p.endswith('.json') else 'YAML'}: {e}"
+        ) from None
     return task_from_dict(d, p)

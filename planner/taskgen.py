@@ -13,12 +13,20 @@ from planner.board import Board
 from planner.config import Defaults, load_defaults
 from planner.task import Force, Task
 
-CATEGORIES = ("random-drilling", "tick-drilling", "drilling-cutting", "circle-cutting", "disc-drilling")
+CATEGORIES = (
+    "random-drilling",
+    "tick-drilling",
+    "drilling-cutting",
+    "circle-cutting",
+    "disc-drilling",
+)
 
 
 def _drill(board: Board, xy: np.ndarray, rng: np.random.Generator, o) -> Force:
     mag = rng.uniform(*o.drill_force)
-    return Force("drill", (float(xy[0]), float(xy[1]), board.thickness / 2), (0.0, 0.0, -float(mag)))
+    return Force(
+        "drill", (float(xy[0]), float(xy[1]), board.thickness / 2), (0.0, 0.0, -float(mag))
+    )
 
 
 def _uniform_point(board: Board, rng: np.random.Generator, margin: float) -> np.ndarray:
@@ -31,8 +39,13 @@ def _uniform_point(board: Board, rng: np.random.Generator, margin: float) -> np.
             return p
 
 
-def generate_task(category: str, rng: np.random.Generator, defaults: Defaults | None = None,
-                  mass: str | float | None = None, name: str = "task") -> Task:
+def generate_task(
+    category: str,
+    rng: np.random.Generator,
+    defaults: Defaults | None = None,
+    mass: str | float | None = None,
+    name: str = "task",
+) -> Task:
     """One random task of a category.
 
     Args:
@@ -49,7 +62,9 @@ def generate_task(category: str, rng: np.random.Generator, defaults: Defaults | 
     m = o.edge_margin
     forces: list[Force] = []
     if category == "random-drilling":
-        forces = [_drill(board, _uniform_point(board, rng, m), rng, o) for _ in range(o.random_drills)]
+        forces = [
+            _drill(board, _uniform_point(board, rng, m), rng, o) for _ in range(o.random_drills)
+        ]
     elif category == "tick-drilling":
         # two segments meeting at a common point (a tick mark), drilled end to end
         c = _uniform_point(board, rng, m)
@@ -73,8 +88,13 @@ def generate_task(category: str, rng: np.random.Generator, defaults: Defaults | 
         mag = rng.uniform(*o.cut_force)
         for t in np.linspace(0, 1, o.cut_samples):
             p = a + (b - a) * t
-            forces.append(Force("cut", (float(p[0]), float(p[1]), board.thickness / 2),
-                                (float(mag * u[0]), float(mag * u[1]), 0.0)))
+            forces.append(
+                Force(
+                    "cut",
+                    (float(p[0]), float(p[1]), board.thickness / 2),
+                    (float(mag * u[0]), float(mag * u[1]), 0.0),
+                )
+            )
     elif category == "circle-cutting":
         r = rng.uniform(*o.circle_radius)
         lim = np.array(board.size[:2]) / 2 - m - r
@@ -84,8 +104,13 @@ def generate_task(category: str, rng: np.random.Generator, defaults: Defaults | 
             a = 2 * np.pi * k / o.circle_forces
             p = c + r * np.array([np.cos(a), np.sin(a)])
             t = np.array([-np.sin(a), np.cos(a)])
-            forces.append(Force("cut", (float(p[0]), float(p[1]), board.thickness / 2),
-                                (float(mag * t[0]), float(mag * t[1]), 0.0)))
+            forces.append(
+                Force(
+                    "cut",
+                    (float(p[0]), float(p[1]), board.thickness / 2),
+                    (float(mag * t[0]), float(mag * t[1]), 0.0),
+                )
+            )
     elif category == "disc-drilling":
         r = rng.uniform(*o.disc_radius)
         for k in range(o.disc_drills):
@@ -96,7 +121,12 @@ def generate_task(category: str, rng: np.random.Generator, defaults: Defaults | 
     return Task(board, tuple(d.pose), tuple(forces), None, name, category)
 
 
-def generate_tasks(category: str, count: int, seed: int, mass: str | float | None = None) -> list[Task]:
+def generate_tasks(
+    category: str, count: int, seed: int, mass: str | float | None = None
+) -> list[Task]:
     """``count`` tasks of a category from ``numpy.random.default_rng(seed)``."""
     rng = np.random.default_rng(seed)
-    return [generate_task(category, rng, mass=mass, name=f"{category}-{seed}-{i:03d}") for i in range(count)]
+    return [
+        generate_task(category, rng, mass=mass, name=f"{category}-{seed}-{i:03d}")
+        for i in range(count)
+    ]

@@ -45,7 +45,9 @@ def verify_plan(plan: dict[str, Any], path: str = "<plan>") -> list[str]:
     for i, c in enumerate(plan["configurations"]):
         where = f"configuration {i}"
         if not np.allclose(c["object_pose"], task.pose, atol=1e-9):
-            errors.append(f"{where}: object_pose {c['object_pose']} is not the task's pose {list(task.pose)}")
+            errors.append(
+                f"{where}: object_pose {c['object_pose']} is not the task's pose {list(task.pose)}"
+            )
         T_obj = pose_to_se3(np.array(c["object_pose"]))
         grips = []
         key = []
@@ -61,27 +63,37 @@ def verify_plan(plan: dict[str, Any], path: str = "<plan>") -> list[str]:
             dp = float(np.linalg.norm(got.translation - want.translation))
             dr = float(np.linalg.norm(__import__("pinocchio").log3(got.rotation.T @ want.rotation)))
             if dp > POS_TOL or dr > ROT_TOL:
-                errors.append(f"{where}: {arm} gripper is {dp * 1000:.1f} mm / {dr:.3f} rad from its grasp")
+                errors.append(
+                    f"{where}: {arm} gripper is {dp * 1000:.1f} mm / {dr:.3f} rad from its grasp"
+                )
             if not task.board.contains(G.translation, tol=1e-4):
                 errors.append(f"{where}: {arm} grasp {list(G.translation)} is not on the board")
             grips.append(Grip(G, robot.gripper_jacobian(arm, q), a.effort))
-            key.append((tuple(np.round(c["grasps"][arm]["pose_in_object"], 9)), tuple(np.round(q, 9))))
+            key.append(
+                (tuple(np.round(c["grasps"][arm]["pose_in_object"], 9)), tuple(np.round(q, 9)))
+            )
         for fi in c["forces"]:
             if not 0 <= fi < len(task.forces):
                 errors.append(f"{where}: force index {fi} out of range")
                 continue
             w = task.forces[fi].wrench() + gw
             if not is_stable_linprog(grips, w, box):
-                errors.append(f"{where}: not stable against force {fi} (Eq. 1 infeasible, weight included)")
+                errors.append(
+                    f"{where}: not stable against force {fi} (Eq. 1 infeasible, weight included)"
+                )
         covered.extend(c["forces"])
         if prev is not None:
             moves += int(prev[0] != key[0]) + int(prev[1] != key[1])
         prev = (key[0], key[1])
     if covered != list(range(len(task.forces))):
-        errors.append(f"forces covered {covered} are not every force exactly once in order "
-                      f"(0..{len(task.forces) - 1})")
+        errors.append(
+            f"forces covered {covered} are not every force exactly once in order "
+            f"(0..{len(task.forces) - 1})"
+        )
     if moves != plan["gripper_moves"]:
-        errors.append(f"gripper_moves is {plan['gripper_moves']} but the configurations imply {moves}")
+        errors.append(
+            f"gripper_moves is {plan['gripper_moves']} but the configurations imply {moves}"
+        )
     if plan.get("trajectories"):
         try:
             from planner.regrasp.verify import verify_trajectories

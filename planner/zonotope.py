@@ -99,7 +99,9 @@ def _wedge_tables() -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
 
 
 _WEDGE = _wedge_tables()
-_COMP = np.array([next(c for c in range(6) if c not in S) for S in itertools.combinations(range(6), 5)])
+_COMP = np.array(
+    [next(c for c in range(6) if c not in S) for S in itertools.combinations(range(6), 5)]
+)
 
 
 def facet_normals(G: np.ndarray) -> np.ndarray:
@@ -138,5 +140,3 @@ def pair_facets(geoms: list[PairGeometry]) -> list[Facets]:
     half = np.abs(np.einsum("bfj,bjk->bfk", N, G)).sum(axis=2)
     half = np.where(good, half, np.inf)  # no facet: no constraint
     return [Facets(N[i], center[i], half[i]) for i in range(len(geoms))]
-
-

@@ -10,12 +10,16 @@ from forceplan.cli import main
 
 
 def run(*args):
-    return subprocess.run([sys.executable, "-m", "forceplan", *args], capture_output=True, text=True)
+    return subprocess.run(
+        [sys.executable, "-m", "forceplan", *args], capture_output=True, text=True
+    )
 
 
 def test_bad_task_file_one_clear_message_nothing_written(tmp_path):
     bad = tmp_path / "bad.yaml"
-    bad.write_text("pose: [0.6, 0, 0.1, 0, 0, 0, 1]\nforces:\n  - {kind: drill, point: [9, 0, 0], force: [0, 0, -12]}\n")
+    bad.write_text(
+        "pose: [0.6, 0, 0.1, 0, 0, 0, 1]\nforces:\n  - {kind: drill, point: [9, 0, 0], force: [0, 0, -12]}\n"
+    )
     out = tmp_path / "plan.json"
     r = run("plan", str(bad), "--no-motion", "--out", str(out))
     assert r.returncode != 0
@@ -25,7 +29,21 @@ def test_bad_task_file_one_clear_message_nothing_written(tmp_path):
 
 
 def test_tasks_plan_verify_show(tmp_path):
-    assert main(["tasks", "random-drilling", "--count", "2", "--seed", "4", "--out", str(tmp_path / "t")]) == 0
+    assert (
+        main(
+            [
+                "tasks",
+                "random-drilling",
+                "--count",
+                "2",
+                "--seed",
+                "4",
+                "--out",
+                str(tmp_path / "t"),
+            ]
+        )
+        == 0
+    )
     task = sorted((tmp_path / "t").iterdir())[0]
     plan = tmp_path / "p.json"
     assert main(["plan", str(task), "--no-motion", "--samples", "400", "--out", str(plan)]) == 0
@@ -39,8 +57,18 @@ def test_tasks_plan_verify_show(tmp_path):
 
 
 def test_bench_regrasps_jobs_do_not_change_results(tmp_path):
-    args = ["bench", "regrasps", "--tasks", "2", "--seed", "1", "--samples", "300",
-            "--categories", "random-drilling,drilling-cutting"]
+    args = [
+        "bench",
+        "regrasps",
+        "--tasks",
+        "2",
+        "--seed",
+        "1",
+        "--samples",
+        "300",
+        "--categories",
+        "random-drilling,drilling-cutting",
+    ]
     assert main([*args, "--jobs", "1", "--out", str(tmp_path / "a")]) == 0
     assert main([*args, "--jobs", "2", "--out", str(tmp_path / "b")]) == 0
     a = json.loads((tmp_path / "a" / "results.json").read_text())
@@ -48,5 +76,13 @@ def test_bench_regrasps_jobs_do_not_change_results(tmp_path):
     strip = lambda rs: [{k: v for k, v in r.items() if k != "timing_s"} for r in rs]  # noqa: E731
     assert strip(a) == strip(b) and len(a) == 12
     for r in a:
-        assert {"category", "task", "planner", "seed", "gripper_moves", "success", "timing_s"} <= set(r)
+        assert {
+            "category",
+            "task",
+            "planner",
+            "seed",
+            "gripper_moves",
+            "success",
+            "timing_s",
+        } <= set(r)
     assert "Table I" in (tmp_path / "a" / "summary.md").read_text()

@@ -30,7 +30,9 @@ def plan_stable_sequence(task, planner: str, seed: int, samples: int | None = No
     rng = np.random.default_rng(seed)
     n = samples or problem.defaults.samples
     if planner == "min-regrasp":
-        return plan_min_regrasp(problem, rng, MinRegraspOptions(samples=n), proposer=proposer), problem
+        return plan_min_regrasp(
+            problem, rng, MinRegraspOptions(samples=n), proposer=proposer
+        ), problem
     if planner == "greedy":
         return plan_greedy(problem, rng, GreedyOptions(samples=n)), problem
     if planner == "random":

@@ -21,8 +21,9 @@ class GreedyOptions:
     samples: int = 1500
 
 
-def plan_greedy(problem: Layer1Problem, rng: np.random.Generator,
-                options: GreedyOptions = GreedyOptions()) -> StableSequence:
+def plan_greedy(
+    problem: Layer1Problem, rng: np.random.Generator, options: GreedyOptions = GreedyOptions()
+) -> StableSequence:
     """Online: keep the configuration while it resists the revealed force, otherwise move
     to a stable configuration with the fewest gripper moves (ties broken at random).
 
@@ -46,7 +47,9 @@ def plan_greedy(problem: Layer1Problem, rng: np.random.Generator,
             f = problem.task.forces[i]
             raise InfeasibleTaskError(
                 f"force {i} ({f.kind} {list(f.force)} N at {list(f.point)} m) is resisted by none of "
-                f"the {len(pairs)} sampled configurations", force_index=i)
+                f"the {len(pairs)} sampled configurations",
+                force_index=i,
+            )
         if cur < 0:
             cost = np.zeros(cand.size)
         else:
@@ -57,7 +60,14 @@ def plan_greedy(problem: Layer1Problem, rng: np.random.Generator,
     from planner.planners.min_regrasp import compress
 
     seq = compress(np.array(nodes), pairs)
-    return StableSequence(seq, count_moves(seq), checks, len(pairs), None, {"stable_sequence": clock() + problem.setup_s})
+    return StableSequence(
+        seq,
+        count_moves(seq),
+        checks,
+        len(pairs),
+        None,
+        {"stable_sequence": clock() + problem.setup_s},
+    )
 
 
 __all__ = ["GreedyOptions", "plan_greedy", "SelectedConfiguration"]

@@ -46,9 +46,12 @@ def compress(nodes: np.ndarray, pairs: np.ndarray) -> tuple[SelectedConfiguratio
     return tuple(out)
 
 
-def plan_min_regrasp(problem: Layer1Problem, rng: np.random.Generator,
-                     options: MinRegraspOptions = MinRegraspOptions(),
-                     proposer: Proposer | None = None) -> StableSequence:
+def plan_min_regrasp(
+    problem: Layer1Problem,
+    rng: np.random.Generator,
+    options: MinRegraspOptions = MinRegraspOptions(),
+    proposer: Proposer | None = None,
+) -> StableSequence:
     """The stable sequence with the fewest gripper moves among the samples.
 
     Raises:
@@ -63,4 +66,6 @@ def plan_min_regrasp(problem: Layer1Problem, rng: np.random.Generator,
     seq = compress(path.nodes, pairs)
     moves = count_moves(seq)
     assert moves == round(path.cost), (moves, path.cost)
-    return StableSequence(seq, moves, checks, len(pairs), None, {"stable_sequence": clock() + problem.setup_s})
+    return StableSequence(
+        seq, moves, checks, len(pairs), None, {"stable_sequence": clock() + problem.setup_s}
+    )

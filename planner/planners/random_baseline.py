@@ -23,8 +23,9 @@ class RandomOptions:
     max_samples_per_force: int = 20000
 
 
-def plan_random(problem: Layer1Problem, rng: np.random.Generator,
-                options: RandomOptions = RandomOptions()) -> StableSequence:
+def plan_random(
+    problem: Layer1Problem, rng: np.random.Generator, options: RandomOptions = RandomOptions()
+) -> StableSequence:
     """The paper's random planner.
 
     A sample is a uniformly random compatible, collision-free pair of arm states
@@ -65,7 +66,15 @@ def plan_random(problem: Layer1Problem, rng: np.random.Generator,
         else:
             raise InfeasibleTaskError(
                 f"random planner: no stable configuration for force {i} in "
-                f"{options.max_samples_per_force} samples", force_index=i)
+                f"{options.max_samples_per_force} samples",
+                force_index=i,
+            )
     seq.append(SelectedConfiguration(cur[0], cur[1], tuple(forces)))  # type: ignore[index]
-    return StableSequence(tuple(seq), count_moves(seq), checks, total_samples,
-                          total_samples / max(sampled_forces, 1), {"stable_sequence": clock() + problem.setup_s})
+    return StableSequence(
+        tuple(seq),
+        count_moves(seq),
+        checks,
+        total_samples,
+        total_samples / max(sampled_forces, 1),
+        {"stable_sequence": clock() + problem.setup_s},
+    )

@@ -31,12 +31,15 @@ def dijkstra(stable, keys, weights):
 def test_exact_costs_on_a_hand_made_graph():
     # configs: (L, R) = (0,0), (0,1), (1,1), (2,2)
     keys = np.array([[0, 0], [0, 1], [1, 1], [2, 2]])
-    stable = np.array([
-        [1, 1, 0, 0],  # (0,0) resists f0, f1
-        [0, 1, 1, 0],  # (0,1) resists f1, f2
-        [0, 0, 1, 1],  # (1,1) resists f2, f3
-        [1, 1, 1, 1],  # (2,2) resists all
-    ], dtype=bool)
+    stable = np.array(
+        [
+            [1, 1, 0, 0],  # (0,0) resists f0, f1
+            [0, 1, 1, 0],  # (0,1) resists f1, f2
+            [0, 0, 1, 1],  # (1,1) resists f2, f3
+            [1, 1, 1, 1],  # (2,2) resists all
+        ],
+        dtype=bool,
+    )
     p = search_layers(stable, keys, np.array([1.0, 1.0]))
     assert p.cost == 0 and list(p.nodes) == [3, 3, 3, 3]
     stable[3] = False
@@ -71,4 +74,6 @@ def test_matches_dijkstra_on_random_graphs(seed):
     assert p.cost == pytest.approx(dijkstra(stable, keys, w))
     # the path is valid and its cost adds up
     assert all(stable[c, i] for i, c in enumerate(p.nodes))
-    assert sum(move_cost(keys, w, a, b) for a, b in zip(p.nodes[:-1], p.nodes[1:])) == pytest.approx(p.cost)
+    assert sum(
+        move_cost(keys, w, a, b) for a, b in zip(p.nodes[:-1], p.nodes[1:], strict=True)
+    ) == pytest.approx(p.cost)

@@ -94,8 +94,13 @@ def test_unreachable_pose_is_reported(tick_task):
 @pytest.mark.parametrize("category", CATEGORIES)
 def test_generators_follow_the_paper(category):
     t = generate_task(category, np.random.default_rng(0))
-    n = {"random-drilling": 10, "tick-drilling": 40, "drilling-cutting": 10,
-         "circle-cutting": 16, "disc-drilling": 40}[category]
+    n = {
+        "random-drilling": 10,
+        "tick-drilling": 40,
+        "drilling-cutting": 10,
+        "circle-cutting": 16,
+        "disc-drilling": 40,
+    }[category]
     assert len(t.forces) == n
     for f in t.forces:
         mag = np.linalg.norm(f.force)

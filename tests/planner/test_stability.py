@@ -26,7 +26,9 @@ def _free_jacobian() -> np.ndarray:
 
 def edge_grip(x: float, y: float, inward: tuple[float, float], effort=BIG, J=None) -> Grip:
     R = grasp_rotation(np.array([inward[0], inward[1], 0.0]), 1, 0.0)
-    return Grip(pin.SE3(R, np.array([x, y, 0.0])), _free_jacobian() if J is None else J, np.asarray(effort))
+    return Grip(
+        pin.SE3(R, np.array([x, y, 0.0])), _free_jacobian() if J is None else J, np.asarray(effort)
+    )
 
 
 def both(grips, w) -> bool:
@@ -98,10 +100,20 @@ def test_batched_table_matches_linprog_on_random_cases(seed):
     geoms, gripss = [], []
     for _ in range(12):
         a, b = rng.uniform(0, 2 * np.pi, 2)
-        gl = edge_grip(0.3 * np.cos(a), 0.2 * np.sin(a), (-np.cos(a), -np.sin(a)),
-                       effort=rng.uniform(5, 50, 7), J=rng.normal(size=(6, 7)) * 0.3)
-        gr = edge_grip(0.3 * np.cos(b), 0.2 * np.sin(b), (-np.cos(b), -np.sin(b)),
-                       effort=rng.uniform(5, 50, 7), J=rng.normal(size=(6, 7)) * 0.3)
+        gl = edge_grip(
+            0.3 * np.cos(a),
+            0.2 * np.sin(a),
+            (-np.cos(a), -np.sin(a)),
+            effort=rng.uniform(5, 50, 7),
+            J=rng.normal(size=(6, 7)) * 0.3,
+        )
+        gr = edge_grip(
+            0.3 * np.cos(b),
+            0.2 * np.sin(b),
+            (-np.cos(b), -np.sin(b)),
+            effort=rng.uniform(5, 50, 7),
+            J=rng.normal(size=(6, 7)) * 0.3,
+        )
         geoms.append(pair_geometry(gl.grasp, gr.grasp, BOX))
         gripss.append([gl, gr])
     w = np.concatenate([rng.normal(size=(20, 3)) * 15, rng.normal(size=(20, 3)) * 1.5], axis=1)
@@ -122,7 +134,13 @@ def test_zonotope_contains_images_of_box_points():
     d = np.abs(y @ fc.normals.T - fc.center)
     assert np.all(d <= fc.halfwidth + 1e-9)
     # a box vertex maximises some facet functional: the bound is tight
-    assert np.isclose(np.min(fc.halfwidth - np.abs((np.where(fc.normals @ g.G > 0, 1, -1) * (fc.normals @ g.G)).sum(1))), 0)
+    assert np.isclose(
+        np.min(
+            fc.halfwidth
+            - np.abs((np.where(fc.normals @ g.G > 0, 1, -1) * (fc.normals @ g.G)).sum(1))
+        ),
+        0,
+    )
 
 
 def test_facet_normals_are_orthogonal_to_their_generators():
