@@ -108,8 +108,11 @@ class BaxterForceSequenceEnv(gym.Env):
     included), ``total_checks``, ``force_index``, ``pair`` (the chosen slots),
     ``category``.
 
-    :meth:`action_masks` gives the stable choices for the revealed force (one
-    batched check of every pair, cached per force), for ``MaskablePPO``.
+    :meth:`action_masks` gives the stable choices for the revealed force, for
+    ``MaskablePPO``. At the first mask of an episode the environment checks every
+    pair against every force of the task in one batched exact check
+    (``envs.slots.EnvStabilityTable``); without masks a step checks its one pair.
+    ``checks`` counts what an online agent asks for either way.
 
     Args:
         categories: Task categories reset draws from (uniformly) when no task is given.
@@ -211,7 +214,12 @@ class BaxterForceSequenceEnv(gym.Env):
         self._table = self.space.at_pose(task.pose)
         self._wrenches = task.wrenches()
         m = len(task.forces)
-        self._columns: list[np.ndarray | None] = [None] * m
+        # verdicts: one pair at a time while no mask is asked for; at the first mask of the
+        # episode, every pair against every force in one batched exact check (the agent
+        # sees none of it: info["checks"] counts the verdicts an online agent asks for,
+        # a mask = every reachable pair, a step = one)
+        self._S: np.ndarray | None = None
+        self._col_counted = np.zeros(m, dtype=bool)
         self._known: list[dict[int, bool]] = [{} for _ in range(m)]
         self._i = 0
         self._cur: tuple[int, int] | None = None  # current slot pair
@@ -223,29 +231,36 @@ class BaxterForceSequenceEnv(gym.Env):
         return self._obs(), {"category": task.category, "forces": m, "pairs": self.space.n_pairs,
                              "reachable_pairs": self._table.n_reachable}
 
-    def _column(self, i: int) -> np.ndarray:
-        col = self._columns[i]
-        if col is None:
+    def _all(self) -> np.ndarray:
+        if self._S is None:
             assert self._table is not None
-            col = self._table.column(self._wrenches[i])
-            self._columns[i] = col
-            n = self._table.n_reachable
+            self._S = self._table.columns(self._wrenches)
+        return self._S
+
+    def _column(self, i: int) -> np.ndarray:
+        S = self._all()
+        if not self._col_counted[i]:
+            assert self._table is not None
+            self._col_counted[i] = True
+            n = self._table.n_reachable - sum(1 for j in self._known[i] if self._table.reachable[j])
             self._checks_total += n
             self._checks_pending += n
-        return col
+        return S[:, i]
 
     def _verdict(self, i: int, j: int) -> bool:
-        col = self._columns[i]
-        if col is not None:
-            return bool(col[j])
         known = self._known[i]
-        if j not in known:
-            assert self._table is not None
-            known[j] = self._table.single(j, self._wrenches[i])
-            if self._table.reachable[j]:
-                self._checks_total += 1
-                self._checks_pending += 1
-        return known[j]
+        if j in known:
+            return known[j]
+        if self._col_counted[i]:
+            assert self._S is not None
+            return bool(self._S[j, i])
+        assert self._table is not None
+        v = bool(self._S[j, i]) if self._S is not None else self._table.single(j, self._wrenches[i])
+        known[j] = v
+        if self._table.reachable[j]:
+            self._checks_total += 1
+            self._checks_pending += 1
+        return v
 
     def action_masks(self) -> np.ndarray:
         """Stable choices for the revealed force. Shape (n_pairs,) bool.
@@ -343,13 +358,11 @@ class BaxterForceSequenceEnv(gym.Env):
         if self._task is None:
             raise EnvConfigError("call reset() before stability_matrix()")
         assert self._table is not None
-        missing = [i for i, c in enumerate(self._columns) if c is None]
-        if missing:
-            S = self._table.columns(self._wrenches[missing])
-            for k, i in enumerate(missing):
-                self._columns[i] = S[:, k]
-            self._checks_total += self._table.n_reachable * len(missing)
-        return np.column_stack(self._columns)
+        pending = self._checks_pending
+        for i in range(len(self._task.forces)):
+            self._column(i)
+        self._checks_pending = pending
+        return self._all().copy()
 
     # ------------------------------------------------------------------ render
     def render(self) -> np.ndarray | None:

@@ -5,19 +5,24 @@ A *grasp slot* is one grasp candidate of the board's :class:`planner.grasps.Gras
 state, the first IK solution of that arm for the grasp (or to nothing when the
 arm does not reach it). A *slot pair* (left slot, right slot) is one action of
 the environment. The pair list is fixed when the environment is built, from
-the compatible reachable pairs at the reference pose, so the action space does
+the compatible, reachable, collision-free pairs at the reference pose, so the action space does
 not change between episodes.
 
 What depends only on (pose, slot pairs) -- arm states, Jacobians, the batched
 :class:`planner.stability_table.StabilityTable` with its per-pair factorisations --
 is computed once per process and shared by every environment instance
-(:func:`slot_space`, :meth:`SlotSpace.at_pose`). What depends on the force is
-computed lazily, one batched check per revealed force.
+(:func:`slot_space`, :meth:`SlotSpace.at_pose`). What depends on the forces is
+one batched check of every pair against every force of the task at reset
+(:class:`EnvStabilityTable`).
 """
 
 from __future__ import annotations
 
+import contextlib
+import ctypes
 import logging
+import re
+from collections.abc import Iterator
 from dataclasses import dataclass
 
 import numpy as np
@@ -29,14 +34,174 @@ from planner.grasps import GraspSet
 from planner.layer1 import grasp_set_for, pair_cache_for
 from planner.reachability import Reachability, reachability
 from planner.robot import Baxter, load_baxter
-from planner.stability import Grip
+from planner.stability import ConfigurationCheck, Grip
 from planner.stability_table import StabilityTable
+from planner.zonotope import pair_facets
 
 log = logging.getLogger(__name__)
 
 
 class EnvConfigError(ForceplanError):
     """An environment argument or reset option is invalid (the message names it)."""
+
+
+_BLAS: list[tuple[object, object]] | None = None
+
+
+def _openblas_handles() -> list[tuple[object, object]]:
+    """(get, set) thread-count functions of the OpenBLAS libraries loaded in this process."""
+    global _BLAS
+    if _BLAS is None:
+        _BLAS = []
+        try:
+            libs = sorted(set(re.findall(r"(/\S*openblas\S*\.so\S*)", open("/proc/self/maps").read())))
+        except OSError:
+            libs = []
+        for path in libs:
+            try:
+                lib = ctypes.CDLL(path)
+            except OSError:
+                continue
+            for get, put in (("scipy_openblas_get_num_threads64_", "scipy_openblas_set_num_threads64_"),
+                             ("openblas_get_num_threads64_", "openblas_set_num_threads64_"),
+                             ("openblas_get_num_threads", "openblas_set_num_threads")):
+                if hasattr(lib, get) and hasattr(lib, put):
+                    _BLAS.append((getattr(lib, get), getattr(lib, put)))
+                    break
+    return _BLAS
+
+
+@contextlib.contextmanager
+def single_blas_thread() -> Iterator[None]:
+    """Run the block with one OpenBLAS thread (restored after; no-op without OpenBLAS).
+
+    The environment's checks are many small products: with other processes on the
+    cores, OpenBLAS's threads cost far more than they save (measured 1.9 s vs 0.17 s
+    for the facet stage of 516 forces on the 2-core box).
+    """
+    hs = _openblas_handles()
+    saved = [g() for g, _ in hs]
+    for (_, put) in hs:
+        put(1)
+    try:
+        yield
+    finally:
+        for (_, put), n in zip(hs, saved, strict=True):
+            put(n)
+
+
+class EnvStabilityTable(StabilityTable):
+    """:class:`StabilityTable` specialised for a fixed set of configurations checked many times.
+
+    Same exact stages and tolerances as the planner's table, with what depends
+    only on the configurations computed once (the zonotope facets of every
+    pair, stacked; a null-space basis of each grasp matrix), and one more exact
+    acceptance stage before the LP: a batched first-order search, in the null
+    space of W (so ``W f = -w`` holds by construction), for gripper wrenches
+    that satisfy the box *and* the joint-torque limits. Every acceptance is a
+    feasible ``f`` verified by ``_feasible`` (as the planner's certificates);
+    every rejection is the line or facet test or the LP. Only pairs none of the
+    certificates decides reach the LP.
+    """
+
+    def __init__(self, *args, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        self._candidates()
+        fs = pair_facets(self.geoms)
+        self._Nn = np.array([f.normals for f in fs])  # (C, 792, 6)
+        self._Nc = np.array([f.center for f in fs])  # (C, 792)
+        self._Nh = np.array([f.halfwidth for f in fs])
+        self._null = np.linalg.svd(self._W)[2][:, 6:, :].transpose(0, 2, 1)  # (C, 12, 6)
+        eye = np.eye(12)
+        M = np.concatenate([np.broadcast_to(eye, (self.C, 12, 12)), -np.broadcast_to(eye, (self.C, 12, 12)),
+                            self.A, -self.A], axis=1)  # (C, 52, 12): M f <= b
+        norm = np.linalg.norm(M, axis=2, keepdims=True)
+        norm = np.where(norm > 0, norm, 1.0)
+        self._M = M / norm
+        self._b = np.concatenate([np.broadcast_to(self.hi, (self.C, 12)), np.broadcast_to(-self.lo, (self.C, 12)),
+                                  self.t, self.t], axis=1) / norm[:, :, 0]
+        self._G = np.einsum("cki,cij->ckj", self._M, self._null)  # (C, 52, 6)
+        self._L = np.linalg.eigvalsh(np.einsum("cki,ckj->cij", self._G, self._G))[:, -1]
+
+    def _nullspace(self, c: np.ndarray, w: np.ndarray, iterations: int = 240) -> np.ndarray:
+        """Exact acceptance by a null-space search for a strictly feasible f. Shape (P,) bool.
+
+        Accelerated gradient descent on the squared violations of the box and torque
+        limits (tightened by a small margin) over z, with f = f(w) + N z.
+        """
+        ok = np.zeros(len(c), dtype=bool)
+        if not len(c):
+            return ok
+        fp = self._f02[c] + np.einsum("pij,pj->pi", self._K2[c], w)
+        G, N = self._G[c], self._null[c]
+        b = self._b[c]
+        h = (b - (self._M[c] @ fp[:, :, None])[:, :, 0] - 1e-6 * np.abs(b) - 1e-9)[:, :, None]
+        step = (1.0 / self._L[c])[:, None, None]
+        Gt = G.transpose(0, 2, 1)
+        z = np.zeros((len(c), 6, 1))
+        y = z.copy()
+        live = np.arange(len(c))
+        for it in range(iterations):
+            zn = y - step * (Gt @ np.maximum(G @ y - h, 0.0))
+            y = zn + (it / (it + 3)) * (zn - z)
+            z = zn
+            if it % 20 == 19:
+                f = fp + (N @ z)[:, :, 0]
+                good = self._feasible(f, c[live])
+                if good.any():
+                    ok[live[good]] = True
+                    keep = ~good
+                    live, fp, G, Gt, N, h, step, z, y = (x[keep] for x in (live, fp, G, Gt, N, h, step, z, y))
+                    if not live.size:
+                        break
+        return ok
+
+    def check(self, wrenches: np.ndarray) -> np.ndarray:
+        """Verdicts of every configuration against every wrench. Shape (m, 6) -> (C, m) bool."""
+        with single_blas_thread():
+            return self._check(wrenches)
+
+    def _check(self, wrenches: np.ndarray) -> np.ndarray:
+        w = np.atleast_2d(np.asarray(wrenches, dtype=float))
+        m = w.shape[0]
+        out = np.zeros((self.C, m), dtype=bool)
+        line = np.abs(self.line_dir @ w.T) > self.line_limit[:, None] * (1 + 1e-7) + 1e-7
+        self.counters.rejected_by_zonotope += int(line.sum())
+        ci, mi = np.nonzero(~line)
+        f = self.f0[ci] + np.einsum("pij,pj->pi", self.K[ci], w[mi])
+        acc = self._feasible(f, ci)
+        r = ~acc
+        f2 = self._f02[ci[r]] + np.einsum("pij,pj->pi", self._K2[ci[r]], w[mi[r]])
+        acc[np.flatnonzero(r)[self._feasible(f2, ci[r])]] = True
+        out[ci[acc], mi[acc]] = True
+        self.counters.accepted_by_certificate += int(acc.sum())
+        ci, mi = ci[~acc], mi[~acc]
+        if not ci.size:
+            return out
+        # exact rejection by the facets of W(box), one matrix product per configuration
+        inside = np.zeros(ci.size, dtype=bool)
+        order = np.argsort(ci, kind="stable")
+        bounds = np.flatnonzero(np.diff(ci[order])) + 1
+        for grp in np.split(order, bounds):
+            k = ci[grp[0]]
+            d = np.abs(self._Nn[k] @ (-w[mi[grp]]).T - self._Nc[k][:, None])
+            inside[grp] = ~np.any(d > self._Nh[k][:, None] * (1 + 1e-7) + 1e-7, axis=0)
+        self.counters.rejected_by_zonotope += int((~inside).sum())
+        ci, mi = ci[inside], mi[inside]
+        if ci.size:
+            ok = self._project(ci, w[mi])
+            ok[~ok] = self._nullspace(ci[~ok], w[mi[~ok]])
+            out[ci[ok], mi[ok]] = True
+            self.counters.accepted_by_certificate += int(ok.sum())
+            ci, mi = ci[~ok], mi[~ok]
+        for k, jj in zip(ci, mi, strict=True):
+            chk = self._lp.get(int(k))
+            if chk is None:
+                chk = ConfigurationCheck(self.grips[int(k)], self.box, lp_only=True)
+                self._lp[int(k)] = chk
+            self.counters.lp += 1
+            out[k, jj] = chk.lp(w[jj])
+        return out
 
 
 def slot_states(reach: Reachability, slots: np.ndarray) -> np.ndarray:
@@ -65,8 +230,8 @@ class PoseTable:
     """The slot pairs at one object pose: arm states and batched stability checks.
 
     Attributes:
-        states: Arm-state pair of each slot pair, -1 where unreachable. Shape (P, 2).
-        reachable: Slot pairs that are configurations at this pose. Shape (P,) bool.
+        states: Arm-state pair of each slot pair, -1 where unreachable or colliding. Shape (P, 2).
+        reachable: Slot pairs that are collision-free configurations at this pose. Shape (P,) bool.
     """
 
     def __init__(self, space: SlotSpace, pose: tuple[float, ...]) -> None:
@@ -74,7 +239,10 @@ class PoseTable:
         self.pose = tuple(pose)
         self.reach = reachability(space.robot, space.grasps, self.pose, space.defaults.ik)
         self.states = slot_states(self.reach, space.pair_slots)
-        self.reachable = (self.states >= 0).all(axis=1)
+        ok = (self.states >= 0).all(axis=1)
+        ok[ok] = [self.reach.pair_free(int(a), int(b)) for a, b in self.states[ok]]
+        self.states[~ok] = -1
+        self.reachable = ok
         self._rows = np.flatnonzero(self.reachable)
         self._table: StabilityTable | None = None
         self._single: dict[int, StabilityTable] = {}
@@ -94,7 +262,7 @@ class PoseTable:
             gr = self.grips(int(left), int(right))
             geoms.append(cache.get((L[left].grasp, R[right].grasp), gr[0].grasp, gr[1].grasp))
             grips.append(gr)
-        return StabilityTable(geoms, grips, self.space.box)
+        return EnvStabilityTable(geoms, grips, self.space.box)
 
     def column(self, wrench: np.ndarray) -> np.ndarray:
         """Verdicts of every slot pair against one wrench (one batched check).
@@ -176,9 +344,19 @@ class SlotSpace:
         if len(cand) == 0:
             raise EnvConfigError(f"no grasp pair of the {key.shape} board {list(key.size)} m is "
                                  f"reachable at pose {list(key.pose)}")
-        if key.n_pairs < len(cand):
-            idx = np.sort(np.random.default_rng(key.pair_seed).choice(len(cand), key.n_pairs, replace=False))
-            cand = cand[idx]
+        # the first n_pairs collision-free pairs of a seeded permutation (both arms at their
+        # states, Reachability.pair_free), in candidate order
+        st = slot_states(reach, cand)
+        keep: list[int] = []
+        for i in np.random.default_rng(key.pair_seed).permutation(len(cand)):
+            if reach.pair_free(int(st[i, 0]), int(st[i, 1])):
+                keep.append(int(i))
+                if len(keep) >= key.n_pairs:
+                    break
+        if not keep:
+            raise EnvConfigError(f"no collision-free grasp pair of the {key.shape} board {list(key.size)} m "
+                                 f"at pose {list(key.pose)}")
+        cand = cand[np.sort(keep)]
         self.pair_slots = cand
         feats = []
         for gg in self.grasps.grasps:

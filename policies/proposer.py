@@ -5,7 +5,18 @@
 ``forceplan/BaxterForceSequence-v0`` it computes one logit per slot pair:
 
     logit_j = keep_l·[left_j = current left] + keep_r·[right_j = current right]
-              + gain·stability_j(force, board) + preference_j(observation)
+              - future_weight·future_r(j) + gain·stability_j(force, board)
+              + preference_j(observation)
+
+``future_r(j)`` (buffer, zero until :meth:`GraspProposer.set_future`) is the
+expected number of gripper moves still to come after choosing pair j with r
+forces left, when the future forces are drawn from the task category's
+distribution and their verdicts are *predicted* by the stability head
+(:func:`future_moves`; no stability check is spent). With ``future_weight``
+equal to the keep terms, the masked argmax is the cheapest move now plus the
+predicted moves to come: a pair that resists many forces of the category, or
+whose failure a one-gripper move can repair, wins ties and may be worth one
+extra move now.
 
 ``stability_j`` is a head trained to predict the Eq. 1 verdict of pair j
 (supervised on the environment's masks, :mod:`training.train`), the keep terms
@@ -36,6 +47,7 @@ from planner.task import Task
 
 log = logging.getLogger(__name__)
 
+MAX_FORCES = 64  # envs.force_sequence.MAX_FORCES (the observation's progress scale)
 DEFAULT_CHECKPOINT = Path(__file__).resolve().parent / "checkpoints" / "proposer.zip"
 
 
@@ -58,12 +70,15 @@ class GraspProposer(BaseFeaturesExtractor):
         pair_slots: The environment's slot pairs (left slot, right slot). Shape (P, 2).
         hidden: Width of the hidden layers.
         keep_prior: Initial logit bonus for keeping each gripper's slot.
+        future_weight: Initial logit cost per predicted future move (default ``keep_prior``).
+        stability_gain: Initial weight of the stability logits of the revealed force.
 
     The features are [logits (P), context (hidden)], ``features_dim = P + hidden``.
     """
 
     def __init__(self, observation_space: spaces.Dict, pair_slots: list[list[int]] | np.ndarray,
-                 hidden: int = 128, keep_prior: float = 4.0) -> None:
+                 hidden: int = 128, keep_prior: float = 4.0, future_weight: float | None = None,
+                 stability_gain: float = 1.0) -> None:
         pairs = np.asarray(pair_slots, dtype=np.int64).reshape(-1, 2)
         P = len(pairs)
         super().__init__(observation_space, features_dim=P + hidden)
@@ -78,7 +93,10 @@ class GraspProposer(BaseFeaturesExtractor):
         nn.init.zeros_(self.preference.weight)
         nn.init.zeros_(self.preference.bias)
         self.keep = nn.Parameter(th.tensor([keep_prior, keep_prior], dtype=th.float32))
-        self.gain = nn.Parameter(th.tensor(1.0))
+        self.gain = nn.Parameter(th.tensor(float(stability_gain)))
+        fw = keep_prior if future_weight is None else future_weight
+        self.future_weight = nn.Parameter(th.tensor(float(fw)))
+        self.register_buffer("future", th.zeros(MAX_FORCES, P))  # future[r, j]: r forces left
         eye = th.eye(n_slot_values)
         self.register_buffer("left_onehot", eye[th.as_tensor(pairs[:, 0])].T.contiguous())  # (S+1, P)
         self.register_buffer("right_onehot", eye[th.as_tensor(pairs[:, 1])].T.contiguous())
@@ -101,13 +119,93 @@ class GraspProposer(BaseFeaturesExtractor):
         stab = self.stability(x)
         ctx = self.context(th.cat([x, observations["grasps"].reshape(len(x), -1),
                                    observations["progress"]], dim=1))
-        logits = self.keep[0] * keep_l + self.keep[1] * keep_r + self.gain * stab + self.preference(ctx)
+        prog = observations["progress"]
+        left = th.round(prog[:, 1] * MAX_FORCES * (1.0 - prog[:, 0])).long() - 1  # forces after this one
+        fut = self.future[left.clamp(0, MAX_FORCES - 1)]
+        logits = (self.keep[0] * keep_l + self.keep[1] * keep_r - self.future_weight * fut
+                  + self.gain * stab + self.preference(ctx))
         return th.cat([logits, ctx], dim=1)
+
+    def set_future(self, table: np.ndarray) -> None:
+        """Set ``future`` (shape (r_max, P) or fewer rows; later rows repeat the last growth)."""
+        t = np.asarray(table, dtype=np.float32)
+        full = np.zeros((MAX_FORCES, self.n_pairs), dtype=np.float32)
+        n = min(len(t), MAX_FORCES)
+        full[:n] = t[:n]
+        if n < MAX_FORCES and n >= 2:  # extrapolate linearly
+            full[n:] = t[n - 1] + (t[n - 1] - t[n - 2]) * np.arange(1, MAX_FORCES - n + 1)[:, None]
+        self.future.copy_(th.as_tensor(full))
 
     def slot_marginals(self, logits: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
         """Per-gripper distributions over grasp slots from pair logits (B, P) -> 2 × (B, S+1)."""
         p = th.softmax(logits, dim=-1)
         return p @ self.left_onehot.T, p @ self.right_onehot.T
+
+
+def category_inputs(categories: list[str] | tuple[str, ...], tasks: int, seed: int,
+                    mass: str | float | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Encoded forces and boards of ``tasks`` tasks per category (seeds ``seed + index``).
+
+    A sample of the categories' force distribution for :func:`future_moves`
+    (use training seeds, below 1,000,000). Returns (force (N, 9), board (N, 4)).
+    """
+    from envs.force_sequence import encode_board, encode_force
+    from planner.taskgen import generate_tasks
+
+    F, B = [], []
+    for ci, c in enumerate(categories):
+        for t in generate_tasks(c, tasks, seed + ci, mass=mass):
+            for f in t.forces:
+                F.append(encode_force(f))
+                B.append(encode_board(t.board))
+    return np.array(F, dtype=np.float32), np.array(B, dtype=np.float32)
+
+
+def pair_moves(pair_slots: np.ndarray) -> np.ndarray:
+    """Gripper moves between every two slot pairs. Shape (P, P)."""
+    s = np.asarray(pair_slots)
+    return ((s[:, None, 0] != s[None, :, 0]).astype(float) + (s[:, None, 1] != s[None, :, 1]))
+
+
+def future_moves(stable: np.ndarray, pair_slots: np.ndarray, horizon: int = MAX_FORCES) -> np.ndarray:
+    """Expected gripper moves to come, per pair and number of forces left.
+
+    The forces to come are drawn uniformly from the columns of ``stable`` (a
+    sample of the category's forces with predicted verdicts); after each, the
+    pair is kept while it resists, else the pair minimising moves + expected
+    moves to come is taken (finite-horizon dynamic programming).
+
+    Args:
+        stable: Predicted verdicts, pairs x sampled forces. Shape (P, N) bool.
+        pair_slots: The slot pairs. Shape (P, 2).
+        horizon: Rows of the result.
+
+    Returns:
+        ``V[r, j]``: expected moves over r more forces after holding pair j. Shape (horizon, P).
+    """
+    M = pair_moves(pair_slots)
+    P, N = stable.shape
+    V = [np.zeros(P)]
+    cols = [np.flatnonzero(stable[:, f]) for f in range(N)]
+    for _ in range(horizon - 1):
+        Vp = V[-1]
+        tot = np.zeros(P)
+        for f, st in enumerate(cols):
+            if not st.size:
+                tot += Vp
+                continue
+            best = (M[:, st] + Vp[st][None]).min(axis=1)
+            tot += np.where(stable[:, f], Vp, best)
+        V.append(tot / N)
+    return np.array(V)
+
+
+def predicted_future(net: GraspProposer, F: np.ndarray, B: np.ndarray, threshold: float,
+                     horizon: int = MAX_FORCES) -> np.ndarray:
+    """:func:`future_moves` with the verdicts predicted by the stability head (logit > threshold)."""
+    with th.no_grad():
+        z = net.stability_logits(th.as_tensor(F), th.as_tensor(B)).numpy()
+    return future_moves(z.T > threshold, net.pair_slots.cpu().numpy(), horizon)
 
 
 class _FirstColumns(nn.Module):

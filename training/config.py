@@ -71,6 +71,27 @@ class PPOConfig:
 
 
 @dataclass(frozen=True)
+class FutureConfig:
+    """The predicted-future term of the policy (:func:`policies.proposer.predicted_future`).
+
+    Attributes:
+        tasks: Tasks per category sampled (training seeds from ``seed``) for the force distribution.
+        seed: First task seed of the sample (below 1,000,000).
+        threshold: Stability logit above which a pair is predicted to resist a force.
+        horizon: Rows computed by dynamic programming (later ones extrapolated).
+        weight: Initial logit cost per predicted future move (0 disables the term).
+        stability_gain: Initial weight of the revealed force's stability logits.
+    """
+
+    tasks: int = 10
+    seed: int = 500_000
+    threshold: float = -2.0
+    horizon: int = 16
+    weight: float = 12.0
+    stability_gain: float = 0.05
+
+
+@dataclass(frozen=True)
 class TrainingConfig:
     """Everything a training run depends on."""
 
@@ -79,6 +100,7 @@ class TrainingConfig:
     pretrain: PretrainConfig = PretrainConfig()
     ppo: PPOConfig = PPOConfig()
     checkpoint_every: int = 1024
+    future: FutureConfig = FutureConfig()
 
     def with_overrides(self, seed: int | None = None, steps: int | None = None) -> TrainingConfig:
         """A copy with the command line's ``--seed`` / ``--steps`` applied."""
@@ -143,7 +165,7 @@ def load_config(path: str | Path | None = None) -> TrainingConfig:
         raise TrainingConfigError(f"{p}: not valid YAML: {e}") from None
     if not isinstance(raw, dict):
         raise TrainingConfigError(f"{p}: expected a mapping")
-    bad = set(raw) - {"seed", "env", "pretrain", "ppo", "checkpoint_every"}
+    bad = set(raw) - {"seed", "env", "pretrain", "ppo", "checkpoint_every", "future"}
     if bad:
         raise TrainingConfigError(f"{p}: key '{sorted(bad)[0]}': unknown")
     env = _section(p, "env", EnvConfig, raw.get("env"))
@@ -161,4 +183,7 @@ def load_config(path: str | Path | None = None) -> TrainingConfig:
     ce = raw.get("checkpoint_every", 1024)
     if isinstance(ce, bool) or not isinstance(ce, int) or ce < 1:
         raise TrainingConfigError(f"{p}: key 'checkpoint_every': expected a positive integer, got {ce!r}")
-    return TrainingConfig(seed, env, _section(p, "pretrain", PretrainConfig, raw.get("pretrain")), ppo, ce)
+    fut = _section(p, "future", FutureConfig, raw.get("future"))
+    if fut.horizon < 2:
+        raise TrainingConfigError(f"{p}: key 'future.horizon': must be >= 2")
+    return TrainingConfig(seed, env, _section(p, "pretrain", PretrainConfig, raw.get("pretrain")), ppo, ce, fut)

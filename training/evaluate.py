@@ -28,7 +28,7 @@ import torch as th
 
 from planner.graph_search import search_layers
 from planner.taskgen import generate_tasks
-from training.train import atomic_write_text
+from training.train import atomic_write_text, set_future
 
 log = logging.getLogger(__name__)
 
@@ -131,11 +131,18 @@ def evaluate(policy: str | Path | None, tasks: int, seed: int, out: str | Path,
     env = gym.make(ENV_ID, **kw).unwrapped
     slots = env.pair_slots
     if not np.array_equal(model.policy.features_extractor.pair_slots.numpy(), slots):
-        raise ProposerError("the checkpoint's slot pairs differ from the environment's (board/pose/config changed)")
+        raise ProposerError(
+            f"the checkpoint {policy or 'policies/checkpoints/proposer.zip'} was trained on other slot pairs "
+            f"than this environment's (the board, the pose {list(env.defaults.pose)}, the grasp or collision "
+            "model or the config changed); retrain it: forceplan train --config configs/training.yaml "
+            "--out runs/proposer && cp runs/proposer/proposer.zip policies/checkpoints/")
     records: list[dict[str, Any]] = []
     skipped: dict[str, int] = {}
     rng = np.random.default_rng(seed)
+    future = getattr(model, "forceplan_future", None)
     for ci, cat in enumerate(env.categories):
+        if future is not None:  # the category's force distribution is known online
+            set_future(model, future, [cat])
         for k, task in enumerate(generate_tasks(cat, tasks, seed + ci)):
             env.reset(seed=seed + k, options={"task": task})
             S = env.stability_matrix()

@@ -14,6 +14,7 @@ Training tasks use seeds below 1,000,000; evaluation uses seeds from 1,000,000
 from __future__ import annotations
 
 import csv
+import dataclasses
 import json
 import logging
 import os
@@ -26,7 +27,7 @@ import gymnasium as gym
 import numpy as np
 import torch as th
 
-from training.config import TrainingConfig
+from training.config import FutureConfig, TrainingConfig
 
 log = logging.getLogger(__name__)
 
@@ -131,6 +132,22 @@ def pretrain(net: Any, F: np.ndarray, B: np.ndarray, Y: np.ndarray, cfg: Trainin
     return last
 
 
+def set_future(model: Any, cfg: Any, categories: list[str] | tuple[str, ...]) -> None:
+    """Set the policy's predicted-future table for a mix of categories (no stability checks).
+
+    ``cfg`` is a :class:`TrainingConfig` or the ``forceplan_future`` mapping of a checkpoint.
+    """
+    from policies.proposer import category_inputs, predicted_future
+
+    fc = cfg.future if hasattr(cfg, "future") else FutureConfig(**cfg)
+    mass = cfg.env.mass if hasattr(cfg, "env") else getattr(model, "forceplan_env_kwargs", {}).get("mass")
+    net = model.policy.features_extractor
+    if fc.weight == 0 or fc.tasks == 0:
+        return
+    F, B = category_inputs(list(categories), fc.tasks, fc.seed, mass)
+    net.set_future(predicted_future(net, F, B, fc.threshold, fc.horizon))
+
+
 def atomic_save(model: Any, path: Path) -> None:
     """Save an SB3 model to ``path`` through a temporary file and ``os.replace``."""
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -183,13 +200,17 @@ def train(cfg: TrainingConfig, out: str | Path, resume: str | Path | None = None
             n_epochs=p.n_epochs, gamma=p.gamma, gae_lambda=p.gae_lambda, clip_range=p.clip_range,
             ent_coef=p.ent_coef, seed=cfg.seed, device="cpu", verbose=0,
             policy_kwargs={"features_extractor_kwargs": {
-                "pair_slots": env0.pair_slots.tolist(), "hidden": p.hidden, "keep_prior": p.keep_prior}})
+                "pair_slots": env0.pair_slots.tolist(), "hidden": p.hidden, "keep_prior": p.keep_prior,
+                "future_weight": cfg.future.weight, "stability_gain": cfg.future.stability_gain}})
         if cfg.pretrain.tasks > 0 and cfg.pretrain.epochs > 0:
             F, B, Y, checks = collect_labels(cfg)
             log.info("pretraining on %d forces x %d pairs (%d checks, %.1f s so far)",
                      len(Y), Y.shape[1], checks, time.perf_counter() - t0)
             loss = pretrain(model.policy.features_extractor, F, B, Y, cfg, out / "pretrain.csv")
+        set_future(model, cfg, cfg.env.categories)
+        log.info("future table set (%.1f s so far)", time.perf_counter() - t0)
     model.forceplan_env_kwargs = cfg.env.kwargs()
+    model.forceplan_future = dataclasses.asdict(cfg.future)
     model.set_logger(configure(str(out), ["csv"]))
 
     class _Progress(BaseCallback):

@@ -20,7 +20,7 @@ class RandomOptions:
         max_samples_per_force: Give up on a force after this many samples.
     """
 
-    max_samples_per_force: int = 20000
+    max_samples_per_force: int = 3000
 
 
 def plan_random(

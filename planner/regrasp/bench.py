@@ -38,7 +38,7 @@ def _one(category: str, i: int, task, mass: str, seed: int, time_limit: float) -
         plan = mp.to_plan("min-regrasp", seed)
         errs = verify_trajectories(plan)
         rec.update(gripper_moves=mp.sequence.gripper_moves, success=not errs, timing_s=mp.timing_s,
-                   intermediate_poses=[r["intermediate_pose"] for r in mp.regrasps[1:]],
+                   intermediate_poses=[r["intermediate_pose"] for r in mp.regrasps if r["from"] >= 1],
                    verify_errors=errs[:5])
     except ForceplanError as e:
         rec["error"] = f"{type(e).__name__}: {e}"

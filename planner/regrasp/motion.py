@@ -73,10 +73,15 @@ class RegraspOptions:
         max_graph_attempts: Grasp-graph searches per regrasp (PlanRegrasp's bound).
         rrt_time: Time limit of one OMPL solve [s].
         rrt_retries: OMPL solves per joint-space query (each with a fresh tree).
+        closed_chain_rrt: Plan closed chains with OMPL when the straight line fails (slow: IK
+            in every validity check); off, a sample whose straight closed chain fails is dropped
+            and the next one tried.
         approach_depth: Retreat / approach distance along the gripper's approach axis [m].
         workspace_lo: Lower corner of the object-position sampling box in ``base``. [m]
         workspace_hi: Upper corner. [m]
         max_joint_jump: Largest joint change between tracked closed-chain states [rad].
+        max_barren_releases: Release poses tried in a row without finding any state at the
+            next grasp before Connect gives up on that grasp-graph edge.
     """
 
     intersection_samples: int = 8
@@ -85,10 +90,12 @@ class RegraspOptions:
     max_graph_attempts: int = 4
     rrt_time: float = 1.0
     rrt_retries: int = 2
+    closed_chain_rrt: bool = False
     approach_depth: float = 0.08
     workspace_lo: tuple[float, float, float] = (0.25, -0.75, -0.05)
     workspace_hi: tuple[float, float, float] = (1.05, 0.75, 0.75)
     max_joint_jump: float = 0.1
+    max_barren_releases: int = 3
 
 
 @dataclass
@@ -169,6 +176,35 @@ def _ompl_rrt_connect(lo: np.ndarray, hi: np.ndarray, start: np.ndarray, goal: n
     ss.simplifySolution(min(0.5, float(time_limit)))
     p = ss.getSolutionPath()
     return [np.array([p.getState(k)[i] for i in range(d)]) for k in range(p.getStateCount())]
+
+
+class _Memo:
+    """A lazy iterator that can be iterated again and again (items computed once)."""
+
+    def __init__(self, it: Iterator) -> None:
+        self._it = it
+        self._items: list = []
+        self._done = False
+
+    def __iter__(self) -> Iterator:
+        k = 0
+        while True:
+            if k < len(self._items):
+                yield self._items[k]
+                k += 1
+                continue
+            if self._done:
+                return
+            try:
+                self._items.append(next(self._it))
+            except StopIteration:
+                self._done = True
+                return
+
+
+def _chain(*its) -> Iterator:
+    for it in its:
+        yield from it
 
 
 def densify(path: list[np.ndarray], step: float) -> list[np.ndarray]:
@@ -350,7 +386,7 @@ class RegraspPlanner:
         if se3_steps(X0, X1) <= 1 and np.allclose(X0.homogeneous, X1.homogeneous):
             return [(q, X0)]
         res = track(line(X0, X1))
-        if res is not None:
+        if res is not None or not o.closed_chain_rrt:
             return res
         self._check_time()
         R0 = X0.rotation
@@ -541,7 +577,11 @@ class RegraspPlanner:
         is_target = nxt == ("T",)
         failure: ConnectFailed | None = None
         any1 = False
+        shared = _Memo(self._target_candidates(gn, h, target)) if is_target else None
+        barren = 0  # release poses in a row from which no next-grasp state was found
         for X1q, X1 in self.sample_intersection(g, h, first=[state]):
+            if barren >= self.options.max_barren_releases:
+                break
             any1 = True
             cc = self.closed_chain(q, X, X1, g, X1q)
             if cc is None or not self.stable(cc[-1][0], X1, {h: g[h]}):
@@ -553,11 +593,13 @@ class RegraspPlanner:
                 tq, tX = target
                 # regrasp where the free arm let go (X1), else at x, else sampled poses
                 via = [] if X1 is tX else self._regrasp_here(f, h, q1, X1, gn[f], tq[f])
-                cand2 = self._target_candidates(gn, h, target, via)
+                cand2 = _chain(self._target_candidates(gn, h, target, via, sample=False), shared)
             else:
                 first = self._regrasp_here(f, h, q1, X1, gn[f], q1[f])
                 cand2 = ((s, [s]) for s in self.sample_intersection(gn, h, first=first))
+            barren += 1
             for (q2, X2), tail in cand2:
+                barren = 0
                 self._check_time()
                 segs = self._unimanual(h, g, gn, q1, X1, q2, X2)
                 if segs is None:
@@ -586,13 +628,18 @@ class RegraspPlanner:
         sol = self.kin[f].solve(tg, self.rng, IKOptions(restarts=6, max_solutions=1))[0]
         return [({h: q1[h], f: sol[0]}, X1)] if sol else []
 
-    def _target_candidates(self, gn: dict[str, int], h: str, target: State, via: list[State] = ()
-                           ) -> Iterator[tuple[State, list[State]]]:
+    def _target_candidates(self, gn: dict[str, int], h: str, target: State, via: list[State] = (),
+                           sample: bool = True) -> Iterator[tuple[State, list[State]]]:
         """Intersection samples of (u, T), each reached from q_t backwards by a closed chain.
 
-        Tried first: the target itself (regrasp at x), then the ``via`` states."""
+        Tried first: the target itself (regrasp at x), then the ``via`` states; then
+        sampled poses (unless ``sample`` is False)."""
         tq, tX = target
-        for s in self.sample_intersection(gn, h, first=[target, *via]):
+        if sample:
+            gen = self.sample_intersection(gn, h, first=[target, *via])
+        else:
+            gen = (s for s in via if self.valid(s[0], s[1], gn) and self.stable(s[0], s[1], {h: gn[h]}))
+        for s in gen:
             if s[1] is tX:
                 yield s, [target]
                 continue
@@ -637,6 +684,38 @@ class RegraspPlanner:
         states.extend(fm[1:])
         return Segment(h, dict(hold), {f: [g[f], gn[f]]}, states)
 
+    def self_motion(self, start: State, target: State, grasps: dict[str, int]) -> list[State] | None:
+        """Both grippers keep their grasps and the object stays: each arm whose joints differ
+        moves in turn through its self-motion (the 7th DOF) to the target joints.
+
+        The joint line from start to target is projected onto the fixed gripper pose by
+        seeded DLS, step by step (each step within ``max_joint_jump``), every state checked
+        (limits, collisions, two-grip gravity stability). None when a step fails.
+        """
+        q, X = {a: start[0][a].copy() for a in ARMS}, start[1]
+        states: list[State] = [({a: q[a].copy() for a in ARMS}, X)]
+        for arm in ARMS:
+            goal = target[0][arm]
+            d = float(np.max(np.abs(goal - q[arm])))
+            if d < 1e-9:
+                continue
+            n = max(1, int(np.ceil(d / WAYPOINT_STEP_RAD)))
+            T = (X * self.grasp_se3(grasps[arm])).homogeneous
+            q_from = q[arm].copy()
+            for k in range(1, n + 1):
+                if k == n:
+                    nq = goal.copy()
+                else:
+                    nq = dls(self.kin[arm], q_from + (goal - q_from) * (k / n), T, 40)
+                if nq is None or np.max(np.abs(nq - q[arm])) > self.options.max_joint_jump:
+                    return None
+                cand = {**q, arm: nq}
+                if not self.valid(cand, X, grasps):
+                    return None
+                q = cand
+                states.append(({a: q[a].copy() for a in ARMS}, X))
+        return states
+
     # ------------------------------------------------------------ layer 2
     def plan_regrasp(self, start: State, start_grasps: tuple[int, int], target: State,
                      target_grasps: tuple[int, int]) -> RegraspResult:
@@ -646,6 +725,13 @@ class RegraspPlanner:
             ConnectFailed: every grasp sequence tried failed (the last failure).
             PlanningTimeout: the time budget ran out.
         """
+        if tuple(start_grasps) == tuple(target_grasps) and start[1] is target[1] or (
+                tuple(start_grasps) == tuple(target_grasps)
+                and np.allclose(start[1].homogeneous, target[1].homogeneous)):
+            g = dict(zip(ARMS, map(int, start_grasps), strict=True))
+            sm = self.self_motion(start, target, g)
+            if sm is not None:
+                return RegraspResult((Segment("both", g, {}, sm),), (("S",), ("T",)), False, 0)
         n = len(self.grasps)
         k = self.options.extra_grasps
         extra = {arm: [int(x) for x in self.rng.choice(n, size=min(k, n), replace=False)] for arm in ARMS}

@@ -7,14 +7,16 @@ import copy
 import numpy as np
 import pytest
 
-from planner.regrasp.outer import plan_with_motion
+from planner.regrasp.outer import DEFAULT_START, plan_with_motion
 from planner.regrasp.verify import verify_trajectories
 from planner.task import task_from_dict
 
 
 @pytest.fixture(scope="module")
 def plan() -> dict:
-    task = task_from_dict({"forces": [{"kind": "drill", "point": [0.0, 0.0, 0.01], "force": [0, 0, -10.0]}]})
+    # with a start q_0 the plan has the approach trajectory (without one it starts at q_1)
+    task = task_from_dict({"start": dict(DEFAULT_START),
+                           "forces": [{"kind": "drill", "point": [0.0, 0.0, 0.01], "force": [0, 0, -10.0]}]})
     mp = plan_with_motion(task, seed=0, time_limit=60.0)
     p = mp.to_plan("min-regrasp", 0)
     # a closed-chain hold at the first configuration (both grippers, object at x)
@@ -23,6 +25,13 @@ def plan() -> dict:
         "holding": "both", "grasps": p["configurations"][0]["grasps"],
         "waypoints": [copy.deepcopy(last), copy.deepcopy(last)]}]})
     return p
+
+
+def test_without_start_the_plan_begins_at_q1() -> None:
+    task = task_from_dict({"forces": [{"kind": "drill", "point": [0.0, 0.0, 0.01], "force": [0, 0, -10.0]}]})
+    p = plan_with_motion(task, seed=0, time_limit=60.0).to_plan_dict()
+    assert p["trajectories"] == [] and "start" not in p
+    assert {"task", "planner", "seed", "configurations", "gripper_moves", "trajectories", "timing_s"} <= set(p)
 
 
 def test_planned_trajectory_verifies(plan: dict) -> None:
