@@ -28,3 +28,15 @@ ppo:
   hidden: 128
   keep_prior: 12.0   # logit bonus per kept gripper: above the stability logits range, so moves dominate
 checkpoint_every: 1024   # env steps between checkpoints
+# Predicted-future term of the policy logits (policies.proposer.predicted_future): expected
+# gripper moves to come per pair, by dynamic programming over a sample of the categories'
+# forces with verdicts predicted by the stability head (no stability checks).
+future:
+  source: labels         # labels: exact training verdicts per category; predicted: stability head
+  max_forces: 600        # most label forces per category table
+  tasks: 10              # tasks per category in the force sample (seeds from `seed`)
+  seed: 500000
+  threshold: -2.0        # predicted stable: stability logit > threshold
+  horizon: 16            # rows by dynamic programming; later ones extrapolated
+  weight: 12.0           # logit cost per predicted future move (= keep_prior: moves now = moves later)
+  stability_gain: 0.05   # revealed force's stability logits: tie-break / check order only

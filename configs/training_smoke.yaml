@@ -25,3 +25,12 @@ ppo:
   hidden: 32
   keep_prior: 4.0
 checkpoint_every: 64
+future:
+  source: labels
+  max_forces: 50
+  tasks: 1
+  seed: 500000
+  threshold: -2.0
+  horizon: 3
+  weight: 4.0
+  stability_gain: 0.05

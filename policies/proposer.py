@@ -272,13 +272,23 @@ class LearnedProposer:
     Args:
         checkpoint: MaskablePPO zip; None for the shipped checkpoint.
         task: The task whose forces the proposals target (see :meth:`bind`).
-        temperature: Softmax temperature (> 0); lower is greedier.
+        temperature: Softmax temperature (> 0) of ``mode="sample"``; lower is greedier.
+        mode: ``sample`` (default): an equal share per force, sampled from the stability
+            distribution; ``rank``: greedy predicted coverage of the task's forces and of
+            consecutive force pairs over all arm-state pairs (measured worse, kept for study:
+            ``training/README.md``).
+        transition_weight: ``rank``: weight of consecutive forces resisted by one pair.
     """
 
     def __init__(self, checkpoint: str | Path | None = None, task: Task | None = None,
-                 temperature: float = 0.5, _model: Any = None) -> None:
+                 temperature: float = 0.5, mode: str = "sample", transition_weight: float = 2.0,
+                 _model: Any = None) -> None:
         if temperature <= 0:
             raise ProposerError(f"temperature must be > 0, got {temperature}")
+        if mode not in ("rank", "sample"):
+            raise ProposerError(f"mode must be 'rank' or 'sample', got {mode!r}")
+        self.mode = mode
+        self.transition_weight = float(transition_weight)
         self.model = _model if _model is not None else load_model(checkpoint)
         self.net: GraspProposer = self.model.policy.features_extractor
         self.net.eval()
@@ -289,7 +299,8 @@ class LearnedProposer:
 
     def bind(self, task: Task) -> LearnedProposer:
         """A proposer for ``task`` sharing this one's network."""
-        return LearnedProposer(task=task, temperature=self.temperature, _model=self.model)
+        return LearnedProposer(task=task, temperature=self.temperature, mode=self.mode,
+                               transition_weight=self.transition_weight, _model=self.model)
 
     def logits(self, task: Task) -> np.ndarray:
         """Stability logits of every slot pair for every force of ``task``. Shape (m, P)."""
@@ -308,13 +319,80 @@ class LearnedProposer:
         return p / p.sum(axis=1, keepdims=True)
 
     def __call__(self, reach: Any, rng: np.random.Generator, n: int) -> np.ndarray:
-        """``n`` (left state, right state) proposals for the bound task. Shape (n', 2), n' <= n."""
-        from envs.slots import slot_states
+        """``n`` (left state, right state) proposals for the bound task. Shape (n', 2), n' <= n.
 
+        ``mode="sample"``: an equal share per force drawn from :meth:`probabilities` over
+        the slot pairs. ``mode="rank"``: :meth:`_ranked`.
+        """
         if self.task is None:
             raise ProposerError("LearnedProposer needs a task: use proposer.bind(task)")
         if n <= 0:
             return np.zeros((0, 2), dtype=int)
+        if self.mode == "rank":
+            return self._ranked(reach, rng, n)
+        return self._sampled(reach, rng, n)
+
+    def pair_scores(self, task: Task) -> np.ndarray:
+        """Predicted number of the task's forces each slot pair resists (sum of the
+        predicted probabilities; no stability check). Shape (P,)."""
+        z = self.logits(task)
+        return (1.0 / (1.0 + np.exp(-np.clip(z, -50, 50)))).sum(axis=0)
+
+    def _ranked(self, reach: Any, rng: np.random.Generator, n: int) -> np.ndarray:
+        """Greedy weighted coverage of the task's forces by predicted probabilities.
+
+        Each step takes the candidate maximising ``sum_i p_ji / (1 + c_i)``, where
+        ``c_i`` is the predicted number of already chosen pairs resisting force i,
+        so the proposals cover every force, favouring pairs that resist many.
+        Candidates: every collision-free compatible arm-state pair; a pair of the
+        network's list (first IK solutions) gets its own probabilities, any other
+        ``discount`` x the lesser of its two slots' best listed probabilities.
+        """
+        from envs.slots import slot_states
+
+        discount = 0.9
+        z = self.logits(self.task)  # (m, P)
+        prob = 1.0 / (1.0 + np.exp(-np.clip(z, -50, 50)))
+        allp = np.argwhere(reach.compatible)
+        if not len(allp):
+            return np.zeros((0, 2), dtype=int)
+        gl = np.array([s.grasp for s in reach.states["left"]], dtype=int)
+        gr = np.array([s.grasp for s in reach.states["right"]], dtype=int)
+        S1 = max(int(self.pair_slots.max()), int(gl.max()), int(gr.max())) + 1
+        m = prob.shape[0]
+        sl = np.zeros((S1, m))
+        sr = np.zeros((S1, m))
+        np.maximum.at(sl, self.pair_slots[:, 0], prob.T)
+        np.maximum.at(sr, self.pair_slots[:, 1], prob.T)
+        est = discount * np.minimum(sl[gl[allp[:, 0]]], sr[gr[allp[:, 1]]])  # (Q, m)
+        nr = reach.compatible.shape[1]
+        states = slot_states(reach, self.pair_slots)
+        ok = np.flatnonzero((states >= 0).all(axis=1))
+        where = {int(k): q for q, k in enumerate(allp[:, 0] * nr + allp[:, 1])}
+        for j in ok:
+            q = where.get(int(states[j, 0] * nr + states[j, 1]))
+            if q is not None:
+                est[q] = prob.T[j]
+        free = np.array([reach.pair_free(int(a), int(b)) for a, b in allp])
+        cand, est = allp[free], est[free]
+        est = est + 1e-9 * rng.random(est.shape)  # random ties
+        # consecutive forces resisted by one pair: what saves gripper moves
+        feat = np.concatenate([est, self.transition_weight * est[:, :-1] * est[:, 1:]], axis=1)
+        taken = np.zeros(len(cand), dtype=bool)
+        cover = np.zeros(feat.shape[1])
+        out = []
+        for _ in range(min(n, len(cand))):
+            v = feat @ (1.0 / (1.0 + cover))
+            v[taken] = -1.0
+            q = int(np.argmax(v))
+            taken[q] = True
+            cover += feat[q] / max(self.transition_weight, 1.0) * np.r_[np.ones(m), np.full(m - 1, 1.0)]
+            out.append(q)
+        return cand[np.array(out, dtype=int)].reshape(-1, 2)
+
+    def _sampled(self, reach: Any, rng: np.random.Generator, n: int) -> np.ndarray:
+        from envs.slots import slot_states
+
         states = slot_states(reach, self.pair_slots)
         valid = (states >= 0).all(axis=1)
         if not valid.any():

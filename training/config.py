@@ -75,6 +75,10 @@ class FutureConfig:
     """The predicted-future term of the policy (:func:`policies.proposer.predicted_future`).
 
     Attributes:
+        source: ``labels``: the exact verdicts of the pretraining tasks (per category; checks
+            spent at training time only); ``predicted``: the stability head's predictions on
+            a sample of ``tasks`` tasks per category (no checks at all).
+        max_forces: Most forces per table (a seeded subsample of the labels).
         tasks: Tasks per category sampled (training seeds from ``seed``) for the force distribution.
         seed: First task seed of the sample (below 1,000,000).
         threshold: Stability logit above which a pair is predicted to resist a force.
@@ -83,6 +87,8 @@ class FutureConfig:
         stability_gain: Initial weight of the revealed force's stability logits.
     """
 
+    source: str = "labels"
+    max_forces: int = 600
     tasks: int = 10
     seed: int = 500_000
     threshold: float = -2.0
@@ -184,6 +190,8 @@ def load_config(path: str | Path | None = None) -> TrainingConfig:
     if isinstance(ce, bool) or not isinstance(ce, int) or ce < 1:
         raise TrainingConfigError(f"{p}: key 'checkpoint_every': expected a positive integer, got {ce!r}")
     fut = _section(p, "future", FutureConfig, raw.get("future"))
+    if fut.source not in ("labels", "predicted"):
+        raise TrainingConfigError(f"{p}: key 'future.source': 'labels' or 'predicted', got {fut.source!r}")
     if fut.horizon < 2:
         raise TrainingConfigError(f"{p}: key 'future.horizon': must be >= 2")
     return TrainingConfig(seed, env, _section(p, "pretrain", PretrainConfig, raw.get("pretrain")), ppo, ce, fut)

@@ -140,8 +140,12 @@ def evaluate(policy: str | Path | None, tasks: int, seed: int, out: str | Path,
     skipped: dict[str, int] = {}
     rng = np.random.default_rng(seed)
     future = getattr(model, "forceplan_future", None)
+    tables = getattr(model, "forceplan_future_tables", None) or {}
     for ci, cat in enumerate(env.categories):
-        if future is not None:  # the category's force distribution is known online
+        # the category's force distribution is known online: its predicted-future table
+        if cat in tables:
+            model.policy.features_extractor.set_future(np.array(tables[cat]))
+        elif future is not None:
             set_future(model, future, [cat])
         for k, task in enumerate(generate_tasks(cat, tasks, seed + ci)):
             env.reset(seed=seed + k, options={"task": task})

@@ -70,8 +70,11 @@ def make_vec_env(cfg: TrainingConfig):
     return vec
 
 
-def collect_labels(cfg: TrainingConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+def collect_labels(cfg: TrainingConfig, categories: list[str] | None = None
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
     """Exact verdicts of every slot pair against the forces of the training tasks.
+
+    ``categories``, when given, receives the category of every force.
 
     Returns:
         (force (N, 9), board (N, 4), stable (N, P) bool, checks spent).
@@ -90,6 +93,8 @@ def collect_labels(cfg: TrainingConfig) -> tuple[np.ndarray, np.ndarray, np.ndar
             F.append(encode_force(f))
             B.append(encode_board(t.board))
             Y.append(S[:, i])
+            if categories is not None:
+                categories.append(t.category)
         if (k + 1) % 20 == 0:
             log.info("labels: %d/%d tasks, %d forces", k + 1, cfg.pretrain.tasks, len(Y))
     env.close()
@@ -130,6 +135,29 @@ def pretrain(net: Any, F: np.ndarray, B: np.ndarray, Y: np.ndarray, cfg: Trainin
             w.writerow(["epoch", "loss", "accuracy"])
             w.writerows(rows)
     return last
+
+
+def label_futures(Y: np.ndarray, cats: list[str], pair_slots: np.ndarray,
+                  cfg: TrainingConfig) -> dict[str, list[list[float]]]:
+    """Per category, :func:`policies.proposer.future_moves` of the exact training verdicts.
+
+    At most ``future.max_forces`` forces per category (seeded subsample). Stored in the
+    checkpoint (``forceplan_future_tables``) as nested lists.
+    """
+    from policies.proposer import future_moves
+
+    fc = cfg.future
+    if fc.weight == 0:
+        return {}
+    rng = np.random.default_rng(cfg.seed)
+    cats_a = np.array(cats)
+    out = {}
+    for c in sorted(set(cats)):
+        idx = np.flatnonzero(cats_a == c)
+        if len(idx) > fc.max_forces:
+            idx = np.sort(rng.choice(idx, fc.max_forces, replace=False))
+        out[c] = future_moves(Y[idx].T, pair_slots, fc.horizon).tolist()
+    return out
 
 
 def set_future(model: Any, cfg: Any, categories: list[str] | tuple[str, ...]) -> None:
@@ -203,11 +231,19 @@ def train(cfg: TrainingConfig, out: str | Path, resume: str | Path | None = None
                 "pair_slots": env0.pair_slots.tolist(), "hidden": p.hidden, "keep_prior": p.keep_prior,
                 "future_weight": cfg.future.weight, "stability_gain": cfg.future.stability_gain}})
         if cfg.pretrain.tasks > 0 and cfg.pretrain.epochs > 0:
-            F, B, Y, checks = collect_labels(cfg)
+            cats: list[str] = []
+            F, B, Y, checks = collect_labels(cfg, cats)
             log.info("pretraining on %d forces x %d pairs (%d checks, %.1f s so far)",
                      len(Y), Y.shape[1], checks, time.perf_counter() - t0)
             loss = pretrain(model.policy.features_extractor, F, B, Y, cfg, out / "pretrain.csv")
-        set_future(model, cfg, cfg.env.categories)
+            if cfg.future.source == "labels":
+                model.forceplan_future_tables = label_futures(Y, cats, env0.pair_slots, cfg)
+        if cfg.future.source == "labels" and getattr(model, "forceplan_future_tables", None):
+            tabs = model.forceplan_future_tables
+            model.policy.features_extractor.set_future(
+                np.mean([np.array(tabs[c]) for c in cfg.env.categories if c in tabs], axis=0))
+        else:
+            set_future(model, cfg, cfg.env.categories)
         log.info("future table set (%.1f s so far)", time.perf_counter() - t0)
     model.forceplan_env_kwargs = cfg.env.kwargs()
     model.forceplan_future = dataclasses.asdict(cfg.future)

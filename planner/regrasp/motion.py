@@ -725,9 +725,8 @@ class RegraspPlanner:
             ConnectFailed: every grasp sequence tried failed (the last failure).
             PlanningTimeout: the time budget ran out.
         """
-        if tuple(start_grasps) == tuple(target_grasps) and start[1] is target[1] or (
-                tuple(start_grasps) == tuple(target_grasps)
-                and np.allclose(start[1].homogeneous, target[1].homogeneous)):
+        if tuple(start_grasps) == tuple(target_grasps) and np.allclose(start[1].homogeneous,
+                                                                       target[1].homogeneous):
             g = dict(zip(ARMS, map(int, start_grasps), strict=True))
             sm = self.self_motion(start, target, g)
             if sm is not None:

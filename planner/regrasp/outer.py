@@ -135,6 +135,43 @@ def _state_of(problem: Layer1Problem, c: SelectedConfiguration) -> tuple[dict[st
     return {"left": sl.q.copy(), "right": sr.q.copy()}, (sl.grasp, sr.grasp)
 
 
+def reuse_postures(problem: Layer1Problem,
+                   confs: tuple[SelectedConfiguration, ...]) -> tuple[SelectedConfiguration, ...]:
+    """Where a gripper keeps its grasp but layer 1 switched its arm to another IK
+    solution, keep the previous posture if the configuration stays collision-free and
+    stable against the same forces (exact check); such a switch would need a release.
+
+    Never adds a gripper move; merges configurations that become identical.
+    """
+    from planner.stability import ConfigurationCheck
+
+    out: list[SelectedConfiguration] = [confs[0]]
+    st = problem.reach.states
+    for b in confs[1:]:
+        a = out[-1]
+        for arm in ARMS:
+            sa, sb = getattr(a, arm), getattr(b, arm)
+            if sa == sb or st[arm][sa].grasp != st[arm][sb].grasp:
+                continue
+            cand = (sa, b.right) if arm == "left" else (b.left, sa)
+            if not problem.reach.compatible[cand] or not problem.reach.pair_free(*cand):
+                continue
+            chk = ConfigurationCheck(problem.grips(*cand), problem.box)
+            if chk.check(problem.wrenches[list(b.forces)]).all():
+                b = SelectedConfiguration(cand[0], cand[1], b.forces)
+        if (b.left, b.right) == (a.left, a.right):
+            out[-1] = SelectedConfiguration(a.left, a.right, a.forces + b.forces)
+        else:
+            out.append(b)
+    return tuple(out)
+
+
+def _replaced_sample(nodes: np.ndarray, pairs: np.ndarray, forces: tuple[int, ...]) -> tuple[int, int]:
+    """The layer-1 sample the search chose for the first of ``forces``."""
+    p = pairs[nodes[forces[0]]]
+    return int(p[0]), int(p[1])
+
+
 def plan_with_motion(task: Task, planner: str = "min-regrasp", seed: int = 0, time_limit: float = 60.0,
                      samples: int | None = None, options: RegraspOptions = RegraspOptions(),
                      max_sequence_attempts: int = 25) -> MotionPlan:
@@ -205,7 +242,7 @@ def plan_with_motion(task: Task, planner: str = "min-regrasp", seed: int = 0, ti
                                          -1, -1)
             from planner.planners.min_regrasp import compress
 
-            confs = compress(path.nodes, pairs)
+            confs = reuse_postures(problem, compress(path.nodes, pairs))
             seq = StableSequence(confs, count_moves(confs), checks, len(pairs), None, {})
         else:
             seq = seq0
@@ -281,6 +318,8 @@ def plan_with_motion(task: Task, planner: str = "min-regrasp", seed: int = 0, ti
         log.info("%s; removing that configuration and searching again", last_fail)
         if S is None:
             raise RegraspFailedError(why, i, i + 1)
+        if k not in row:  # a posture reused by reuse_postures: drop the sample it replaced
+            k = _replaced_sample(path.nodes, pairs, forces)
         allowed[row[k]] = False
     raise RegraspFailedError(f"gave up after {attempts} sequence searches; last failure: {last_fail}", -1, -1)
 

@@ -53,3 +53,48 @@ def test_adapter_errors(smoke_checkpoint, tmp_path):
     lp = LearnedProposer(smoke_checkpoint)
     with pytest.raises(ProposerError):
         lp(None, np.random.default_rng(0), 3)
+
+
+def test_adapter_sample_mode_and_ranking(smoke_checkpoint):
+    task = generate_task("random-drilling", np.random.default_rng(2))
+    problem = Layer1Problem(task)
+    base = LearnedProposer(smoke_checkpoint)
+    ranked = LearnedProposer(smoke_checkpoint, mode="rank").bind(task)
+    pairs = ranked(problem.reach, np.random.default_rng(0), 10)
+    assert problem.reach.compatible[pairs[:, 0], pairs[:, 1]].all()
+    assert all(problem.reach.pair_free(int(a), int(b)) for a, b in pairs)
+    assert ranked.pair_scores(task).shape == (len(ranked.pair_slots),)
+    sampled = base.bind(task)
+    assert sampled.mode == "sample" and len(sampled(problem.reach, np.random.default_rng(0), 10)) > 0
+    with pytest.raises(ProposerError):
+        LearnedProposer(smoke_checkpoint, mode="bogus")
+
+
+def test_future_moves_dynamic_programming():
+    from policies.proposer import future_moves
+
+    slots = np.array([[0, 0], [0, 1], [1, 1]])
+    # force a: only pair 0 resists; force b: pairs 1 and 2 resist
+    stable = np.array([[True, False], [False, True], [False, True]])
+    V = future_moves(stable, slots, horizon=3)
+    assert V.shape == (3, 3) and np.all(V[0] == 0)
+    # one force left from pair 0: half the time it resists (0), else one move to pair 1
+    assert V[1, 0] == pytest.approx(0.5)
+    # from pair 2: half the time it resists, else two moves to pair 0
+    assert V[1, 2] == pytest.approx(1.0)
+    assert np.all(np.diff(V, axis=0) >= 0)
+
+
+def test_future_term_in_logits():
+    env = gym.make(ENV_ID, n_pairs=16, categories=["random-drilling"]).unwrapped
+    net = GraspProposer(env.observation_space, env.pair_slots, hidden=16, future_weight=2.0)
+    obs, _ = env.reset(seed=0)
+    t = {k: th.as_tensor(v[None]) for k, v in obs.items()}
+    before = net(t)[0, :16].detach().clone()
+    table = np.zeros((5, 16))
+    table[:, 3] = 1.0  # pair 3 predicted to cost one more move, whatever is left
+    net.set_future(table)
+    after = net(t)[0, :16].detach()
+    assert after[3] == pytest.approx(float(before[3]) - 2.0, abs=1e-5)
+    keep = th.arange(16) != 3
+    assert th.allclose(after[keep], before[keep])

@@ -1,0 +1,56 @@
+"""``forceplan bench timing`` (Table II), added to the lead's CLI by :func:`add_bench_timing`."""
+
+from __future__ import annotations
+
+import argparse
+import logging
+from pathlib import Path
+
+from planner.errors import ForceplanError
+
+log = logging.getLogger(__name__)
+
+
+def _cmd_bench_timing(args: argparse.Namespace) -> int:
+    """Run :func:`planner.regrasp.bench.bench_timing`; exit code 0 when it ran (see summary.md)."""
+    from planner.regrasp.bench import PAPER_TABLE_II, bench_timing
+
+    if args.tasks < 1:
+        raise ForceplanError(f"--tasks must be at least 1, got {args.tasks}")
+    if args.jobs < 1:
+        raise ForceplanError(f"--jobs must be at least 1, got {args.jobs}")
+    if args.time_limit <= 0:
+        raise ForceplanError(f"--time-limit must be positive, got {args.time_limit}")
+    cats = tuple(args.categories.split(",")) if args.categories else tuple(PAPER_TABLE_II)
+    from planner.taskgen import CATEGORIES
+
+    bad = [c for c in cats if c not in CATEGORIES]
+    if bad:
+        raise ForceplanError(f"unknown categories {bad}; one of {', '.join(CATEGORIES)}")
+    out = Path(args.out)
+    recs = bench_timing(args.tasks, args.seed, out, jobs=args.jobs, time_limit=args.time_limit, categories=cats)
+    ok = sum(r["success"] for r in recs)
+    print(f"bench timing: {ok}/{len(recs)} tasks planned and verified; wrote {out / 'results.json'} "
+          f"and {out / 'summary.md'}")
+    return 0
+
+
+def add_bench_timing(bench_subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
+    """Add ``bench timing [--tasks N] [--seed S] [--jobs N] [--time-limit S] --out DIR``.
+
+    Args:
+        bench_subparsers: The ``bench`` command's subparsers.
+
+    Returns:
+        The new parser (its ``func`` returns the exit code).
+    """
+    s = bench_subparsers.add_parser("timing", help="Table II: per-layer planning time, light and heavy boards")
+    s.add_argument("--tasks", type=int, default=5, help="tasks per category and object (default 5)")
+    s.add_argument("--seed", type=int, default=0)
+    s.add_argument("--jobs", type=int, default=1, help="parallel processes")
+    s.add_argument("--time-limit", type=float, default=120.0, help="planning budget per task [s]")
+    s.add_argument("--categories", default=None,
+                   help="comma-separated categories (default: those of the paper's Table II)")
+    s.add_argument("--out", required=True, help="output folder (results.json, summary.md)")
+    s.set_defaults(func=_cmd_bench_timing)
+    return s
