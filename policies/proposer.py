@@ -49,6 +49,8 @@ log = logging.getLogger(__name__)
 
 MAX_FORCES = 64  # envs.force_sequence.MAX_FORCES (the observation's progress scale)
 DEFAULT_CHECKPOINT = Path(__file__).resolve().parent / "checkpoints" / "proposer.zip"
+#: Stability head over 1,024 slot pairs (configs/training_offline.yaml), for seeding min-regrasp.
+OFFLINE_CHECKPOINT = Path(__file__).resolve().parent / "checkpoints" / "proposer_offline.zip"
 
 
 class ProposerError(ForceplanError):
@@ -341,9 +343,11 @@ class LearnedProposer:
     def _ranked(self, reach: Any, rng: np.random.Generator, n: int) -> np.ndarray:
         """Greedy weighted coverage of the task's forces by predicted probabilities.
 
-        Each step takes the candidate maximising ``sum_i p_ji / (1 + c_i)``, where
-        ``c_i`` is the predicted number of already chosen pairs resisting force i,
-        so the proposals cover every force, favouring pairs that resist many.
+        Each step takes the candidate maximising ``sum_i p_ji / (1 + c_i)`` plus
+        ``transition_weight`` x the same sum over consecutive force pairs
+        (``p_ji p_j,i+1``), where ``c_i`` is the predicted coverage by the pairs
+        already chosen, so the proposals cover every force, favouring pairs that
+        resist many (and consecutive) ones.
         Candidates: every collision-free compatible arm-state pair; a pair of the
         network's list (first IK solutions) gets its own probabilities, any other
         ``discount`` x the lesser of its two slots' best listed probabilities.

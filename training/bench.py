@@ -5,7 +5,9 @@ Per held-out task:
 - ``uniform``: ``plan_min_regrasp`` with the configs' sample count, uniform sampling.
 - ``learned``: ``plan_min_regrasp`` with ``learned_samples`` (default a fifth)
   samples, a fraction ``1 - mix`` of them proposed by
-  :class:`policies.proposer.LearnedProposer` bound to the task.
+  :class:`policies.proposer.LearnedProposer` bound to the task (default
+  checkpoint: ``policies/checkpoints/proposer_offline.zip``, 1,024 slot pairs,
+  else the online one; softmax temperature 1.0).
 
 ``proposals_to_first_stable`` is, averaged over the task's forces, how many
 pairs the sampler proposes (without replacement) before the first one that
@@ -65,11 +67,13 @@ def proposals_learned(problem: Layer1Problem, proposer: Any, rng: np.random.Gene
 
 def bench_proposer(policy: str | Path | None, tasks: int, seed: int, out: str | Path,
                    samples: int | None = None, learned_samples: int | None = None, mix: float = 0.2,
-                   categories: list[str] | None = None) -> str:
+                   categories: list[str] | None = None, temperature: float = 1.0) -> str:
     """Run the benchmark and write ``results.json`` and ``summary.md`` into ``out``."""
-    from policies.proposer import LearnedProposer
+    from policies.proposer import OFFLINE_CHECKPOINT, LearnedProposer
 
-    base = LearnedProposer(policy)
+    if policy is None and OFFLINE_CHECKPOINT.is_file():
+        policy = OFFLINE_CHECKPOINT
+    base = LearnedProposer(policy, temperature=temperature)
     kw = getattr(base.model, "forceplan_env_kwargs", {})
     cats = list(categories or kw.get("categories") or ["random-drilling"])
     records: list[dict[str, Any]] = []

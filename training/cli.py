@@ -38,12 +38,14 @@ def add_bench_proposer_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--tasks", type=int, default=5, help="tasks per category (default 5)")
     p.add_argument("--seed", type=int, default=1_000_000, help="first held-out task seed")
     p.add_argument("--out", required=True, help="output folder (results.json, summary.md)")
-    p.add_argument("--policy", default=None, help="proposer checkpoint (default: the shipped one)")
+    p.add_argument("--policy", default=None, help="proposer checkpoint (default: policies/checkpoints/proposer_offline.zip)")
     p.add_argument("--samples", type=int, default=None, help="uniform min-regrasp samples (default: configs)")
     p.add_argument("--learned-samples", type=int, default=None,
                    help="samples of the learned-seeded min-regrasp (default: samples / 5)")
     p.add_argument("--mix", type=float, default=0.2, help="fraction of uniform samples with the learned proposer")
     p.add_argument("--categories", nargs="+", default=None, help="task categories (default: the box ones)")
+    p.add_argument("--temperature", type=float, default=1.0,
+                   help="proposal softmax temperature of the learned sampler (default 1.0)")
 
 
 def bench_proposer(args: argparse.Namespace) -> int:
@@ -52,7 +54,8 @@ def bench_proposer(args: argparse.Namespace) -> int:
 
     s = run(policy=getattr(args, "policy", None), tasks=args.tasks, seed=args.seed, out=args.out,
             samples=getattr(args, "samples", None), learned_samples=getattr(args, "learned_samples", None),
-            mix=getattr(args, "mix", 0.2), categories=getattr(args, "categories", None))
+            mix=getattr(args, "mix", 0.2), categories=getattr(args, "categories", None),
+            temperature=getattr(args, "temperature", 1.0))
     print(s)
     return 0
 
