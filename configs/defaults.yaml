@@ -22,7 +22,7 @@ board:
 pose: [0.62, 0.0, 0.15, 0.0, 0.0, 0.0, 1.0]
 
 grasps:
-  spacing: 0.05            # [m] between grasp points along the edge / rim
+  spacing: 0.03            # [m] between grasp points along the edge / rim (5 cm: Table I min-regrasp 5.55 on random drilling, 3 cm: 4.85; see README)
   corner_margin: 0.04      # [m] no grasp point closer than this to a corner
   yaws_deg: [-45.0, 0.0, 45.0]   # approach yaw within the board plane (SPEC §1)
   flips: [1, -1]           # sign of gripper y along the board normal

@@ -27,7 +27,7 @@ def configs_dir() -> Path:
 class GraspOptions:
     """Grasp candidates (SPEC §1)."""
 
-    spacing: float = 0.05
+    spacing: float = 0.03
     corner_margin: float = 0.04
     yaws_deg: tuple[float, ...] = (-45.0, 0.0, 45.0)
     flips: tuple[int, ...] = (1, -1)

@@ -118,6 +118,7 @@ class StabilityTable:
         self._f02 = hb - np.einsum("cij,cj->ci", HW @ S, np.einsum("cij,cj->ci", W, hb))
         self._W = W
         self._facets: dict[int, Facets] = {}
+        self._null_cache: dict[int, tuple[np.ndarray, ...]] = {}
 
     def _outside_zonotope(self, c: np.ndarray, w: np.ndarray) -> np.ndarray:
         """Whether -w lies outside W(box) for pairs (configuration c, wrench w).
@@ -201,6 +202,62 @@ class StabilityTable:
                     break
         return ok
 
+    def _nullspace_data(self, k: int) -> tuple[np.ndarray, ...]:
+        """Per configuration: null-space basis of W, normalised bound rows M f <= b, G = M N."""
+        d = self._null_cache.get(k)
+        if d is None:
+            N = np.linalg.svd(self._W[k])[2][6:, :].T  # (12, 6)
+            eye = np.eye(12)
+            M = np.concatenate([eye, -eye, self.A[k], -self.A[k]], axis=0)  # (52, 12)
+            norm = np.linalg.norm(M, axis=1, keepdims=True)
+            norm = np.where(norm > 0, norm, 1.0)
+            M = M / norm
+            b = np.concatenate([self.hi, -self.lo, self.t[k], self.t[k]]) / norm[:, 0]
+            G = M @ N
+            L = float(np.linalg.eigvalsh(G.T @ G)[-1])
+            d = (N, M, b, G, L)
+            self._null_cache[k] = d
+        return d
+
+    def _nullspace(self, c: np.ndarray, w: np.ndarray, iterations: int = 240) -> np.ndarray:
+        """Exact acceptance by a search in the null space of W. Shape (P,) bool.
+
+        Accelerated gradient descent on the squared violations of the box and torque
+        limits (tightened by a small margin) over z, with f = f_p(w) + N z, so that
+        W f = -w holds by construction; a point satisfying every bound is verified
+        by :meth:`_feasible` like every other certificate.
+        """
+        ok = np.zeros(len(c), dtype=bool)
+        if not len(c):
+            return ok
+        data = [self._nullspace_data(int(k)) for k in c]
+        N = np.array([d[0] for d in data])
+        M = np.array([d[1] for d in data])
+        b = np.array([d[2] for d in data])
+        G = np.array([d[3] for d in data])
+        L = np.array([d[4] for d in data])
+        fp = self._f02[c] + np.einsum("pij,pj->pi", self._K2[c], w)
+        h = (b - np.einsum("pki,pi->pk", M, fp) - 1e-6 * np.abs(b) - 1e-9)[:, :, None]
+        step = (1.0 / L)[:, None, None]
+        Gt = G.transpose(0, 2, 1)
+        z = np.zeros((len(c), 6, 1))
+        y = z.copy()
+        live = np.arange(len(c))
+        for it in range(iterations):
+            zn = y - step * (Gt @ np.maximum(G @ y - h, 0.0))
+            y = zn + (it / (it + 3)) * (zn - z)
+            z = zn
+            if it % 20 == 19:
+                f = fp + (N @ z)[:, :, 0]
+                good = self._feasible(f, c[live])
+                if good.any():
+                    ok[live[good]] = True
+                    keep = ~good
+                    live, fp, G, Gt, N, h, step, z, y = (x[keep] for x in (live, fp, G, Gt, N, h, step, z, y))
+                    if not live.size:
+                        break
+        return ok
+
     def check(self, wrenches: np.ndarray) -> np.ndarray:
         """Verdicts of every configuration against every wrench.
 
@@ -237,6 +294,7 @@ class StabilityTable:
             # 4. exact acceptance by alternating projections (affine set <-> shrunken box)
             if c.size:
                 ok = self._project(c, w[j])
+                ok[~ok] = self._nullspace(c[~ok], w[j][~ok])
                 out[c[ok], j[ok]] = True
                 self.counters.accepted_by_certificate += int(ok.sum())
                 c, j = c[~ok], j[~ok]
