@@ -26,6 +26,11 @@ from planner.robot import ARMS, Baxter
 
 log = logging.getLogger(__name__)
 
+#: Two arm chains farther apart than this cannot collide [m]: twice the largest
+#: distance of any Baxter collision geometry from its kinematic chain (about 0.12 m,
+#: the shoulder and forearm cylinders and the gripper) plus the sampling gap.
+ARM_CLEARANCE = 0.30
+
 CACHE_VERSION = 2  # 2: arm states colliding at the pose are dropped
 
 
@@ -98,6 +103,7 @@ class Reachability:
         pl, pr = grasps.point_of[gl], grasps.point_of[gr]
         self.compatible = grasps._point_ok[pl[:, None], pr[None, :]]  # (nL, nR)
         self._pair_free: dict[tuple[int, int], bool] = {}
+        self._points: dict[str, np.ndarray] = {}
         log.info(
             "reachability at %s: %d left, %d right arm states",
             pose,
@@ -118,11 +124,44 @@ class Reachability:
         ql, qr = (q, park) if arm == "left" else (park, q)
         return self._checker().collision(ql, qr, T, frozenset({arm})) is None
 
+    def _arm_points(self, arm: str) -> np.ndarray:
+        """Points every <= 5 cm along each arm's kinematic chain, shoulder to gripper frame.
+
+        Shape (n_states, k, 3) [m] in ``base``.
+        """
+        pts = self._points.get(arm)
+        if pts is None:
+            kin = ArmKinematics(self.robot, arm)
+            qs = np.array([s.q for s in self.states[arm]]).reshape(-1, 7)
+            if len(qs) == 0:
+                pts = np.zeros((0, 1, 3))
+            else:
+                T, _, origins = kin.forward(qs)
+                chain = np.concatenate([origins, T[:, None, :3, 3]], axis=1)  # (n, 8, 3)
+                seg = []
+                for a, b in zip(range(7), range(1, 8), strict=True):
+                    for t in np.linspace(0.0, 1.0, 9):
+                        seg.append(chain[:, a] + t * (chain[:, b] - chain[:, a]))
+                pts = np.stack(seg, axis=1)
+            self._points[arm] = pts
+        return pts
+
     def pair_free(self, left: int, right: int) -> bool:
-        """Whether both arms at their states collide with nothing (cached per pair)."""
+        """Whether both arms at their states collide with nothing (cached per pair).
+
+        Each arm state already collides with nothing on its own; only arm-against-arm
+        contacts remain. When the two chains are everywhere more than
+        :data:`ARM_CLEARANCE` apart (no Baxter link reaches farther than half that
+        from its chain), they cannot touch and the full check is skipped.
+        """
         key = (left, right)
         v = self._pair_free.get(key)
         if v is None:
+            pl, pr = self._arm_points("left")[left], self._arm_points("right")[right]
+            d2 = ((pl[:, None, :] - pr[None, :, :]) ** 2).sum(-1)
+            if d2.min() > ARM_CLEARANCE**2:
+                self._pair_free[key] = True
+                return True
             T = pose_to_se3(np.array(self.pose))
             v = (
                 self._checker().collision(

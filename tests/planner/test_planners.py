@@ -109,3 +109,21 @@ def test_generators_follow_the_paper(category):
             assert 10 <= mag <= 15 and f.force[0] == 0 and f.force[1] == 0 and f.force[2] < 0
         else:
             assert 30 <= mag <= 60 and f.force[2] == 0
+
+
+def test_arm_clearance_bound_never_skips_a_collision(tick_task):
+    from planner.geometry import pose_to_se3
+    from planner.reachability import ARM_CLEARANCE
+
+    r = Layer1Problem(tick_task).reach
+    rng = np.random.default_rng(1)
+    comp = np.argwhere(r.compatible)
+    T = pose_to_se3(np.array(tick_task.pose))
+    cc = r._checker()
+    for a, b in comp[rng.choice(len(comp), 200, replace=False)]:
+        pl, pr = r._arm_points("left")[a], r._arm_points("right")[b]
+        far = np.sqrt(((pl[:, None] - pr[None]) ** 2).sum(-1)).min() > ARM_CLEARANCE
+        full = cc.collision(r.states["left"][a].q, r.states["right"][b].q, T, frozenset({"left", "right"}))
+        if far:
+            assert full is None
+        assert r.pair_free(int(a), int(b)) == (full is None)
