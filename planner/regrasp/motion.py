@@ -216,6 +216,9 @@ def densify(path: list[np.ndarray], step: float) -> list[np.ndarray]:
     return out
 
 
+_OMPL_SEEDED = False
+
+
 class RegraspPlanner:
     """PlanRegrasp for one task (board, grasp set) with one time budget.
 
@@ -248,12 +251,19 @@ class RegraspPlanner:
         self._seed_ompl()
 
     def _seed_ompl(self) -> None:
+        """Seed OMPL's global generator from ours, once per process (OMPL refuses, with an
+        error on stderr, to be re-seeded after it has drawn numbers)."""
+        global _OMPL_SEEDED
+        seed = int(self.rng.integers(1, 2**31 - 1))
+        if _OMPL_SEEDED:
+            return
         from ompl import util as ou
 
         try:
-            ou.RNG.setSeed(int(self.rng.integers(1, 2**31 - 1)))
+            ou.RNG.setSeed(seed)
         except Exception:  # noqa: BLE001 - OMPL allows one global seed per process
             pass
+        _OMPL_SEEDED = True
 
     # ------------------------------------------------------------ checks
     def _check_time(self) -> None:
