@@ -366,7 +366,7 @@ class BaxterForceSequenceEnv(gym.Env):
 
     # ------------------------------------------------------------------ render
     def render(self) -> np.ndarray | None:
-        """Top view (``rgb_array``): board, slots, held grasps, the revealed force.
+        """The MuJoCo scene (``rgb_array``): robot at the held slots, board, grasps, the revealed force.
 
         Uses ``envs.scene.render_rgb(state)`` when the MuJoCo scene provides it, else
         matplotlib. Returns an (H, W, 3) uint8 array, or None without a render mode.
@@ -388,5 +388,14 @@ class BaxterForceSequenceEnv(gym.Env):
         for k, arm in enumerate(("left", "right")):
             held[arm] = None if self._cur is None else g.grasps[self._cur[k]]
         i = self._i if self._i < len(self._task.forces) else self._last_force
+        joints: dict[str, float] = {}
+        if self._cur is not None and self._table is not None:
+            from planner.robot import ARM_JOINTS
+
+            for k, arm in enumerate(("left", "right")):
+                states = self._table.reach.by_grasp[arm].get(int(self._cur[k]))
+                if states:
+                    q = self._table.reach.states[arm][states[0]].q
+                    joints.update(zip(ARM_JOINTS[arm], (float(x) for x in q), strict=True))
         return {"task": self._task, "grasps": held, "force_index": i, "slot_points": g.points,
-                "pose": self._task.pose}
+                "pose": self._task.pose, "joint_positions": joints}

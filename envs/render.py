@@ -11,9 +11,9 @@ log = logging.getLogger(__name__)
 
 
 def _scene_renderer():
-    """``envs.scene.render_rgb`` if the MuJoCo scene provides it, else None."""
+    """``envs.scene.render_rgb`` (the MuJoCo scene, headless) if installed, else None."""
     try:
-        from envs.scene import render_rgb  # type: ignore[attr-defined]
+        from envs.scene.render import render_rgb
     except ImportError:
         return None
     return render_rgb
@@ -32,7 +32,18 @@ def render_state(state: dict[str, Any], size: tuple[int, int] = (480, 400)) -> n
     """
     fn = _scene_renderer()
     if fn is not None:
-        return np.asarray(fn(state), dtype=np.uint8)
+        from planner.geometry import se3_to_pose
+
+        task = state["task"]
+        i = state.get("force_index")
+        forces = []
+        if i is not None and 0 <= i < len(task.forces):
+            f = task.forces[i]
+            forces = [{"point": f.point, "force": f.force}]
+        grasps = {arm: se3_to_pose(g.se3) for arm, g in state["grasps"].items() if g is not None}
+        img = fn(state.get("joint_positions") or {}, task.pose, forces, board=task.board,
+                 grasps=grasps or None, width=size[0], height=size[1])
+        return np.asarray(img, dtype=np.uint8)
     return render_top_view(state, size)
 
 
