@@ -189,7 +189,7 @@ class EnvStabilityTable(StabilityTable):
         self.counters.rejected_by_zonotope += int((~inside).sum())
         ci, mi = ci[inside], mi[inside]
         if ci.size:
-            ok = self._project(ci, w[mi])
+            ok = self._project(ci, w[mi], iterations=30)
             ok[~ok] = self._nullspace(ci[~ok], w[mi[~ok]])
             out[ci[ok], mi[ok]] = True
             self.counters.accepted_by_certificate += int(ok.sum())
