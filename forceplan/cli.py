@@ -120,6 +120,12 @@ def _cmd_show(args: argparse.Namespace) -> int:
     plan = load_plan(args.plan)
     write_atomic(args.out, plan_figure_png(plan))
     print(f"wrote {args.out}")
+    if plan.get("trajectories"):
+        from envs.scene.strip import regrasp_strip_png
+
+        strip = Path(args.out).with_name(Path(args.out).stem + "_regrasps.png")
+        write_atomic(strip, regrasp_strip_png(plan))
+        print(f"wrote {strip} (the regrasp sequence, Fig. 9)")
     return 0
 
 
@@ -238,7 +244,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--out", required=True)
     s.set_defaults(func=_cmd_tasks)
 
-    s = sub.add_parser("show", help="draw a plan")
+    s = sub.add_parser("show", help="draw a plan (and its regrasp sequence when it has trajectories)")
     s.add_argument("plan")
     s.add_argument("--out", required=True)
     s.set_defaults(func=_cmd_show)
