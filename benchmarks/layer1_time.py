@@ -28,10 +28,14 @@ def main() -> None:
     clear_caches()
     ts = []
     for i, t in enumerate(tasks):
-        s = plan_min_regrasp(Layer1Problem(t), np.random.default_rng([0, 1, i, 1]), MinRegraspOptions(samples=1500))
+        s = plan_min_regrasp(
+            Layer1Problem(t), np.random.default_rng([0, 1, i, 1]), MinRegraspOptions(samples=1500)
+        )
         ts.append(s.timing_s["stable_sequence"])
-    print(f"tick-drilling layer 1, {len(ts)} tasks, 1500 samples: cold (first task, no IK cache) {ts[0]:.2f} s; "
-          f"warm median {np.median(ts[1:]):.3f} s; median of the second half {np.median(ts[len(ts) // 2:]):.3f} s")
+    print(
+        f"tick-drilling layer 1, {len(ts)} tasks, 1500 samples: cold (first task, no IK cache) {ts[0]:.2f} s; "
+        f"warm median {np.median(ts[1:]):.3f} s; median of the second half {np.median(ts[len(ts) // 2 :]):.3f} s"
+    )
 
 
 if __name__ == "__main__":

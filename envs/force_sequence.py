@@ -49,8 +49,9 @@ def encode_board(board: Board) -> np.ndarray:
 
     A box gives (x, y) sizes, a disc (radius, thickness).
     """
-    return np.array([float(board.shape == "disc"), board.size[0], board.size[1], board.mass],
-                    dtype=np.float32)
+    return np.array(
+        [float(board.shape == "disc"), board.size[0], board.size[1], board.mass], dtype=np.float32
+    )
 
 
 class BaxterForceSequenceEnv(gym.Env):
@@ -127,14 +128,24 @@ class BaxterForceSequenceEnv(gym.Env):
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 2}
 
-    def __init__(self, categories: tuple[str, ...] | list[str] | None = None,
-                 mass: str | float | None = None, board: str = "box", n_pairs: int = 256,
-                 pair_seed: int = 0, unstable_penalty: float = 5.0, on_unstable: str = "continue",
-                 render_mode: str | None = None) -> None:
+    def __init__(
+        self,
+        categories: tuple[str, ...] | list[str] | None = None,
+        mass: str | float | None = None,
+        board: str = "box",
+        n_pairs: int = 256,
+        pair_seed: int = 0,
+        unstable_penalty: float = 5.0,
+        on_unstable: str = "continue",
+        render_mode: str | None = None,
+    ) -> None:
         if board not in ("box", "disc"):
             raise EnvConfigError(f"board must be 'box' or 'disc', got {board!r}")
-        cats = tuple(categories) if categories is not None else (
-            BOX_CATEGORIES if board == "box" else DISC_CATEGORIES)
+        cats = (
+            tuple(categories)
+            if categories is not None
+            else (BOX_CATEGORIES if board == "box" else DISC_CATEGORIES)
+        )
         for c in cats:
             if c not in CATEGORIES:
                 raise EnvConfigError(f"unknown task category {c!r}; one of {', '.join(CATEGORIES)}")
@@ -143,7 +154,9 @@ class BaxterForceSequenceEnv(gym.Env):
         if not cats:
             raise EnvConfigError("categories is empty")
         if on_unstable not in ("continue", "terminate"):
-            raise EnvConfigError(f"on_unstable must be 'continue' or 'terminate', got {on_unstable!r}")
+            raise EnvConfigError(
+                f"on_unstable must be 'continue' or 'terminate', got {on_unstable!r}"
+            )
         if unstable_penalty < 0:
             raise EnvConfigError(f"unstable_penalty must be >= 0, got {unstable_penalty}")
         if n_pairs < 1:
@@ -157,19 +170,23 @@ class BaxterForceSequenceEnv(gym.Env):
         self.render_mode = render_mode
         self.defaults = load_defaults()
         self._board0 = self.defaults.board(board, mass)
-        self.space: SlotSpace = slot_space(self._board0, tuple(self.defaults.pose), n_pairs, pair_seed)
+        self.space: SlotSpace = slot_space(
+            self._board0, tuple(self.defaults.pose), n_pairs, pair_seed
+        )
         self.pair_slots = self.space.pair_slots
         S = self.space.n_slots
         self.n_slots = S
         self.action_space = spaces.Discrete(self.space.n_pairs)
         flim = np.repeat([_POINT_LIM, _FORCE_LIM, _TORQUE_LIM], 3).astype(np.float32)
-        self.observation_space = spaces.Dict({
-            "force": spaces.Box(-flim, flim, dtype=np.float32),
-            "grasps": spaces.Box(-2.0, 2.0, (2, 6), dtype=np.float32),
-            "slots": spaces.MultiDiscrete([S + 1, S + 1]),
-            "progress": spaces.Box(0.0, 1.0, (2,), dtype=np.float32),
-            "board": spaces.Box(0.0, 100.0, (4,), dtype=np.float32),
-        })
+        self.observation_space = spaces.Dict(
+            {
+                "force": spaces.Box(-flim, flim, dtype=np.float32),
+                "grasps": spaces.Box(-2.0, 2.0, (2, 6), dtype=np.float32),
+                "slots": spaces.MultiDiscrete([S + 1, S + 1]),
+                "progress": spaces.Box(0.0, 1.0, (2,), dtype=np.float32),
+                "board": spaces.Box(0.0, 100.0, (4,), dtype=np.float32),
+            }
+        )
         self._task: Task | None = None
         self._table: PoseTable | None = None
 
@@ -178,12 +195,15 @@ class BaxterForceSequenceEnv(gym.Env):
         if category is None:
             category = self.categories[int(self.np_random.integers(len(self.categories)))]
         elif category not in self.categories:
-            raise EnvConfigError(f"reset option category {category!r} is not one of this "
-                                 f"environment's categories {list(self.categories)}")
+            raise EnvConfigError(
+                f"reset option category {category!r} is not one of this "
+                f"environment's categories {list(self.categories)}"
+            )
         return generate_task(category, self.np_random, self.defaults, mass=self.mass, name=category)
 
-    def reset(self, *, seed: int | None = None,
-              options: dict[str, Any] | None = None) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
         """Start a task.
 
         Args:
@@ -202,12 +222,15 @@ class BaxterForceSequenceEnv(gym.Env):
         elif isinstance(task, dict):
             task = task_from_dict(task, "<reset options task>", default_board=self._board0)
         elif not isinstance(task, Task):
-            raise EnvConfigError(f"reset option task must be a Task or a mapping, got {type(task).__name__}")
+            raise EnvConfigError(
+                f"reset option task must be a Task or a mapping, got {type(task).__name__}"
+            )
         b = task.board
         if b.shape != self._board0.shape or tuple(b.size) != tuple(self._board0.size):
             raise EnvConfigError(
                 f"task board {b.shape} {list(b.size)} m differs from this environment's "
-                f"{self._board0.shape} {list(self._board0.size)} m (its grasp slots)")
+                f"{self._board0.shape} {list(self._board0.size)} m (its grasp slots)"
+            )
         if len(task.forces) > MAX_FORCES:
             raise EnvConfigError(f"task has {len(task.forces)} forces, at most {MAX_FORCES}")
         self._task = task
@@ -228,8 +251,12 @@ class BaxterForceSequenceEnv(gym.Env):
         self._checks_total = 0
         self._checks_pending = 0
         self._last_force: int | None = None
-        return self._obs(), {"category": task.category, "forces": m, "pairs": self.space.n_pairs,
-                             "reachable_pairs": self._table.n_reachable}
+        return self._obs(), {
+            "category": task.category,
+            "forces": m,
+            "pairs": self.space.n_pairs,
+            "reachable_pairs": self._table.n_reachable,
+        }
 
     def _all(self) -> np.ndarray:
         if self._S is None:
@@ -306,9 +333,17 @@ class BaxterForceSequenceEnv(gym.Env):
             self._i = m
         checks = self._checks_pending
         self._checks_pending = 0
-        info = {"verdict": verdict, "moves": moves, "gripper_moves": self._moves,
-                "failed_choices": self._failed, "checks": checks, "total_checks": self._checks_total,
-                "force_index": i, "pair": pair, "category": self._task.category}
+        info = {
+            "verdict": verdict,
+            "moves": moves,
+            "gripper_moves": self._moves,
+            "failed_choices": self._failed,
+            "checks": checks,
+            "total_checks": self._checks_total,
+            "force_index": i,
+            "pair": pair,
+            "category": self._task.category,
+        }
         return self._obs(), reward, terminated, False, info
 
     # -------------------------------------------------------------- observation
@@ -397,5 +432,11 @@ class BaxterForceSequenceEnv(gym.Env):
                 if states:
                     q = self._table.reach.states[arm][states[0]].q
                     joints.update(zip(ARM_JOINTS[arm], (float(x) for x in q), strict=True))
-        return {"task": self._task, "grasps": held, "force_index": i, "slot_points": g.points,
-                "pose": self._task.pose, "joint_positions": joints}
+        return {
+            "task": self._task,
+            "grasps": held,
+            "force_index": i,
+            "slot_points": g.points,
+            "pose": self._task.pose,
+            "joint_positions": joints,
+        }

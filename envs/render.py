@@ -41,8 +41,15 @@ def render_state(state: dict[str, Any], size: tuple[int, int] = (480, 400)) -> n
             f = task.forces[i]
             forces = [{"point": f.point, "force": f.force}]
         grasps = {arm: se3_to_pose(g.se3) for arm, g in state["grasps"].items() if g is not None}
-        img = fn(state.get("joint_positions") or {}, task.pose, forces, board=task.board,
-                 grasps=grasps or None, width=size[0], height=size[1])
+        img = fn(
+            state.get("joint_positions") or {},
+            task.pose,
+            forces,
+            board=task.board,
+            grasps=grasps or None,
+            width=size[0],
+            height=size[1],
+        )
         return np.asarray(img, dtype=np.uint8)
     return render_top_view(state, size)
 
@@ -59,8 +66,9 @@ def render_top_view(state: dict[str, Any], size: tuple[int, int] = (480, 400)) -
     canvas = FigureCanvasAgg(fig)
     ax = fig.add_axes((0.02, 0.02, 0.96, 0.90))
     if b.shape == "box":
-        ax.add_patch(Rectangle((-b.size[0] / 2, -b.size[1] / 2), b.size[0], b.size[1],
-                               fc="#e8d9b5", ec="k"))
+        ax.add_patch(
+            Rectangle((-b.size[0] / 2, -b.size[1] / 2), b.size[0], b.size[1], fc="#e8d9b5", ec="k")
+        )
         lim = max(b.size[0], b.size[1]) / 2 + 0.08
     else:
         ax.add_patch(Circle((0, 0), b.size[0], fc="#e8d9b5", ec="k"))
@@ -79,14 +87,22 @@ def render_top_view(state: dict[str, Any], size: tuple[int, int] = (480, 400)) -
         if np.linalg.norm(v[:2]) > 1e-9:
             d = 0.08 * v[:2] / np.linalg.norm(v[:2])
             ax.arrow(p[0], p[1], d[0], d[1], width=0.004, color="tab:orange")
-        ax.set_title(f"force {i + 1}/{len(task.forces)}: {f.kind} {np.linalg.norm(v):.0f} N", fontsize=9)
+        ax.set_title(
+            f"force {i + 1}/{len(task.forces)}: {f.kind} {np.linalg.norm(v):.0f} N", fontsize=9
+        )
     for arm, color in (("left", "tab:blue"), ("right", "tab:red")):
         g = state["grasps"].get(arm)
         if g is None:
             continue
         z = g.rotation[:, 2]
-        ax.arrow(g.position[0] - 0.06 * z[0], g.position[1] - 0.06 * z[1], 0.05 * z[0], 0.05 * z[1],
-                 width=0.008, color=color)
+        ax.arrow(
+            g.position[0] - 0.06 * z[0],
+            g.position[1] - 0.06 * z[1],
+            0.05 * z[0],
+            0.05 * z[1],
+            width=0.008,
+            color=color,
+        )
     ax.set_xlim(-lim, lim)
     ax.set_ylim(-lim, lim)
     ax.set_aspect("equal")

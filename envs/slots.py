@@ -54,7 +54,9 @@ def _openblas_handles() -> list[tuple[object, object]]:
     if _BLAS is None:
         _BLAS = []
         try:
-            libs = sorted(set(re.findall(r"(/\S*openblas\S*\.so\S*)", open("/proc/self/maps").read())))
+            libs = sorted(
+                set(re.findall(r"(/\S*openblas\S*\.so\S*)", open("/proc/self/maps").read()))
+            )
         except OSError:
             libs = []
         for path in libs:
@@ -62,9 +64,11 @@ def _openblas_handles() -> list[tuple[object, object]]:
                 lib = ctypes.CDLL(path)
             except OSError:
                 continue
-            for get, put in (("scipy_openblas_get_num_threads64_", "scipy_openblas_set_num_threads64_"),
-                             ("openblas_get_num_threads64_", "openblas_set_num_threads64_"),
-                             ("openblas_get_num_threads", "openblas_set_num_threads")):
+            for get, put in (
+                ("scipy_openblas_get_num_threads64_", "scipy_openblas_set_num_threads64_"),
+                ("openblas_get_num_threads64_", "openblas_set_num_threads64_"),
+                ("openblas_get_num_threads", "openblas_set_num_threads"),
+            ):
                 if hasattr(lib, get) and hasattr(lib, put):
                     _BLAS.append((getattr(lib, get), getattr(lib, put)))
                     break
@@ -81,7 +85,7 @@ def single_blas_thread() -> Iterator[None]:
     """
     hs = _openblas_handles()
     saved = [g() for g, _ in hs]
-    for (_, put) in hs:
+    for _, put in hs:
         put(1)
     try:
         yield
@@ -113,13 +117,30 @@ class EnvStabilityTable(StabilityTable):
         self._Nh = np.array([f.halfwidth for f in fs])
         self._null = np.linalg.svd(self._W)[2][:, 6:, :].transpose(0, 2, 1)  # (C, 12, 6)
         eye = np.eye(12)
-        M = np.concatenate([np.broadcast_to(eye, (self.C, 12, 12)), -np.broadcast_to(eye, (self.C, 12, 12)),
-                            self.A, -self.A], axis=1)  # (C, 52, 12): M f <= b
+        M = np.concatenate(
+            [
+                np.broadcast_to(eye, (self.C, 12, 12)),
+                -np.broadcast_to(eye, (self.C, 12, 12)),
+                self.A,
+                -self.A,
+            ],
+            axis=1,
+        )  # (C, 52, 12): M f <= b
         norm = np.linalg.norm(M, axis=2, keepdims=True)
         norm = np.where(norm > 0, norm, 1.0)
         self._M = M / norm
-        self._b = np.concatenate([np.broadcast_to(self.hi, (self.C, 12)), np.broadcast_to(-self.lo, (self.C, 12)),
-                                  self.t, self.t], axis=1) / norm[:, :, 0]
+        self._b = (
+            np.concatenate(
+                [
+                    np.broadcast_to(self.hi, (self.C, 12)),
+                    np.broadcast_to(-self.lo, (self.C, 12)),
+                    self.t,
+                    self.t,
+                ],
+                axis=1,
+            )
+            / norm[:, :, 0]
+        )
         self._G = np.einsum("cki,cij->ckj", self._M, self._null)  # (C, 52, 6)
         self._L = np.linalg.eigvalsh(np.einsum("cki,ckj->cij", self._G, self._G))[:, -1]
 
@@ -151,7 +172,9 @@ class EnvStabilityTable(StabilityTable):
                 if good.any():
                     ok[live[good]] = True
                     keep = ~good
-                    live, fp, G, Gt, N, h, step, z, y = (x[keep] for x in (live, fp, G, Gt, N, h, step, z, y))
+                    live, fp, G, Gt, N, h, step, z, y = (
+                        x[keep] for x in (live, fp, G, Gt, N, h, step, z, y)
+                    )
                     if not live.size:
                         break
         return ok
@@ -251,8 +274,10 @@ class PoseTable:
         """The two grips of an arm-state pair."""
         r, g, rob = self.reach, self.space.grasps, self.space.robot
         sl, sr = r.states["left"][left], r.states["right"][right]
-        return [Grip(g.grasps[sl.grasp].se3, sl.jacobian, rob.arms["left"].effort),
-                Grip(g.grasps[sr.grasp].se3, sr.jacobian, rob.arms["right"].effort)]
+        return [
+            Grip(g.grasps[sl.grasp].se3, sl.jacobian, rob.arms["left"].effort),
+            Grip(g.grasps[sr.grasp].se3, sr.jacobian, rob.arms["right"].effort),
+        ]
 
     def _make_table(self, rows: np.ndarray) -> StabilityTable:
         cache = pair_cache_for(self.space.grasps, self.space.box)
@@ -325,14 +350,22 @@ class SlotSpace:
             object frame. Shape (n_slots, 5) [m, -, -, -].
     """
 
-    def __init__(self, key: SlotKey, robot: Baxter | None = None,
-                 defaults: Defaults | None = None) -> None:
+    def __init__(
+        self, key: SlotKey, robot: Baxter | None = None, defaults: Defaults | None = None
+    ) -> None:
         self.key = key
         self.robot = robot or load_baxter()
         self.defaults = defaults or load_defaults()
         g = self.defaults.grasps
-        self.grasps: GraspSet = grasp_set_for(key.shape, tuple(key.size), g.spacing, g.corner_margin,
-                                              tuple(g.yaws_deg), tuple(g.flips), g.min_separation)
+        self.grasps: GraspSet = grasp_set_for(
+            key.shape,
+            tuple(key.size),
+            g.spacing,
+            g.corner_margin,
+            tuple(g.yaws_deg),
+            tuple(g.flips),
+            g.min_separation,
+        )
         self.box = self.defaults.wrench_box
         self.n_slots = len(self.grasps)
         reach = reachability(self.robot, self.grasps, key.pose, self.defaults.ik)
@@ -342,8 +375,10 @@ class SlotSpace:
         if len(cand):
             cand = cand[(slot_states(reach, cand) >= 0).all(axis=1)]
         if len(cand) == 0:
-            raise EnvConfigError(f"no grasp pair of the {key.shape} board {list(key.size)} m is "
-                                 f"reachable at pose {list(key.pose)}")
+            raise EnvConfigError(
+                f"no grasp pair of the {key.shape} board {list(key.size)} m is "
+                f"reachable at pose {list(key.pose)}"
+            )
         # the first n_pairs collision-free pairs of a seeded permutation (both arms at their
         # states, Reachability.pair_free), in candidate order
         st = slot_states(reach, cand)
@@ -354,8 +389,10 @@ class SlotSpace:
                 if len(keep) >= key.n_pairs:
                     break
         if not keep:
-            raise EnvConfigError(f"no collision-free grasp pair of the {key.shape} board {list(key.size)} m "
-                                 f"at pose {list(key.pose)}")
+            raise EnvConfigError(
+                f"no collision-free grasp pair of the {key.shape} board {list(key.size)} m "
+                f"at pose {list(key.pose)}"
+            )
         cand = cand[np.sort(keep)]
         self.pair_slots = cand
         feats = []
@@ -385,8 +422,13 @@ _SPACES: dict[SlotKey, SlotSpace] = {}
 
 def slot_space(board: Board, pose: tuple[float, ...], n_pairs: int, pair_seed: int) -> SlotSpace:
     """The process-wide cached :class:`SlotSpace` of a board geometry (mass does not matter)."""
-    key = SlotKey(board.shape, tuple(float(s) for s in board.size),
-                  tuple(round(float(x), 9) for x in pose), int(n_pairs), int(pair_seed))
+    key = SlotKey(
+        board.shape,
+        tuple(float(s) for s in board.size),
+        tuple(round(float(x), 9) for x in pose),
+        int(n_pairs),
+        int(pair_seed),
+    )
     s = _SPACES.get(key)
     if s is None:
         s = SlotSpace(key)

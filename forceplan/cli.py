@@ -244,7 +244,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--out", required=True)
     s.set_defaults(func=_cmd_tasks)
 
-    s = sub.add_parser("show", help="draw a plan (and its regrasp sequence when it has trajectories)")
+    s = sub.add_parser(
+        "show", help="draw a plan (and its regrasp sequence when it has trajectories)"
+    )
     s.add_argument("plan")
     s.add_argument("--out", required=True)
     s.set_defaults(func=_cmd_show)
@@ -256,8 +258,11 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--jobs", type=int, default=1)
     s.add_argument("--samples", type=int, default=None)
     s.add_argument("--categories", default=None, help="comma-separated subset")
-    s.add_argument("--no-density-check", action="store_true",
-                   help="skip re-planning with 2x/4x samples where min-regrasp is above the paper")
+    s.add_argument(
+        "--no-density-check",
+        action="store_true",
+        help="skip re-planning with 2x/4x samples where min-regrasp is above the paper",
+    )
     s.add_argument("--out", required=True)
     s.set_defaults(func=_cmd_bench_regrasps)
     s = b.add_parser("stability", help="fast check vs plain linprog")

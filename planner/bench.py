@@ -139,8 +139,13 @@ def bench_regrasps(
     return records
 
 
-def density_check(records: list[dict[str, Any]], work: list[tuple], samples: int,
-                  n_tasks: int = 10, factors: tuple[int, ...] = (1, 2, 4)) -> list[dict[str, Any]]:
+def density_check(
+    records: list[dict[str, Any]],
+    work: list[tuple],
+    samples: int,
+    n_tasks: int = 10,
+    factors: tuple[int, ...] = (1, 2, 4),
+) -> list[dict[str, Any]]:
     """Where min-regrasp's mean is above the paper's: is it the sampling density?
 
     Re-plans the first ``n_tasks`` successful tasks of such a category with
@@ -152,34 +157,57 @@ def density_check(records: list[dict[str, Any]], work: list[tuple], samples: int
 
     out = []
     for cat, paper in PAPER_TABLE1.items():
-        mr = [r for r in records if r["category"] == cat and r["planner"] == "min-regrasp" and r["success"]]
+        mr = [
+            r
+            for r in records
+            if r["category"] == cat and r["planner"] == "min-regrasp" and r["success"]
+        ]
         if not mr or np.mean([r["gripper_moves"] for r in mr]) <= paper["min-regrasp"][0]:
             continue
         ids = {r["task"] for r in mr[:n_tasks]}
         jobs = [w for w in work if w[0] == cat and w[2] in ids]
-        row: dict[str, Any] = {"category": cat, "tasks": len(jobs), "paper": paper["min-regrasp"][0]}
+        row: dict[str, Any] = {
+            "category": cat,
+            "tasks": len(jobs),
+            "paper": paper["min-regrasp"][0],
+        }
         for f in factors:
             moves = []
             for c, ci, ti, td, seed, _ in jobs:
                 problem = Layer1Problem(task_from_dict(td, f"{c}[{ti}]"))
                 rng = np.random.default_rng([seed, ci, ti, 1])
-                moves.append(plan_min_regrasp(problem, rng, MinRegraspOptions(samples=samples * f)).gripper_moves)
+                moves.append(
+                    plan_min_regrasp(
+                        problem, rng, MinRegraspOptions(samples=samples * f)
+                    ).gripper_moves
+                )
             row[f"x{f}"] = float(np.mean(moves))
         out.append(row)
     return out
 
 
 def density_text(rows: list[dict[str, Any]], samples: int) -> str:
-    lines = ["", "## Why min-regrasp is above the paper: sampling density (measured)", "",
-             f"The first tasks of each such category re-planned with more samples (base {samples}):", "",
-             "| category | tasks | " + " | ".join(k for k in rows[0] if k.startswith("x")) + " | paper |",
-             "|---" * (3 + sum(k.startswith("x") for k in rows[0])) + "|"]
+    lines = [
+        "",
+        "## Why min-regrasp is above the paper: sampling density (measured)",
+        "",
+        f"The first tasks of each such category re-planned with more samples (base {samples}):",
+        "",
+        "| category | tasks | "
+        + " | ".join(k for k in rows[0] if k.startswith("x"))
+        + " | paper |",
+        "|---" * (3 + sum(k.startswith("x") for k in rows[0])) + "|",
+    ]
     for r in rows:
         xs = [f"{r[k]:.2f}" for k in r if k.startswith("x")]
         lines.append(f"| {r['category']} | {r['tasks']} | " + " | ".join(xs) + f" | {r['paper']} |")
-    lines += ["", "If the means barely move with 2-4x the samples, the sampled optimum is saturated: the "
-              "limit is the grasp candidates (spacing, yaws) and the box model's physics at this pose, "
-              "not the sampling.", ""]
+    lines += [
+        "",
+        "If the means barely move with 2-4x the samples, the sampled optimum is saturated: the "
+        "limit is the grasp candidates (spacing, yaws) and the box model's physics at this pose, "
+        "not the sampling.",
+        "",
+    ]
     return "\n".join(lines)
 
 

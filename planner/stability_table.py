@@ -253,7 +253,9 @@ class StabilityTable:
                 if good.any():
                     ok[live[good]] = True
                     keep = ~good
-                    live, fp, G, Gt, N, h, step, z, y = (x[keep] for x in (live, fp, G, Gt, N, h, step, z, y))
+                    live, fp, G, Gt, N, h, step, z, y = (
+                        x[keep] for x in (live, fp, G, Gt, N, h, step, z, y)
+                    )
                     if not live.size:
                         break
         return ok

@@ -78,19 +78,32 @@ class GraspProposer(BaseFeaturesExtractor):
     The features are [logits (P), context (hidden)], ``features_dim = P + hidden``.
     """
 
-    def __init__(self, observation_space: spaces.Dict, pair_slots: list[list[int]] | np.ndarray,
-                 hidden: int = 128, keep_prior: float = 4.0, future_weight: float | None = None,
-                 stability_gain: float = 1.0) -> None:
+    def __init__(
+        self,
+        observation_space: spaces.Dict,
+        pair_slots: list[list[int]] | np.ndarray,
+        hidden: int = 128,
+        keep_prior: float = 4.0,
+        future_weight: float | None = None,
+        stability_gain: float = 1.0,
+    ) -> None:
         pairs = np.asarray(pair_slots, dtype=np.int64).reshape(-1, 2)
         P = len(pairs)
         super().__init__(observation_space, features_dim=P + hidden)
         n_slot_values = int(observation_space["slots"].nvec[0])  # slots + "none"
         self.n_pairs = P
         self.n_slot_values = n_slot_values
-        self.stability = nn.Sequential(nn.Linear(13, hidden), nn.ReLU(), nn.Linear(hidden, hidden),
-                                       nn.ReLU(), nn.Linear(hidden, P))
+        self.stability = nn.Sequential(
+            nn.Linear(13, hidden),
+            nn.ReLU(),
+            nn.Linear(hidden, hidden),
+            nn.ReLU(),
+            nn.Linear(hidden, P),
+        )
         ctx_in = 13 + 12 + 2
-        self.context = nn.Sequential(nn.Linear(ctx_in, hidden), nn.ReLU(), nn.Linear(hidden, hidden), nn.ReLU())
+        self.context = nn.Sequential(
+            nn.Linear(ctx_in, hidden), nn.ReLU(), nn.Linear(hidden, hidden), nn.ReLU()
+        )
         self.preference = nn.Linear(hidden, P)
         nn.init.zeros_(self.preference.weight)
         nn.init.zeros_(self.preference.bias)
@@ -100,7 +113,9 @@ class GraspProposer(BaseFeaturesExtractor):
         self.future_weight = nn.Parameter(th.tensor(float(fw)))
         self.register_buffer("future", th.zeros(MAX_FORCES, P))  # future[r, j]: r forces left
         eye = th.eye(n_slot_values)
-        self.register_buffer("left_onehot", eye[th.as_tensor(pairs[:, 0])].T.contiguous())  # (S+1, P)
+        self.register_buffer(
+            "left_onehot", eye[th.as_tensor(pairs[:, 0])].T.contiguous()
+        )  # (S+1, P)
         self.register_buffer("right_onehot", eye[th.as_tensor(pairs[:, 1])].T.contiguous())
         self.register_buffer("pair_slots", th.as_tensor(pairs))
 
@@ -119,13 +134,21 @@ class GraspProposer(BaseFeaturesExtractor):
         keep_r = slots[:, S1:] @ self.right_onehot
         x = _scale_inputs(force, board)
         stab = self.stability(x)
-        ctx = self.context(th.cat([x, observations["grasps"].reshape(len(x), -1),
-                                   observations["progress"]], dim=1))
+        ctx = self.context(
+            th.cat([x, observations["grasps"].reshape(len(x), -1), observations["progress"]], dim=1)
+        )
         prog = observations["progress"]
-        left = th.round(prog[:, 1] * MAX_FORCES * (1.0 - prog[:, 0])).long() - 1  # forces after this one
+        left = (
+            th.round(prog[:, 1] * MAX_FORCES * (1.0 - prog[:, 0])).long() - 1
+        )  # forces after this one
         fut = self.future[left.clamp(0, MAX_FORCES - 1)]
-        logits = (self.keep[0] * keep_l + self.keep[1] * keep_r - self.future_weight * fut
-                  + self.gain * stab + self.preference(ctx))
+        logits = (
+            self.keep[0] * keep_l
+            + self.keep[1] * keep_r
+            - self.future_weight * fut
+            + self.gain * stab
+            + self.preference(ctx)
+        )
         return th.cat([logits, ctx], dim=1)
 
     def set_future(self, table: np.ndarray) -> None:
@@ -144,8 +167,9 @@ class GraspProposer(BaseFeaturesExtractor):
         return p @ self.left_onehot.T, p @ self.right_onehot.T
 
 
-def category_inputs(categories: list[str] | tuple[str, ...], tasks: int, seed: int,
-                    mass: str | float | None = None) -> tuple[np.ndarray, np.ndarray]:
+def category_inputs(
+    categories: list[str] | tuple[str, ...], tasks: int, seed: int, mass: str | float | None = None
+) -> tuple[np.ndarray, np.ndarray]:
     """Encoded forces and boards of ``tasks`` tasks per category (seeds ``seed + index``).
 
     A sample of the categories' force distribution for :func:`future_moves`
@@ -166,10 +190,12 @@ def category_inputs(categories: list[str] | tuple[str, ...], tasks: int, seed: i
 def pair_moves(pair_slots: np.ndarray) -> np.ndarray:
     """Gripper moves between every two slot pairs. Shape (P, P)."""
     s = np.asarray(pair_slots)
-    return ((s[:, None, 0] != s[None, :, 0]).astype(float) + (s[:, None, 1] != s[None, :, 1]))
+    return (s[:, None, 0] != s[None, :, 0]).astype(float) + (s[:, None, 1] != s[None, :, 1])
 
 
-def future_moves(stable: np.ndarray, pair_slots: np.ndarray, horizon: int = MAX_FORCES) -> np.ndarray:
+def future_moves(
+    stable: np.ndarray, pair_slots: np.ndarray, horizon: int = MAX_FORCES
+) -> np.ndarray:
     """Expected gripper moves to come, per pair and number of forces left.
 
     The forces to come are drawn uniformly from the columns of ``stable`` (a
@@ -202,8 +228,9 @@ def future_moves(stable: np.ndarray, pair_slots: np.ndarray, horizon: int = MAX_
     return np.array(V)
 
 
-def predicted_future(net: GraspProposer, F: np.ndarray, B: np.ndarray, threshold: float,
-                     horizon: int = MAX_FORCES) -> np.ndarray:
+def predicted_future(
+    net: GraspProposer, F: np.ndarray, B: np.ndarray, threshold: float, horizon: int = MAX_FORCES
+) -> np.ndarray:
     """:func:`future_moves` with the verdicts predicted by the stability head (logit > threshold)."""
     with th.no_grad():
         z = net.stability_logits(th.as_tensor(F), th.as_tensor(B)).numpy()
@@ -238,7 +265,9 @@ class ProposerPolicy(MaskableActorCriticPolicy):
     def _build(self, lr_schedule: Any) -> None:
         super()._build(lr_schedule)
         self.action_net = _FirstColumns(self.features_extractor.n_pairs)
-        self.optimizer = self.optimizer_class(self.parameters(), lr=lr_schedule(1), **self.optimizer_kwargs)
+        self.optimizer = self.optimizer_class(
+            self.parameters(), lr=lr_schedule(1), **self.optimizer_kwargs
+        )
 
 
 def load_model(checkpoint: str | Path | None = None):
@@ -251,14 +280,18 @@ def load_model(checkpoint: str | Path | None = None):
 
     path = Path(checkpoint) if checkpoint is not None else DEFAULT_CHECKPOINT
     if not path.is_file():
-        raise ProposerError(f"proposer checkpoint {path} does not exist (train one with `forceplan train`)")
+        raise ProposerError(
+            f"proposer checkpoint {path} does not exist (train one with `forceplan train`)"
+        )
     try:
         model = MaskablePPO.load(str(path), device="cpu")
     except Exception as e:  # zip / pickle errors of every kind
         raise ProposerError(f"cannot load proposer checkpoint {path}: {e}") from e
     if not isinstance(model.policy.features_extractor, GraspProposer):
-        raise ProposerError(f"{path} is not a grasp-proposer checkpoint (features extractor "
-                            f"{type(model.policy.features_extractor).__name__})")
+        raise ProposerError(
+            f"{path} is not a grasp-proposer checkpoint (features extractor "
+            f"{type(model.policy.features_extractor).__name__})"
+        )
     return model
 
 
@@ -282,9 +315,15 @@ class LearnedProposer:
         transition_weight: ``rank``: weight of consecutive forces resisted by one pair.
     """
 
-    def __init__(self, checkpoint: str | Path | None = None, task: Task | None = None,
-                 temperature: float = 0.5, mode: str = "sample", transition_weight: float = 2.0,
-                 _model: Any = None) -> None:
+    def __init__(
+        self,
+        checkpoint: str | Path | None = None,
+        task: Task | None = None,
+        temperature: float = 0.5,
+        mode: str = "sample",
+        transition_weight: float = 2.0,
+        _model: Any = None,
+    ) -> None:
         if temperature <= 0:
             raise ProposerError(f"temperature must be > 0, got {temperature}")
         if mode not in ("rank", "sample"):
@@ -301,8 +340,13 @@ class LearnedProposer:
 
     def bind(self, task: Task) -> LearnedProposer:
         """A proposer for ``task`` sharing this one's network."""
-        return LearnedProposer(task=task, temperature=self.temperature, mode=self.mode,
-                               transition_weight=self.transition_weight, _model=self.model)
+        return LearnedProposer(
+            task=task,
+            temperature=self.temperature,
+            mode=self.mode,
+            transition_weight=self.transition_weight,
+            _model=self.model,
+        )
 
     def logits(self, task: Task) -> np.ndarray:
         """Stability logits of every slot pair for every force of ``task``. Shape (m, P)."""
@@ -390,7 +434,9 @@ class LearnedProposer:
             v[taken] = -1.0
             q = int(np.argmax(v))
             taken[q] = True
-            cover += feat[q] / max(self.transition_weight, 1.0) * np.r_[np.ones(m), np.full(m - 1, 1.0)]
+            cover += (
+                feat[q] / max(self.transition_weight, 1.0) * np.r_[np.ones(m), np.full(m - 1, 1.0)]
+            )
             out.append(q)
         return cand[np.array(out, dtype=int)].reshape(-1, 2)
 

@@ -47,8 +47,14 @@ def _first_stable(problem: Layer1Problem, candidates: np.ndarray, w: np.ndarray)
 def proposals_uniform(problem: Layer1Problem, rng: np.random.Generator) -> float:
     """Mean over forces of the uniform sampler's proposals to the first stable pair."""
     allp = np.argwhere(problem.reach.compatible)
-    return float(np.mean([_first_stable(problem, allp[rng.permutation(len(allp))[:CAP]], w)
-                          for w in problem.wrenches]))
+    return float(
+        np.mean(
+            [
+                _first_stable(problem, allp[rng.permutation(len(allp))[:CAP]], w)
+                for w in problem.wrenches
+            ]
+        )
+    )
 
 
 def proposals_learned(problem: Layer1Problem, proposer: Any, rng: np.random.Generator) -> float:
@@ -65,9 +71,17 @@ def proposals_learned(problem: Layer1Problem, proposer: Any, rng: np.random.Gene
     return float(np.mean(out))
 
 
-def bench_proposer(policy: str | Path | None, tasks: int, seed: int, out: str | Path,
-                   samples: int | None = None, learned_samples: int | None = None, mix: float = 0.2,
-                   categories: list[str] | None = None, temperature: float = 1.0) -> str:
+def bench_proposer(
+    policy: str | Path | None,
+    tasks: int,
+    seed: int,
+    out: str | Path,
+    samples: int | None = None,
+    learned_samples: int | None = None,
+    mix: float = 0.2,
+    categories: list[str] | None = None,
+    temperature: float = 1.0,
+) -> str:
     """Run the benchmark and write ``results.json`` and ``summary.md`` into ``out``."""
     from policies.proposer import OFFLINE_CHECKPOINT, LearnedProposer
 
@@ -82,22 +96,47 @@ def bench_proposer(policy: str | Path | None, tasks: int, seed: int, out: str | 
             problem = Layer1Problem(task)
             n = samples or problem.defaults.samples
             nl = learned_samples or max(n // 5, 1)
-            common = {"category": cat, "task": task.name, "seed": seed + ci, "forces": len(task.forces)}
+            common = {
+                "category": cat,
+                "task": task.name,
+                "seed": seed + ci,
+                "forces": len(task.forces),
+            }
             for sampler in ("uniform", "learned"):
                 rng = np.random.default_rng([seed + ci, k])
                 prop = base.bind(task) if sampler == "learned" else None
                 opts = MinRegraspOptions(samples=n if prop is None else nl, mix=mix)
                 try:
                     r = plan_min_regrasp(problem, rng, opts, proposer=prop)
-                    res = {"success": True, "gripper_moves": r.gripper_moves,
-                           "stability_checks": r.stability_checks, "samples": r.samples}
+                    res = {
+                        "success": True,
+                        "gripper_moves": r.gripper_moves,
+                        "stability_checks": r.stability_checks,
+                        "samples": r.samples,
+                    }
                 except InfeasibleTaskError as e:
-                    res = {"success": False, "gripper_moves": None, "stability_checks": None,
-                           "samples": opts.samples, "error": str(e)}
+                    res = {
+                        "success": False,
+                        "gripper_moves": None,
+                        "stability_checks": None,
+                        "samples": opts.samples,
+                        "error": str(e),
+                    }
                 prng = np.random.default_rng([seed + ci, k, 1])
-                pf = proposals_learned(problem, prop, prng) if prop else proposals_uniform(problem, prng)
-                records.append({**common, "sampler": sampler, "planner": "min-regrasp", **res,
-                                "proposals_to_first_stable": pf})
+                pf = (
+                    proposals_learned(problem, prop, prng)
+                    if prop
+                    else proposals_uniform(problem, prng)
+                )
+                records.append(
+                    {
+                        **common,
+                        "sampler": sampler,
+                        "planner": "min-regrasp",
+                        **res,
+                        "proposals_to_first_stable": pf,
+                    }
+                )
             log.info("bench proposer: %s %d/%d", cat, k + 1, tasks)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -109,24 +148,35 @@ def bench_proposer(policy: str | Path | None, tasks: int, seed: int, out: str | 
 
 def summarize(records: list[dict[str, Any]], tasks: int, seed: int) -> str:
     """Markdown table per category and sampler."""
+
     def ms(v: list[float]) -> str:
         return f"{np.mean(v):.2f} ± {np.std(v):.2f}" if v else "-"
 
-    lines = [f"# Learned vs uniform sampling for min-regrasp ({tasks} tasks per category, seed {seed})", "",
-             "| category | sampler | success | gripper moves | stability checks | proposals to first stable |",
-             "| --- | --- | --- | --- | --- | --- |"]
+    lines = [
+        f"# Learned vs uniform sampling for min-regrasp ({tasks} tasks per category, seed {seed})",
+        "",
+        "| category | sampler | success | gripper moves | stability checks | proposals to first stable |",
+        "| --- | --- | --- | --- | --- | --- |",
+    ]
     for c in sorted({r["category"] for r in records}):
         for s in ("uniform", "learned"):
             rr = [r for r in records if r["category"] == c and r["sampler"] == s]
             ok = [r for r in rr if r["success"]]
-            lines.append(f"| {c} | {s} | {len(ok)}/{len(rr)} | {ms([r['gripper_moves'] for r in ok])} | "
-                         f"{ms([r['stability_checks'] for r in ok])} | "
-                         f"{ms([r['proposals_to_first_stable'] for r in rr])} |")
+            lines.append(
+                f"| {c} | {s} | {len(ok)}/{len(rr)} | {ms([r['gripper_moves'] for r in ok])} | "
+                f"{ms([r['stability_checks'] for r in ok])} | "
+                f"{ms([r['proposals_to_first_stable'] for r in rr])} |"
+            )
     u = [r for r in records if r["sampler"] == "uniform" and r["success"]]
     learned = [r for r in records if r["sampler"] == "learned" and r["success"]]
     if u and learned:
-        ratio = np.mean([r["stability_checks"] for r in u]) / np.mean([r["stability_checks"] for r in learned])
-        lines += ["", f"Checks ratio uniform / learned: {ratio:.1f}x; mean moves uniform "
-                  f"{np.mean([r['gripper_moves'] for r in u]):.2f}, learned "
-                  f"{np.mean([r['gripper_moves'] for r in learned]):.2f}."]
+        ratio = np.mean([r["stability_checks"] for r in u]) / np.mean(
+            [r["stability_checks"] for r in learned]
+        )
+        lines += [
+            "",
+            f"Checks ratio uniform / learned: {ratio:.1f}x; mean moves uniform "
+            f"{np.mean([r['gripper_moves'] for r in u]):.2f}, learned "
+            f"{np.mean([r['gripper_moves'] for r in learned]):.2f}.",
+        ]
     return "\n".join(lines) + "\n"

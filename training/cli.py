@@ -38,24 +38,52 @@ def add_bench_proposer_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--tasks", type=int, default=5, help="tasks per category (default 5)")
     p.add_argument("--seed", type=int, default=1_000_000, help="first held-out task seed")
     p.add_argument("--out", required=True, help="output folder (results.json, summary.md)")
-    p.add_argument("--policy", default=None, help="proposer checkpoint (default: policies/checkpoints/proposer_offline.zip)")
-    p.add_argument("--samples", type=int, default=None, help="uniform min-regrasp samples (default: configs)")
-    p.add_argument("--learned-samples", type=int, default=None,
-                   help="samples of the learned-seeded min-regrasp (default: samples / 5)")
-    p.add_argument("--mix", type=float, default=0.2, help="fraction of uniform samples with the learned proposer")
-    p.add_argument("--categories", nargs="+", default=None, help="task categories (default: the box ones)")
-    p.add_argument("--temperature", type=float, default=1.0,
-                   help="proposal softmax temperature of the learned sampler (default 1.0)")
+    p.add_argument(
+        "--policy",
+        default=None,
+        help="proposer checkpoint (default: policies/checkpoints/proposer_offline.zip)",
+    )
+    p.add_argument(
+        "--samples", type=int, default=None, help="uniform min-regrasp samples (default: configs)"
+    )
+    p.add_argument(
+        "--learned-samples",
+        type=int,
+        default=None,
+        help="samples of the learned-seeded min-regrasp (default: samples / 5)",
+    )
+    p.add_argument(
+        "--mix",
+        type=float,
+        default=0.2,
+        help="fraction of uniform samples with the learned proposer",
+    )
+    p.add_argument(
+        "--categories", nargs="+", default=None, help="task categories (default: the box ones)"
+    )
+    p.add_argument(
+        "--temperature",
+        type=float,
+        default=1.0,
+        help="proposal softmax temperature of the learned sampler (default 1.0)",
+    )
 
 
 def bench_proposer(args: argparse.Namespace) -> int:
     """``forceplan bench proposer``: min-regrasp seeded by the learned proposer vs uniform."""
     from training.bench import bench_proposer as run
 
-    s = run(policy=getattr(args, "policy", None), tasks=args.tasks, seed=args.seed, out=args.out,
-            samples=getattr(args, "samples", None), learned_samples=getattr(args, "learned_samples", None),
-            mix=getattr(args, "mix", 0.2), categories=getattr(args, "categories", None),
-            temperature=getattr(args, "temperature", 1.0))
+    s = run(
+        policy=getattr(args, "policy", None),
+        tasks=args.tasks,
+        seed=args.seed,
+        out=args.out,
+        samples=getattr(args, "samples", None),
+        learned_samples=getattr(args, "learned_samples", None),
+        mix=getattr(args, "mix", 0.2),
+        categories=getattr(args, "categories", None),
+        temperature=getattr(args, "temperature", 1.0),
+    )
     print(s)
     return 0
 
@@ -64,22 +92,40 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     """Add ``train`` and ``evaluate`` to a ``forceplan`` subparsers object (each sets ``func``)."""
     from training.config import DEFAULT_CONFIG
 
-    t = subparsers.add_parser("train", help="train the learned grasp proposer (MaskablePPO)",
-                              description="Supervised stability head, then MaskablePPO on "
-                                          "forceplan/BaxterForceSequence-v0.")
-    t.add_argument("--config", default=str(DEFAULT_CONFIG), help="training YAML (default configs/training.yaml)")
+    t = subparsers.add_parser(
+        "train",
+        help="train the learned grasp proposer (MaskablePPO)",
+        description="Supervised stability head, then MaskablePPO on "
+        "forceplan/BaxterForceSequence-v0.",
+    )
+    t.add_argument(
+        "--config",
+        default=str(DEFAULT_CONFIG),
+        help="training YAML (default configs/training.yaml)",
+    )
     t.add_argument("--out", required=True, help="output folder: proposer.zip, logs, checkpoints/")
     t.add_argument("--seed", type=int, default=None, help="override the config's seed")
     t.add_argument("--steps", type=int, default=None, help="override ppo.total_timesteps")
     t.add_argument("--resume", default=None, help="checkpoint to continue PPO from")
     t.set_defaults(func=_train)
-    e = subparsers.add_parser("evaluate", help="learned selector vs greedy, min-regrasp and random",
-                              description="Online selection on held-out task seeds.")
-    e.add_argument("--policy", default=None, help="checkpoint (default policies/checkpoints/proposer.zip)")
+    e = subparsers.add_parser(
+        "evaluate",
+        help="learned selector vs greedy, min-regrasp and random",
+        description="Online selection on held-out task seeds.",
+    )
+    e.add_argument(
+        "--policy", default=None, help="checkpoint (default policies/checkpoints/proposer.zip)"
+    )
     e.add_argument("--tasks", type=int, default=10, help="tasks per category (default 10)")
-    e.add_argument("--seed", type=int, default=1_000_000, help="first held-out task seed (default 1000000)")
-    e.add_argument("--out", required=True, help="output folder: results.json, summary.md, selectors.png")
-    e.add_argument("--categories", nargs="+", default=None, help="task categories (default: the policy's)")
+    e.add_argument(
+        "--seed", type=int, default=1_000_000, help="first held-out task seed (default 1000000)"
+    )
+    e.add_argument(
+        "--out", required=True, help="output folder: results.json, summary.md, selectors.png"
+    )
+    e.add_argument(
+        "--categories", nargs="+", default=None, help="task categories (default: the policy's)"
+    )
     e.set_defaults(func=_evaluate)
 
 
@@ -103,4 +149,3 @@ def main(argv: list[str] | None = None) -> int:
 
 if __name__ == "__main__":
     sys.exit(main())
-

@@ -24,15 +24,25 @@ class TrainingConfigError(ForceplanError):
 class EnvConfig:
     """Environment keyword arguments (see ``envs.force_sequence.BaxterForceSequenceEnv``)."""
 
-    categories: tuple[str, ...] = ("random-drilling", "tick-drilling", "drilling-cutting", "circle-cutting")
+    categories: tuple[str, ...] = (
+        "random-drilling",
+        "tick-drilling",
+        "drilling-cutting",
+        "circle-cutting",
+    )
     mass: str | float | None = "light"
     n_pairs: int = 256
     pair_seed: int = 0
     unstable_penalty: float = 5.0
 
     def kwargs(self) -> dict[str, Any]:
-        return {"categories": list(self.categories), "mass": self.mass, "n_pairs": self.n_pairs,
-                "pair_seed": self.pair_seed, "unstable_penalty": self.unstable_penalty}
+        return {
+            "categories": list(self.categories),
+            "mass": self.mass,
+            "n_pairs": self.n_pairs,
+            "pair_seed": self.pair_seed,
+            "unstable_penalty": self.unstable_penalty,
+        }
 
 
 @dataclass(frozen=True)
@@ -150,7 +160,9 @@ def _section(path: str, name: str, cls: type, raw: Any) -> Any:
                 raise TrainingConfigError(f"{path}: key '{key}': must be >= 0, got {v}")
         elif isinstance(ref, float):
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-                raise TrainingConfigError(f"{path}: key '{key}': expected a finite number, got {v!r}")
+                raise TrainingConfigError(
+                    f"{path}: key '{key}': expected a finite number, got {v!r}"
+                )
             v = float(v)
         out[k] = v
     return cls(**out)
@@ -188,10 +200,16 @@ def load_config(path: str | Path | None = None) -> TrainingConfig:
         raise TrainingConfigError(f"{p}: key 'seed': expected an integer, got {seed!r}")
     ce = raw.get("checkpoint_every", 1024)
     if isinstance(ce, bool) or not isinstance(ce, int) or ce < 1:
-        raise TrainingConfigError(f"{p}: key 'checkpoint_every': expected a positive integer, got {ce!r}")
+        raise TrainingConfigError(
+            f"{p}: key 'checkpoint_every': expected a positive integer, got {ce!r}"
+        )
     fut = _section(p, "future", FutureConfig, raw.get("future"))
     if fut.source not in ("labels", "predicted"):
-        raise TrainingConfigError(f"{p}: key 'future.source': 'labels' or 'predicted', got {fut.source!r}")
+        raise TrainingConfigError(
+            f"{p}: key 'future.source': 'labels' or 'predicted', got {fut.source!r}"
+        )
     if fut.horizon < 2:
         raise TrainingConfigError(f"{p}: key 'future.horizon': must be >= 2")
-    return TrainingConfig(seed, env, _section(p, "pretrain", PretrainConfig, raw.get("pretrain")), ppo, ce, fut)
+    return TrainingConfig(
+        seed, env, _section(p, "pretrain", PretrainConfig, raw.get("pretrain")), ppo, ce, fut
+    )

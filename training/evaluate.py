@@ -40,7 +40,9 @@ def _moves(a: np.ndarray, b: np.ndarray) -> int:
     return int(a[0] != b[0]) + int(a[1] != b[1])
 
 
-def greedy_select(S: np.ndarray, slots: np.ndarray, rng: np.random.Generator) -> tuple[list[int], int]:
+def greedy_select(
+    S: np.ndarray, slots: np.ndarray, rng: np.random.Generator
+) -> tuple[list[int], int]:
     """Greedy over a verdict matrix S (P, m). Returns (pair per force, checks)."""
     cur, seq, checks = -1, [], 0
     for i in range(S.shape[1]):
@@ -110,8 +112,13 @@ def learned_play(env: Any, model: Any, S: np.ndarray) -> tuple[int, int, int]:
     return int(info["gripper_moves"]), int(info["failed_choices"]), checks
 
 
-def evaluate(policy: str | Path | None, tasks: int, seed: int, out: str | Path,
-             categories: list[str] | None = None) -> str:
+def evaluate(
+    policy: str | Path | None,
+    tasks: int,
+    seed: int,
+    out: str | Path,
+    categories: list[str] | None = None,
+) -> str:
     """Run the four selectors on ``tasks`` held-out tasks per category; write results.
 
     Writes ``results.json`` (records with selector, category, task, seed,
@@ -135,7 +142,8 @@ def evaluate(policy: str | Path | None, tasks: int, seed: int, out: str | Path,
             f"the checkpoint {policy or 'policies/checkpoints/proposer.zip'} was trained on other slot pairs "
             f"than this environment's (the board, the pose {list(env.defaults.pose)}, the grasp or collision "
             "model or the config changed); retrain it: forceplan train --config configs/training.yaml "
-            "--out runs/proposer && cp runs/proposer/proposer.zip policies/checkpoints/")
+            "--out runs/proposer && cp runs/proposer/proposer.zip policies/checkpoints/"
+        )
     records: list[dict[str, Any]] = []
     skipped: dict[str, int] = {}
     rng = np.random.default_rng(seed)
@@ -156,18 +164,46 @@ def evaluate(policy: str | Path | None, tasks: int, seed: int, out: str | Path,
                 continue
             base = {"category": cat, "task": task.name, "seed": seed + ci, "forces": m}
             mv, failed, chk = learned_play(env, model, S)
-            records.append({**base, "selector": "learned", "gripper_moves": mv, "failed_choices": failed,
-                            "checks_per_force": chk / m})
+            records.append(
+                {
+                    **base,
+                    "selector": "learned",
+                    "gripper_moves": mv,
+                    "failed_choices": failed,
+                    "checks_per_force": chk / m,
+                }
+            )
             seq, chk = greedy_select(S, slots, rng)
-            records.append({**base, "selector": "greedy", "gripper_moves": count(seq, slots),
-                            "failed_choices": 0, "checks_per_force": chk / m})
+            records.append(
+                {
+                    **base,
+                    "selector": "greedy",
+                    "gripper_moves": count(seq, slots),
+                    "failed_choices": 0,
+                    "checks_per_force": chk / m,
+                }
+            )
             path = search_layers(S, slots, np.array([1.0, 1.0]))
             assert path is not None
-            records.append({**base, "selector": "min-regrasp", "gripper_moves": int(round(path.cost)),
-                            "failed_choices": 0, "checks_per_force": float(S.shape[0])})
+            records.append(
+                {
+                    **base,
+                    "selector": "min-regrasp",
+                    "gripper_moves": int(round(path.cost)),
+                    "failed_choices": 0,
+                    "checks_per_force": float(S.shape[0]),
+                }
+            )
             seq, chk = random_select(S, rng)
-            records.append({**base, "selector": "random", "gripper_moves": count(seq, slots),
-                            "failed_choices": 0, "checks_per_force": chk / m})
+            records.append(
+                {
+                    **base,
+                    "selector": "random",
+                    "gripper_moves": count(seq, slots),
+                    "failed_choices": 0,
+                    "checks_per_force": chk / m,
+                }
+            )
         log.info("evaluate: %s done (%d skipped)", cat, skipped.get(cat, 0))
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -185,27 +221,45 @@ def _ms(v: list[float]) -> str:
 def summarize(records: list[dict[str, Any]], skipped: dict[str, int], tasks: int, seed: int) -> str:
     """Markdown table: mean ± std of gripper moves, failed choices and checks per force."""
     cats = sorted({r["category"] for r in records})
-    lines = [f"# Online selectors on held-out tasks ({tasks} per category, seed {seed})", "",
-             "| category | selector | gripper moves | failed choices | checks / force |",
-             "| --- | --- | --- | --- | --- |"]
+    lines = [
+        f"# Online selectors on held-out tasks ({tasks} per category, seed {seed})",
+        "",
+        "| category | selector | gripper moves | failed choices | checks / force |",
+        "| --- | --- | --- | --- | --- |",
+    ]
     gaps = []
     for c in cats:
         for s in SELECTORS:
             rr = [r for r in records if r["category"] == c and r["selector"] == s]
-            lines.append(f"| {c} | {s} | {_ms([r['gripper_moves'] for r in rr])} | "
-                         f"{_ms([r['failed_choices'] for r in rr])} | {_ms([r['checks_per_force'] for r in rr])} |")
-        mean = {s: np.mean([r["gripper_moves"] for r in records if r["category"] == c and r["selector"] == s])
-                for s in SELECTORS}
+            lines.append(
+                f"| {c} | {s} | {_ms([r['gripper_moves'] for r in rr])} | "
+                f"{_ms([r['failed_choices'] for r in rr])} | {_ms([r['checks_per_force'] for r in rr])} |"
+            )
+        mean = {
+            s: np.mean(
+                [r["gripper_moves"] for r in records if r["category"] == c and r["selector"] == s]
+            )
+            for s in SELECTORS
+        }
         gap = mean["greedy"] - mean["min-regrasp"]
         closed = (mean["greedy"] - mean["learned"]) / gap if gap > 0 else float("nan")
-        gaps.append(f"- {c}: learned {mean['learned']:.2f}, greedy {mean['greedy']:.2f}, "
-                    f"min-regrasp {mean['min-regrasp']:.2f} moves; gap greedy -> min-regrasp closed: "
-                    f"{100 * closed:.0f}%")
-    lines += ["", "Gap closed by the learned selector (greedy - learned) / (greedy - min-regrasp):", ""]
+        gaps.append(
+            f"- {c}: learned {mean['learned']:.2f}, greedy {mean['greedy']:.2f}, "
+            f"min-regrasp {mean['min-regrasp']:.2f} moves; gap greedy -> min-regrasp closed: "
+            f"{100 * closed:.0f}%"
+        )
+    lines += [
+        "",
+        "Gap closed by the learned selector (greedy - learned) / (greedy - min-regrasp):",
+        "",
+    ]
     lines += gaps
     if skipped:
-        lines += ["", "Skipped (a force no slot pair resists): "
-                  + ", ".join(f"{k}: {v}" for k, v in sorted(skipped.items()))]
+        lines += [
+            "",
+            "Skipped (a force no slot pair resists): "
+            + ", ".join(f"{k}: {v}" for k, v in sorted(skipped.items())),
+        ]
     lines += ["", "![selectors](selectors.png)", ""]
     return "\n".join(lines)
 
@@ -223,8 +277,13 @@ def plot(records: list[dict[str, Any]], path: Path) -> None:
     ax = fig.add_subplot(111)
     w = 0.2
     for k, s in enumerate(SELECTORS):
-        vals = [np.mean([r["gripper_moves"] for r in records if r["category"] == c and r["selector"] == s] or [0])
-                for c in cats]
+        vals = [
+            np.mean(
+                [r["gripper_moves"] for r in records if r["category"] == c and r["selector"] == s]
+                or [0]
+            )
+            for c in cats
+        ]
         ax.bar(np.arange(len(cats)) + (k - 1.5) * w, vals, w, label=s)
     ax.set_xticks(np.arange(len(cats)), cats, fontsize=8)
     ax.set_ylabel("gripper moves")

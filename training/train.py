@@ -70,8 +70,9 @@ def make_vec_env(cfg: TrainingConfig):
     return vec
 
 
-def collect_labels(cfg: TrainingConfig, categories: list[str] | None = None
-                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+def collect_labels(
+    cfg: TrainingConfig, categories: list[str] | None = None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
     """Exact verdicts of every slot pair against the forces of the training tasks.
 
     ``categories``, when given, receives the category of every force.
@@ -101,8 +102,14 @@ def collect_labels(cfg: TrainingConfig, categories: list[str] | None = None
     return np.array(F), np.array(B), np.array(Y), checks
 
 
-def pretrain(net: Any, F: np.ndarray, B: np.ndarray, Y: np.ndarray, cfg: TrainingConfig,
-             log_path: Path | None = None) -> float:
+def pretrain(
+    net: Any,
+    F: np.ndarray,
+    B: np.ndarray,
+    Y: np.ndarray,
+    cfg: TrainingConfig,
+    log_path: Path | None = None,
+) -> float:
     """Fit the stability head (BCE with logits), seeded by ``cfg.seed``. Returns the last epoch's loss."""
     g = th.Generator().manual_seed(cfg.seed)
     f, b, y = th.as_tensor(F), th.as_tensor(B), th.as_tensor(Y, dtype=th.float32)
@@ -128,7 +135,13 @@ def pretrain(net: Any, F: np.ndarray, B: np.ndarray, Y: np.ndarray, cfg: Trainin
             acc = float(((net.stability_logits(f, b) > 0) == (y > 0.5)).float().mean())
         rows.append((epoch, last, acc))
         if epoch % 10 == 0 or epoch == cfg.pretrain.epochs - 1:
-            log.info("pretrain epoch %d: loss %.4f accuracy %.3f (stable rate %.3f)", epoch, last, acc, float(pos))
+            log.info(
+                "pretrain epoch %d: loss %.4f accuracy %.3f (stable rate %.3f)",
+                epoch,
+                last,
+                acc,
+                float(pos),
+            )
     if log_path is not None:
         with open(log_path, "w", newline="") as fh:
             w = csv.writer(fh)
@@ -137,8 +150,9 @@ def pretrain(net: Any, F: np.ndarray, B: np.ndarray, Y: np.ndarray, cfg: Trainin
     return last
 
 
-def label_futures(Y: np.ndarray, cats: list[str], pair_slots: np.ndarray,
-                  cfg: TrainingConfig) -> dict[str, list[list[float]]]:
+def label_futures(
+    Y: np.ndarray, cats: list[str], pair_slots: np.ndarray, cfg: TrainingConfig
+) -> dict[str, list[list[float]]]:
     """Per category, :func:`policies.proposer.future_moves` of the exact training verdicts.
 
     At most ``future.max_forces`` forces per category (seeded subsample). Stored in the
@@ -168,7 +182,11 @@ def set_future(model: Any, cfg: Any, categories: list[str] | tuple[str, ...]) ->
     from policies.proposer import category_inputs, predicted_future
 
     fc = cfg.future if hasattr(cfg, "future") else FutureConfig(**cfg)
-    mass = cfg.env.mass if hasattr(cfg, "env") else getattr(model, "forceplan_env_kwargs", {}).get("mass")
+    mass = (
+        cfg.env.mass
+        if hasattr(cfg, "env")
+        else getattr(model, "forceplan_env_kwargs", {}).get("mass")
+    )
     net = model.policy.features_extractor
     if fc.weight == 0 or fc.tasks == 0:
         return
@@ -224,24 +242,47 @@ def train(cfg: TrainingConfig, out: str | Path, resume: str | Path | None = None
         env0 = vec.envs[0].unwrapped
         p = cfg.ppo
         model = MaskablePPO(
-            ProposerPolicy, vec, learning_rate=p.learning_rate, n_steps=p.n_steps, batch_size=p.batch_size,
-            n_epochs=p.n_epochs, gamma=p.gamma, gae_lambda=p.gae_lambda, clip_range=p.clip_range,
-            ent_coef=p.ent_coef, seed=cfg.seed, device="cpu", verbose=0,
-            policy_kwargs={"features_extractor_kwargs": {
-                "pair_slots": env0.pair_slots.tolist(), "hidden": p.hidden, "keep_prior": p.keep_prior,
-                "future_weight": cfg.future.weight, "stability_gain": cfg.future.stability_gain}})
+            ProposerPolicy,
+            vec,
+            learning_rate=p.learning_rate,
+            n_steps=p.n_steps,
+            batch_size=p.batch_size,
+            n_epochs=p.n_epochs,
+            gamma=p.gamma,
+            gae_lambda=p.gae_lambda,
+            clip_range=p.clip_range,
+            ent_coef=p.ent_coef,
+            seed=cfg.seed,
+            device="cpu",
+            verbose=0,
+            policy_kwargs={
+                "features_extractor_kwargs": {
+                    "pair_slots": env0.pair_slots.tolist(),
+                    "hidden": p.hidden,
+                    "keep_prior": p.keep_prior,
+                    "future_weight": cfg.future.weight,
+                    "stability_gain": cfg.future.stability_gain,
+                }
+            },
+        )
         if cfg.pretrain.tasks > 0 and cfg.pretrain.epochs > 0:
             cats: list[str] = []
             F, B, Y, checks = collect_labels(cfg, cats)
-            log.info("pretraining on %d forces x %d pairs (%d checks, %.1f s so far)",
-                     len(Y), Y.shape[1], checks, time.perf_counter() - t0)
+            log.info(
+                "pretraining on %d forces x %d pairs (%d checks, %.1f s so far)",
+                len(Y),
+                Y.shape[1],
+                checks,
+                time.perf_counter() - t0,
+            )
             loss = pretrain(model.policy.features_extractor, F, B, Y, cfg, out / "pretrain.csv")
             if cfg.future.source == "labels":
                 model.forceplan_future_tables = label_futures(Y, cats, env0.pair_slots, cfg)
         if cfg.future.source == "labels" and getattr(model, "forceplan_future_tables", None):
             tabs = model.forceplan_future_tables
             model.policy.features_extractor.set_future(
-                np.mean([np.array(tabs[c]) for c in cfg.env.categories if c in tabs], axis=0))
+                np.mean([np.array(tabs[c]) for c in cfg.env.categories if c in tabs], axis=0)
+            )
         else:
             set_future(model, cfg, cfg.env.categories)
         log.info("future table set (%.1f s so far)", time.perf_counter() - t0)
@@ -256,22 +297,38 @@ def train(cfg: TrainingConfig, out: str | Path, resume: str | Path | None = None
 
         def _on_step(self) -> bool:
             if self.num_timesteps % self.every == 0:
-                log.info("ppo: %d / %d steps (%.0f s)", self.num_timesteps, cfg.ppo.total_timesteps,
-                         time.perf_counter() - t0)
+                log.info(
+                    "ppo: %d / %d steps (%.0f s)",
+                    self.num_timesteps,
+                    cfg.ppo.total_timesteps,
+                    time.perf_counter() - t0,
+                )
             return True
 
     remaining = cfg.ppo.total_timesteps - (model.num_timesteps if resume is not None else 0)
     if remaining > 0:
-        cbs = [CheckpointCallback(max(cfg.checkpoint_every // cfg.ppo.n_envs, 1), str(out / "checkpoints"),
-                                  name_prefix="proposer"), _Progress(max(cfg.ppo.n_steps, 1))]
+        cbs = [
+            CheckpointCallback(
+                max(cfg.checkpoint_every // cfg.ppo.n_envs, 1),
+                str(out / "checkpoints"),
+                name_prefix="proposer",
+            ),
+            _Progress(max(cfg.ppo.n_steps, 1)),
+        ]
         model.learn(total_timesteps=remaining, callback=cbs, reset_num_timesteps=resume is None)
     final = out / "proposer.zip"
     atomic_save(model, final)
     vec.close()
     secs = time.perf_counter() - t0
-    meta = {"config": cfg.to_dict(), "seconds": secs, "timesteps": int(model.num_timesteps),
-            "pretrain_loss": loss, "resumed_from": str(resume) if resume else None,
-            "torch_threads": th.get_num_threads(), "checkpoint_bytes": final.stat().st_size}
+    meta = {
+        "config": cfg.to_dict(),
+        "seconds": secs,
+        "timesteps": int(model.num_timesteps),
+        "pretrain_loss": loss,
+        "resumed_from": str(resume) if resume else None,
+        "torch_threads": th.get_num_threads(),
+        "checkpoint_bytes": final.stat().st_size,
+    }
     atomic_write_text(out / "train_meta.json", json.dumps(meta, indent=2, default=str))
     log.info("trained in %.1f s -> %s (%d bytes)", secs, final, final.stat().st_size)
     return TrainResult(final, secs, loss, int(model.num_timesteps))

@@ -72,8 +72,13 @@ class Pair:
 MARGIN_CAP = 20.0
 
 
-def lp_margin(check: ConfigurationCheck, gravity: np.ndarray, wrench: np.ndarray,
-              cap: float = MARGIN_CAP, tol: float = 1e-3) -> float:
+def lp_margin(
+    check: ConfigurationCheck,
+    gravity: np.ndarray,
+    wrench: np.ndarray,
+    cap: float = MARGIN_CAP,
+    tol: float = 1e-3,
+) -> float:
     """Largest s in [0, cap] with ``gravity + s·wrench`` LP-stable (0 if gravity alone is not).
 
     The stable wrenches form a convex set, so the stable scales are an interval
@@ -93,8 +98,9 @@ def lp_margin(check: ConfigurationCheck, gravity: np.ndarray, wrench: np.ndarray
     return lo
 
 
-def make_configuration(board: Board, pose, grasps: dict, rng: np.random.Generator,
-                       box: WrenchBox | None = None) -> tuple[dict[str, float], ConfigurationCheck]:
+def make_configuration(
+    board: Board, pose, grasps: dict, rng: np.random.Generator, box: WrenchBox | None = None
+) -> tuple[dict[str, float], ConfigurationCheck]:
     """Joint positions (by IK) and the LP check of a configuration.
 
     Args:
@@ -128,16 +134,25 @@ def make_configuration(board: Board, pose, grasps: dict, rng: np.random.Generato
 def _draw_force(board: Board, rng: np.random.Generator) -> tuple[str, np.ndarray, np.ndarray]:
     """A drill (10-15 N along ∓z) or a cut (30-60 N in the plane) at a point 5 cm inside the edge."""
     while True:
-        xy = rng.uniform(-0.5, 0.5, 2) * np.asarray(board.size[:2] if board.shape == "box" else
-                                                    (2 * board.size[0],) * 2)
+        xy = rng.uniform(-0.5, 0.5, 2) * np.asarray(
+            board.size[:2] if board.shape == "box" else (2 * board.size[0],) * 2
+        )
         if board.inset(xy, 0.05):
             break
     t = board.thickness / 2
     if rng.random() < 0.5:
         s = 1.0 if rng.random() < 0.8 else -1.0  # mostly drilling from above
-        return "drill", np.array([xy[0], xy[1], s * t]), np.array([0.0, 0.0, -s * rng.uniform(10, 15)])
+        return (
+            "drill",
+            np.array([xy[0], xy[1], s * t]),
+            np.array([0.0, 0.0, -s * rng.uniform(10, 15)]),
+        )
     a = rng.uniform(0, 2 * np.pi)
-    return "cut", np.array([xy[0], xy[1], t]), rng.uniform(30, 60) * np.array([np.cos(a), np.sin(a), 0.0])
+    return (
+        "cut",
+        np.array([xy[0], xy[1], t]),
+        rng.uniform(30, 60) * np.array([np.cos(a), np.sin(a), 0.0]),
+    )
 
 
 def _reachable(robot, grasp_set: GraspSet, pose: np.ndarray, rng: np.random.Generator) -> dict:
@@ -152,9 +167,15 @@ def _reachable(robot, grasp_set: GraspSet, pose: np.ndarray, rng: np.random.Gene
     return out
 
 
-def run_agreement(pairs: int, seed: int, out_dir: Path, options: SimOptions | None = None,
-                  unimanual_fraction: float = 0.3, masses: tuple[float, ...] = (0.1, 1.0),
-                  progress: bool = False) -> dict:
+def run_agreement(
+    pairs: int,
+    seed: int,
+    out_dir: Path,
+    options: SimOptions | None = None,
+    unimanual_fraction: float = 0.3,
+    masses: tuple[float, ...] = (0.1, 1.0),
+    progress: bool = False,
+) -> dict:
     """Draw pairs, balanced LP-stable / LP-unstable, simulate each, write ``agreement.json``.
 
     Args:
@@ -175,8 +196,14 @@ def run_agreement(pairs: int, seed: int, out_dir: Path, options: SimOptions | No
     box = WrenchBox()
     pose = np.asarray(DEFAULT_POSE, dtype=float)
     shape_board = Board("box", (0.60, 0.40, 0.02), masses[0])
-    gs = GraspSet(shape_board, spacing=0.05, corner_margin=0.04, yaws_deg=(-45.0, 0.0, 45.0),
-                  flips=(1, -1), min_separation=0.12)
+    gs = GraspSet(
+        shape_board,
+        spacing=0.05,
+        corner_margin=0.04,
+        yaws_deg=(-45.0, 0.0, 45.0),
+        flips=(1, -1),
+        min_separation=0.12,
+    )
     reach = _reachable(robot, gs, pose, rng)
     want = {True: pairs - pairs // 2, False: pairs // 2}
     got = {True: 0, False: 0}
@@ -211,7 +238,9 @@ def run_agreement(pairs: int, seed: int, out_dir: Path, options: SimOptions | No
         for arm, gi in held.items():
             q = reach[arm][gi]
             jp.update(zip(robot.arms[arm].joint_names, map(float, q), strict=True))
-            grips.append(Grip(gs.grasps[gi].se3, robot.gripper_jacobian(arm, q), robot.arms[arm].effort))
+            grips.append(
+                Grip(gs.grasps[gi].se3, robot.gripper_jacobian(arm, q), robot.arms[arm].effort)
+            )
         check = ConfigurationCheck(grips, box)
         gravity = board.gravity_wrench(pose)
         kind, point, force = _draw_force(board, rng)
@@ -223,15 +252,25 @@ def run_agreement(pairs: int, seed: int, out_dir: Path, options: SimOptions | No
         if got[lp] >= want[lp]:
             continue
         got[lp] += 1
-        res = simulate_configuration(board, pose, jp, tuple(held), [TaskForce(tuple(point), tuple(force))],
-                                     options)
-        records.append(Pair(
-            mass=board.mass, holding=tuple(held),
-            grasps={a: se3_to_pose(gs.grasps[i].se3) for a, i in held.items()},
-            joint_positions=jp, kind=kind, point=tuple(map(float, point)), force=tuple(map(float, force)),
-            lp_stable=lp, lp_margin=float(margin), sim_stable=res.stable,
-            sim_displacement=float(res.max_displacement), sim_rotation_deg=float(res.max_rotation_deg),
-        ))
+        res = simulate_configuration(
+            board, pose, jp, tuple(held), [TaskForce(tuple(point), tuple(force))], options
+        )
+        records.append(
+            Pair(
+                mass=board.mass,
+                holding=tuple(held),
+                grasps={a: se3_to_pose(gs.grasps[i].se3) for a, i in held.items()},
+                joint_positions=jp,
+                kind=kind,
+                point=tuple(map(float, point)),
+                force=tuple(map(float, force)),
+                lp_stable=lp,
+                lp_margin=float(margin),
+                sim_stable=res.stable,
+                sim_displacement=float(res.max_displacement),
+                sim_rotation_deg=float(res.max_rotation_deg),
+            )
+        )
         if bar is not None:
             bar.update(1)
     if bar is not None:
@@ -246,7 +285,10 @@ def run_agreement(pairs: int, seed: int, out_dir: Path, options: SimOptions | No
         "disagreements": dis,
         "seconds": time.perf_counter() - t0,
         "seed": seed,
-        "options": {k: (v if not isinstance(v, WrenchBox) else asdict(v)) for k, v in asdict(options).items()},
+        "options": {
+            k: (v if not isinstance(v, WrenchBox) else asdict(v))
+            for k, v in asdict(options).items()
+        },
     }
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)

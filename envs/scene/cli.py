@@ -23,28 +23,36 @@ log = logging.getLogger(__name__)
 
 def register(subparsers) -> None:
     """Add ``render``, ``animate`` and ``simulate`` to an argparse subparsers object."""
-    p = subparsers.add_parser("render", help="one PNG per configuration of a plan (MuJoCo)",
-                              description="Render each configuration of PLAN.json: robot, board, "
-                                          "grasps and that configuration's forces, as DIR/config_NNN.png.")
+    p = subparsers.add_parser(
+        "render",
+        help="one PNG per configuration of a plan (MuJoCo)",
+        description="Render each configuration of PLAN.json: robot, board, "
+        "grasps and that configuration's forces, as DIR/config_NNN.png.",
+    )
     p.add_argument("plan", type=Path, metavar="PLAN.json")
     p.add_argument("--out", type=Path, required=True, metavar="DIR")
     p.add_argument("--width", type=int, default=640)
     p.add_argument("--height", type=int, default=480)
     p.set_defaults(func=cmd_render)
 
-    p = subparsers.add_parser("animate", help="a GIF of a plan (MuJoCo)",
-                              description="Play PLAN.json's trajectories (or step through its "
-                                          "configurations) as a GIF.")
+    p = subparsers.add_parser(
+        "animate",
+        help="a GIF of a plan (MuJoCo)",
+        description="Play PLAN.json's trajectories (or step through its configurations) as a GIF.",
+    )
     p.add_argument("plan", type=Path, metavar="PLAN.json")
     p.add_argument("--out", type=Path, required=True, metavar="plan.gif")
     p.add_argument("--fps", type=int, default=10)
     p.set_defaults(func=cmd_animate)
 
-    p = subparsers.add_parser("simulate", help="check each force of a plan in MuJoCo physics",
-                              description="Replay each configuration of PLAN.json in MuJoCo against "
-                                          "each of its forces (with gravity), grips as virtual joints "
-                                          "limited by the grasp wrench box; the board must stay within "
-                                          "1 cm and 5 degrees. Exit 1 if any force fails.")
+    p = subparsers.add_parser(
+        "simulate",
+        help="check each force of a plan in MuJoCo physics",
+        description="Replay each configuration of PLAN.json in MuJoCo against "
+        "each of its forces (with gravity), grips as virtual joints "
+        "limited by the grasp wrench box; the board must stay within "
+        "1 cm and 5 degrees. Exit 1 if any force fails.",
+    )
     p.add_argument("plan", type=Path, metavar="PLAN.json")
     p.add_argument("--out", type=Path, default=None, metavar="report.json")
     p.add_argument("--horizon", type=float, default=2.0, help="simulated seconds per force")
@@ -53,9 +61,12 @@ def register(subparsers) -> None:
 
 def add_bench_agreement(bench_subparsers) -> argparse.ArgumentParser:
     """Add ``agreement`` to the ``bench`` subparsers (calls :func:`bench_agreement`)."""
-    p = bench_subparsers.add_parser("agreement", help="LP stability vs MuJoCo simulation",
-                                    description="Draw (configuration, force) pairs, half LP-stable, "
-                                                "simulate each; write DIR/agreement.json.")
+    p = bench_subparsers.add_parser(
+        "agreement",
+        help="LP stability vs MuJoCo simulation",
+        description="Draw (configuration, force) pairs, half LP-stable, "
+        "simulate each; write DIR/agreement.json.",
+    )
     p.add_argument("--pairs", type=int, default=300)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", type=Path, required=True, metavar="DIR")
@@ -111,11 +122,23 @@ def simulate_plan(plan: dict, horizon: float = 2.0) -> list[dict]:
     out = []
     for ci, cfg in enumerate(plan["configurations"]):
         for fi in cfg.get("forces", []):
-            r = simulate_configuration(board, cfg["object_pose"], cfg["joint_positions"],
-                                       holding_arms(cfg), [forces[fi]], opts)
-            out.append({"configuration": ci, "force": fi, "stable": r.stable,
-                        "max_displacement_m": r.max_displacement,
-                        "max_rotation_deg": r.max_rotation_deg})
+            r = simulate_configuration(
+                board,
+                cfg["object_pose"],
+                cfg["joint_positions"],
+                holding_arms(cfg),
+                [forces[fi]],
+                opts,
+            )
+            out.append(
+                {
+                    "configuration": ci,
+                    "force": fi,
+                    "stable": r.stable,
+                    "max_displacement_m": r.max_displacement,
+                    "max_rotation_deg": r.max_rotation_deg,
+                }
+            )
     return out
 
 
@@ -128,13 +151,17 @@ def cmd_simulate(args) -> int:
     plan = load_plan(args.plan)
     recs = simulate_plan(plan, args.horizon)
     for r in recs:
-        print(f"configuration {r['configuration']} force {r['force']}: "
-              f"{'stable' if r['stable'] else 'FAILS'} "
-              f"(moved {1000 * r['max_displacement_m']:.2f} mm, {r['max_rotation_deg']:.2f} deg)")
+        print(
+            f"configuration {r['configuration']} force {r['force']}: "
+            f"{'stable' if r['stable'] else 'FAILS'} "
+            f"(moved {1000 * r['max_displacement_m']:.2f} mm, {r['max_rotation_deg']:.2f} deg)"
+        )
     ok = all(r["stable"] for r in recs)
     if args.out is not None:
-        _atomic_text(Path(args.out), json.dumps({"plan": str(args.plan), "stable": ok, "forces": recs},
-                                                indent=1))
+        _atomic_text(
+            Path(args.out),
+            json.dumps({"plan": str(args.plan), "stable": ok, "forces": recs}, indent=1),
+        )
     if not ok:
         bad = [f"{r['force']}" for r in recs if not r["stable"]]
         print(f"forces failing in simulation: {', '.join(bad)}")
@@ -148,8 +175,10 @@ def bench_agreement(args) -> int:
     if args.pairs < 2:
         raise ForceplanError(f"--pairs must be at least 2, got {args.pairs}")
     s = run_agreement(args.pairs, args.seed, Path(args.out), progress=True)
-    print(f"{s['pairs']} pairs, agreement {100 * s['agreement']:.1f}% "
-          f"({len(s['disagreements'])} disagreements); wrote {Path(args.out) / 'agreement.json'}")
+    print(
+        f"{s['pairs']} pairs, agreement {100 * s['agreement']:.1f}% "
+        f"({len(s['disagreements'])} disagreements); wrote {Path(args.out) / 'agreement.json'}"
+    )
     return 0
 
 

@@ -117,7 +117,7 @@ def _rewrite_urdf(urdf: Path, share: Path, mesh_root: Path) -> str:
                 link.remove(col)
     for mesh in root.iter("mesh"):
         fn = mesh.get("filename", "")
-        rel = fn[len(PACKAGE_PREFIX):] if fn.startswith(PACKAGE_PREFIX) else fn
+        rel = fn[len(PACKAGE_PREFIX) :] if fn.startswith(PACKAGE_PREFIX) else fn
         src = share / rel
         dst = mesh_root / Path(rel).with_suffix(".stl")
         if not dst.exists():
@@ -131,7 +131,12 @@ def _rewrite_urdf(urdf: Path, share: Path, mesh_root: Path) -> str:
     ET.SubElement(
         mj,
         "compiler",
-        {"fusestatic": "false", "discardvisual": "false", "strippath": "false", "balanceinertia": "true"},
+        {
+            "fusestatic": "false",
+            "discardvisual": "false",
+            "strippath": "false",
+            "balanceinertia": "true",
+        },
     )
     return ET.tostring(root, encoding="unicode")
 
@@ -232,25 +237,37 @@ def build_spec(options: SceneOptions = SceneOptions()) -> mujoco.MjSpec:
     world.add_light(pos=[2.0, 1.5, 1.5], dir=[-1.0, -0.7, -0.6], diffuse=[0.35, 0.35, 0.35])
     floor_z = -0.93
     world.add_geom(
-        name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[3, 3, 0.01], pos=[0, 0, floor_z],
-        rgba=[0.82, 0.82, 0.80, 1], contype=0, conaffinity=0,
+        name="floor",
+        type=mujoco.mjtGeom.mjGEOM_PLANE,
+        size=[3, 3, 0.01],
+        pos=[0, 0, floor_z],
+        rgba=[0.82, 0.82, 0.80, 1],
+        contype=0,
+        conaffinity=0,
     )
     # table: top at table_top, legs down to the floor
     tx, ty = options.table_center
     sx, sy = options.table_size
     th = 0.03
     world.add_geom(
-        name=TABLE_GEOM, type=mujoco.mjtGeom.mjGEOM_BOX, size=[sx / 2, sy / 2, th / 2],
-        pos=[tx, ty, options.table_top - th / 2], rgba=[0.62, 0.47, 0.30, 1],
-        contype=0, conaffinity=0,
+        name=TABLE_GEOM,
+        type=mujoco.mjtGeom.mjGEOM_BOX,
+        size=[sx / 2, sy / 2, th / 2],
+        pos=[tx, ty, options.table_top - th / 2],
+        rgba=[0.62, 0.47, 0.30, 1],
+        contype=0,
+        conaffinity=0,
     )
     leg_h = options.table_top - th - floor_z
     for ix in (-1, 1):
         for iy in (-1, 1):
             world.add_geom(
-                type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.025, 0.025, leg_h / 2],
+                type=mujoco.mjtGeom.mjGEOM_BOX,
+                size=[0.025, 0.025, leg_h / 2],
                 pos=[tx + ix * (sx / 2 - 0.05), ty + iy * (sy / 2 - 0.05), floor_z + leg_h / 2],
-                rgba=[0.45, 0.33, 0.2, 1], contype=0, conaffinity=0,
+                rgba=[0.45, 0.33, 0.2, 1],
+                contype=0,
+                conaffinity=0,
             )
     # the board: a free body (object frame)
     board = world.add_body(name=BOARD_BODY, pos=[0.7, 0.0, 0.05])
@@ -258,29 +275,45 @@ def build_spec(options: SceneOptions = SceneOptions()) -> mujoco.MjSpec:
     if options.board_shape == "box":
         x, y, t = (float(v) for v in options.board_size)
         board.add_geom(
-            name=BOARD_GEOM, type=mujoco.mjtGeom.mjGEOM_BOX, size=[x / 2, y / 2, t / 2],
-            rgba=[0.93, 0.86, 0.55, 1], contype=0, conaffinity=0, mass=0.1,
+            name=BOARD_GEOM,
+            type=mujoco.mjtGeom.mjGEOM_BOX,
+            size=[x / 2, y / 2, t / 2],
+            rgba=[0.93, 0.86, 0.55, 1],
+            contype=0,
+            conaffinity=0,
+            mass=0.1,
         )
     elif options.board_shape == "disc":
         r, t = (float(v) for v in options.board_size)
         board.add_geom(
-            name=BOARD_GEOM, type=mujoco.mjtGeom.mjGEOM_CYLINDER, size=[r, t / 2, 0],
-            rgba=[0.93, 0.86, 0.55, 1], contype=0, conaffinity=0, mass=0.1,
+            name=BOARD_GEOM,
+            type=mujoco.mjtGeom.mjGEOM_CYLINDER,
+            size=[r, t / 2, 0],
+            rgba=[0.93, 0.86, 0.55, 1],
+            contype=0,
+            conaffinity=0,
+            mass=0.1,
         )
     else:
         raise ValueError(f"unknown board shape {options.board_shape!r}")
     # grips: virtual joints under each gripper frame, welded to the board
     for arm in ARMS:
         parent = spec.body(GRIPPER_FRAME[arm])
-        g = parent.add_body(name=grip_body(arm), mass=0.02, inertia=[1e-5, 1e-5, 1e-5], gravcomp=1.0)
+        g = parent.add_body(
+            name=grip_body(arm), mass=0.02, inertia=[1e-5, 1e-5, 1e-5], gravcomp=1.0
+        )
         names = virtual_joints(arm)
         for i, axis in enumerate(np.eye(3)):
             g.add_joint(name=names[i], type=mujoco.mjtJoint.mjJNT_SLIDE, axis=axis, damping=0.0)
         for i, axis in enumerate(np.eye(3)):
             g.add_joint(name=names[3 + i], type=mujoco.mjtJoint.mjJNT_HINGE, axis=axis, damping=0.0)
         spec.add_equality(
-            name=grip_weld(arm), type=mujoco.mjtEq.mjEQ_WELD, name1=grip_body(arm), name2=BOARD_BODY,
-            objtype=mujoco.mjtObj.mjOBJ_BODY, solref=list(options.grip_solref),
+            name=grip_weld(arm),
+            type=mujoco.mjtEq.mjEQ_WELD,
+            name1=grip_body(arm),
+            name2=BOARD_BODY,
+            objtype=mujoco.mjtObj.mjOBJ_BODY,
+            solref=list(options.grip_solref),
             solimp=[0.9999, 0.9999, 0.001, 0.5, 2.0],
         )
     return spec
@@ -325,7 +358,9 @@ def set_board_pose(model: mujoco.MjModel, data: mujoco.MjData, pose: np.ndarray)
     data.qpos[a + 3 : a + 7] = q / np.linalg.norm(q)
 
 
-def set_joint_positions(model: mujoco.MjModel, data: mujoco.MjData, joints: dict[str, float]) -> None:
+def set_joint_positions(
+    model: mujoco.MjModel, data: mujoco.MjData, joints: dict[str, float]
+) -> None:
     """Set named arm joints [rad]; unknown names raise KeyError."""
     for name, val in joints.items():
         data.qpos[joint_qpos_address(model, name)] = float(val)

@@ -76,7 +76,9 @@ def validate_plan(plan: object, path: str = "<plan>") -> None:
         if not isinstance(idx, list) or any(
             isinstance(k, bool) or not isinstance(k, int) or not 0 <= k < n_forces for k in idx
         ):
-            raise TaskFileError(path, f"{f}.forces", f"expected indices into task.forces (0..{n_forces - 1})")
+            raise TaskFileError(
+                path, f"{f}.forces", f"expected indices into task.forces (0..{n_forces - 1})"
+            )
 
 
 def board_of(plan: dict, path: str = "<plan>") -> Board:

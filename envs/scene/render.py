@@ -51,21 +51,37 @@ def _add_geom(scene: mujoco.MjvScene) -> mujoco.MjvGeom | None:
     return g
 
 
-def _arrow(scene: mujoco.MjvScene, tail: np.ndarray, head: np.ndarray, rgba, width: float = 0.012) -> None:
+def _arrow(
+    scene: mujoco.MjvScene, tail: np.ndarray, head: np.ndarray, rgba, width: float = 0.012
+) -> None:
     g = _add_geom(scene)
     if g is None:
         return
-    mujoco.mjv_initGeom(g, mujoco.mjtGeom.mjGEOM_ARROW, np.zeros(3), np.zeros(3), np.eye(3).ravel(),
-                        np.asarray(rgba, dtype=np.float32))
-    mujoco.mjv_connector(g, mujoco.mjtGeom.mjGEOM_ARROW, width, np.asarray(tail, float), np.asarray(head, float))
+    mujoco.mjv_initGeom(
+        g,
+        mujoco.mjtGeom.mjGEOM_ARROW,
+        np.zeros(3),
+        np.zeros(3),
+        np.eye(3).ravel(),
+        np.asarray(rgba, dtype=np.float32),
+    )
+    mujoco.mjv_connector(
+        g, mujoco.mjtGeom.mjGEOM_ARROW, width, np.asarray(tail, float), np.asarray(head, float)
+    )
 
 
 def _sphere(scene: mujoco.MjvScene, pos: np.ndarray, radius: float, rgba) -> None:
     g = _add_geom(scene)
     if g is None:
         return
-    mujoco.mjv_initGeom(g, mujoco.mjtGeom.mjGEOM_SPHERE, np.array([radius, 0, 0]), np.asarray(pos, float),
-                        np.eye(3).ravel(), np.asarray(rgba, dtype=np.float32))
+    mujoco.mjv_initGeom(
+        g,
+        mujoco.mjtGeom.mjGEOM_SPHERE,
+        np.array([radius, 0, 0]),
+        np.asarray(pos, float),
+        np.eye(3).ravel(),
+        np.asarray(rgba, dtype=np.float32),
+    )
 
 
 class SceneRenderer:
@@ -78,12 +94,19 @@ class SceneRenderer:
         camera: Free camera; :func:`default_camera` if None.
     """
 
-    def __init__(self, board: Board = DEFAULT_BOARD, width: int = 640, height: int = 480,
-                 camera: mujoco.MjvCamera | None = None) -> None:
+    def __init__(
+        self,
+        board: Board = DEFAULT_BOARD,
+        width: int = 640,
+        height: int = 480,
+        camera: mujoco.MjvCamera | None = None,
+    ) -> None:
         self.model = scene_model(options_for_board(board.shape, board.size))
         self.data = mujoco.MjData(self.model)
         self.camera = camera or default_camera()
-        self._renderer: mujoco.Renderer | None = mujoco.Renderer(self.model, height=height, width=width)
+        self._renderer: mujoco.Renderer | None = mujoco.Renderer(
+            self.model, height=height, width=width
+        )
         self._renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = True
 
     def __enter__(self) -> SceneRenderer:
@@ -98,8 +121,13 @@ class SceneRenderer:
             self._renderer.close()
             self._renderer = None
 
-    def frame(self, joint_positions: dict[str, float], object_pose: Sequence[float],
-              forces: Sequence = (), grasps: dict[str, Sequence[float]] | None = None) -> np.ndarray:
+    def frame(
+        self,
+        joint_positions: dict[str, float],
+        object_pose: Sequence[float],
+        forces: Sequence = (),
+        grasps: dict[str, Sequence[float]] | None = None,
+    ) -> np.ndarray:
         """One picture.
 
         Args:
@@ -138,9 +166,15 @@ class SceneRenderer:
         return r.render().copy()
 
 
-def render_rgb(joint_positions: dict[str, float], object_pose: Sequence[float], forces: Sequence = (),
-               board: Board | None = None, grasps: dict[str, Sequence[float]] | None = None,
-               width: int = 640, height: int = 480) -> np.ndarray:
+def render_rgb(
+    joint_positions: dict[str, float],
+    object_pose: Sequence[float],
+    forces: Sequence = (),
+    board: Board | None = None,
+    grasps: dict[str, Sequence[float]] | None = None,
+    width: int = 640,
+    height: int = 480,
+) -> np.ndarray:
     """One picture of the scene, for ``render_mode="rgb_array"``.
 
     Opens and closes its own renderer (about 0.1 s); keep a
@@ -213,8 +247,12 @@ def _frames_of_plan(plan: dict, steps_between: int) -> list[tuple[dict, list[flo
     frames: list[tuple[dict, list[float], list, dict]] = []
 
     def cfg_frame(c: dict) -> tuple[dict, list[float], list, dict]:
-        return (c["joint_positions"], c["object_pose"], [forces[k] for k in c.get("forces", [])],
-                _grasp_poses(c))
+        return (
+            c["joint_positions"],
+            c["object_pose"],
+            [forces[k] for k in c.get("forces", [])],
+            _grasp_poses(c),
+        )
 
     trajs = plan.get("trajectories") or []
     if not trajs:
@@ -225,9 +263,14 @@ def _frames_of_plan(plan: dict, steps_between: int) -> list[tuple[dict, list[flo
                 for s in range(1, steps_between + 1):
                     t = s / (steps_between + 1)
                     names = set(a["joint_positions"]) | set(b["joint_positions"])
-                    jp = {n: (1 - t) * a["joint_positions"].get(n, 0.0) + t * b["joint_positions"].get(n, 0.0)
-                          for n in names}
-                    pose = list((1 - t) * np.asarray(a["object_pose"]) + t * np.asarray(b["object_pose"]))
+                    jp = {
+                        n: (1 - t) * a["joint_positions"].get(n, 0.0)
+                        + t * b["joint_positions"].get(n, 0.0)
+                        for n in names
+                    }
+                    pose = list(
+                        (1 - t) * np.asarray(a["object_pose"]) + t * np.asarray(b["object_pose"])
+                    )
                     q = np.asarray(pose[3:])
                     pose[3:] = list(q / np.linalg.norm(q))
                     frames.append((jp, pose, [], {}))
@@ -237,8 +280,11 @@ def _frames_of_plan(plan: dict, steps_between: int) -> list[tuple[dict, list[flo
         if 0 <= i < len(cfgs):
             frames.extend([cfg_frame(cfgs[i])] * 4)
         for seg in tr.get("segments", []):
-            grasps = {a: list(g["pose_in_object"]) for a, g in (seg.get("grasps") or {}).items()
-                      if isinstance(g, dict) and "pose_in_object" in g}
+            grasps = {
+                a: list(g["pose_in_object"])
+                for a, g in (seg.get("grasps") or {}).items()
+                if isinstance(g, dict) and "pose_in_object" in g
+            }
             for wp in seg.get("waypoints", []):
                 frames.append((wp["joint_positions"], wp["object_pose"], [], grasps))
     last = int(trajs[-1].get("to", len(cfgs) - 1))
@@ -247,8 +293,15 @@ def _frames_of_plan(plan: dict, steps_between: int) -> list[tuple[dict, list[flo
     return frames
 
 
-def animate_plan(plan: dict, out: Path, width: int = 480, height: int = 360, fps: int = 10,
-                 steps_between: int = 8, max_frames: int = 600) -> Path:
+def animate_plan(
+    plan: dict,
+    out: Path,
+    width: int = 480,
+    height: int = 360,
+    fps: int = 10,
+    steps_between: int = 8,
+    max_frames: int = 600,
+) -> Path:
     """A GIF of a plan: its ``trajectories`` waypoint by waypoint, else its configurations
     with linear interpolation between them.
 
@@ -278,8 +331,14 @@ def animate_plan(plan: dict, out: Path, width: int = 480, height: int = 360, fps
     fd, tmp = tempfile.mkstemp(dir=out.parent, prefix=f".{out.name}.", suffix=".gif")
     os.close(fd)
     try:
-        images[0].save(tmp, format="GIF", save_all=True, append_images=images[1:],
-                       duration=int(1000 / fps), loop=0)
+        images[0].save(
+            tmp,
+            format="GIF",
+            save_all=True,
+            append_images=images[1:],
+            duration=int(1000 / fps),
+            loop=0,
+        )
         os.replace(tmp, out)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)

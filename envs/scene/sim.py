@@ -77,8 +77,9 @@ class TaskForce:
     def from_dict(d: dict) -> TaskForce:
         """From a task-file force ``{point, force[, torque]}``."""
         t = d.get("torque") or (0.0, 0.0, 0.0)
-        return TaskForce(tuple(map(float, d["point"])), tuple(map(float, d["force"])),
-                         tuple(map(float, t)))
+        return TaskForce(
+            tuple(map(float, d["point"])), tuple(map(float, d["force"])), tuple(map(float, t))
+        )
 
 
 @dataclass(frozen=True)
@@ -172,10 +173,15 @@ class _SimModel:
                     j.solref_friction = np.array([opts.friction_timeconst, 1.0])
                 elif opts.arm == "servo":
                     spec.add_actuator(
-                        name=f"{name}_servo", target=name, trntype=mujoco.mjtTrn.mjTRN_JOINT,
-                        gaintype=mujoco.mjtGain.mjGAIN_FIXED, biastype=mujoco.mjtBias.mjBIAS_AFFINE,
-                        gainprm=[opts.arm_kp] + [0] * 9, biasprm=[0, -opts.arm_kp, -opts.arm_kv] + [0] * 7,
-                        forcelimited=True, forcerange=[-float(tau), float(tau)],
+                        name=f"{name}_servo",
+                        target=name,
+                        trntype=mujoco.mjtTrn.mjTRN_JOINT,
+                        gaintype=mujoco.mjtGain.mjGAIN_FIXED,
+                        biastype=mujoco.mjtBias.mjBIAS_AFFINE,
+                        gainprm=[opts.arm_kp] + [0] * 9,
+                        biasprm=[0, -opts.arm_kp, -opts.arm_kv] + [0] * 7,
+                        forcelimited=True,
+                        forcerange=[-float(tau), float(tau)],
                     )
                 else:
                     raise ValueError(f"unknown arm model {opts.arm!r}")
@@ -187,22 +193,37 @@ class _SimModel:
                 j.solimp_friction = np.array(_SOLIMP_FRICTION)
                 j.solref_friction = np.array([opts.friction_timeconst, 1.0])
             spec.add_actuator(
-                name=f"{arm}_palm", target=names[2], trntype=mujoco.mjtTrn.mjTRN_JOINT,
-                gaintype=mujoco.mjtGain.mjGAIN_FIXED, biastype=mujoco.mjtBias.mjBIAS_AFFINE,
-                gainprm=[opts.palm_kp] + [0] * 9, biasprm=[0, -opts.palm_kp, -opts.palm_kv] + [0] * 7,
-                forcelimited=True, forcerange=[0.0, max(0.0, float(box.upper[2] - limits[2]))],
+                name=f"{arm}_palm",
+                target=names[2],
+                trntype=mujoco.mjtTrn.mjTRN_JOINT,
+                gaintype=mujoco.mjtGain.mjGAIN_FIXED,
+                biastype=mujoco.mjtBias.mjBIAS_AFFINE,
+                gainprm=[opts.palm_kp] + [0] * 9,
+                biasprm=[0, -opts.palm_kp, -opts.palm_kv] + [0] * 7,
+                forcelimited=True,
+                forcerange=[0.0, max(0.0, float(box.upper[2] - limits[2]))],
             )
         self.model = spec.compile()
         m = self.model
         self.board_id = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, BOARD_BODY)
-        self.grip_id = {a: mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, grip_body(a)) for a in ARMS}
-        self.weld_id = {a: mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_EQUALITY, grip_weld(a)) for a in ARMS}
+        self.grip_id = {
+            a: mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, grip_body(a)) for a in ARMS
+        }
+        self.weld_id = {
+            a: mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_EQUALITY, grip_weld(a)) for a in ARMS
+        }
         self.arm_actuators = {
-            a: [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, f"{n}_servo") for n in ARM_JOINTS[a]]
+            a: [
+                mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, f"{n}_servo")
+                for n in ARM_JOINTS[a]
+            ]
             for a in ARMS
         }
         self.arm_qadr = {
-            a: [int(m.jnt_qposadr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, n)]) for n in ARM_JOINTS[a]]
+            a: [
+                int(m.jnt_qposadr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, n)])
+                for n in ARM_JOINTS[a]
+            ]
             for a in ARMS
         }
 
@@ -256,8 +277,11 @@ def simulate_configuration(
     holding = tuple(holding)
     if not holding or any(a not in ARMS for a in holding):
         raise ValueError(f"holding must name 'left' and/or 'right', got {holding!r}")
-    scene = SceneOptions(board_shape=board.shape, board_size=tuple(float(s) for s in board.size),
-                         timestep=options.timestep)
+    scene = SceneOptions(
+        board_shape=board.shape,
+        board_size=tuple(float(s) for s in board.size),
+        timestep=options.timestep,
+    )
     sm = _sim_model(scene, options)
     m = sm.model
     b = sm.board_id
@@ -315,7 +339,9 @@ def simulate_configuration(
     return SimResult(bool(stable), max_d, max_r, float(d.time))
 
 
-def configuration_from_plan(plan: dict, index: int) -> tuple[Board, list[float], dict[str, float], tuple[str, ...], list[TaskForce]]:
+def configuration_from_plan(
+    plan: dict, index: int
+) -> tuple[Board, list[float], dict[str, float], tuple[str, ...], list[TaskForce]]:
     """The simulation inputs of configuration ``index`` of a plan dict (SPEC §3).
 
     Returns:

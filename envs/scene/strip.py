@@ -28,7 +28,9 @@ def _label(seg: dict[str, Any], x: list[float], wp: dict[str, Any]) -> str:
     return text
 
 
-def regrasp_strip_png(plan: dict[str, Any], width: int = 320, height: int = 240, cols: int = 5) -> bytes:
+def regrasp_strip_png(
+    plan: dict[str, Any], width: int = 320, height: int = 240, cols: int = 5
+) -> bytes:
     """PNG bytes of the strip; raises ValueError when the plan has no trajectories."""
     from PIL import Image, ImageDraw
 
@@ -46,7 +48,9 @@ def regrasp_strip_png(plan: dict[str, Any], width: int = 320, height: int = 240,
         if not segs or not segs[0]["waypoints"]:
             continue
         first = segs[0]["waypoints"][0]
-        shots.append((first["joint_positions"], first.get("object_pose", x), f"q{tr['from']}: start"))
+        shots.append(
+            (first["joint_positions"], first.get("object_pose", x), f"q{tr['from']}: start")
+        )
         for seg in segs:
             wp = seg["waypoints"][-1]
             shots.append((wp["joint_positions"], wp.get("object_pose", x), _label(seg, x, wp)))

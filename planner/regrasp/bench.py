@@ -18,36 +18,61 @@ log = logging.getLogger(__name__)
 
 #: The paper's Table II, mean (std) [s]: category -> object -> (StabSeq, SampInt, Connect).
 PAPER_TABLE_II: dict[str, dict[str, tuple[str, str, str]]] = {
-    "random-drilling": {"heavy": ("11.2(2.5)", "50.1(4.7)", "440.0(62.3)"),
-                        "light": ("10.9(2.8)", "17.8(1.9)", "155.5(11.4)")},
-    "tick-drilling": {"heavy": ("11.7(0.8)", "12.8(1.0)", "114.4(17.3)"),
-                      "light": ("11.9(0.8)", "5.0(0.3)", "39.8(8.3)")},
-    "drilling-cutting": {"heavy": ("2.2(0.2)", "20.6(1.2)", "139.1(25.0)"),
-                         "light": ("1.9(0.4)", "6.6(0.7)", "71(14.1)")},
+    "random-drilling": {
+        "heavy": ("11.2(2.5)", "50.1(4.7)", "440.0(62.3)"),
+        "light": ("10.9(2.8)", "17.8(1.9)", "155.5(11.4)"),
+    },
+    "tick-drilling": {
+        "heavy": ("11.7(0.8)", "12.8(1.0)", "114.4(17.3)"),
+        "light": ("11.9(0.8)", "5.0(0.3)", "39.8(8.3)"),
+    },
+    "drilling-cutting": {
+        "heavy": ("2.2(0.2)", "20.6(1.2)", "139.1(25.0)"),
+        "light": ("1.9(0.4)", "6.6(0.7)", "71(14.1)"),
+    },
 }
 KEYS = ("stable_sequence", "sample_intersections", "connect")
 
 
 def _one(category: str, i: int, task, mass: str, seed: int, time_limit: float) -> dict:
-    rec: dict = {"category": category, "task": task.name, "planner": "min-regrasp", "seed": seed,
-                 "object": mass, "gripper_moves": None, "success": False,
-                 "timing_s": dict.fromkeys(KEYS, 0.0), "intermediate_poses": [], "error": None}
+    rec: dict = {
+        "category": category,
+        "task": task.name,
+        "planner": "min-regrasp",
+        "seed": seed,
+        "object": mass,
+        "gripper_moves": None,
+        "success": False,
+        "timing_s": dict.fromkeys(KEYS, 0.0),
+        "intermediate_poses": [],
+        "error": None,
+    }
     t0 = time.perf_counter()
     try:
         mp = plan_with_motion(task, "min-regrasp", seed, time_limit)
         plan = mp.to_plan("min-regrasp", seed)
         errs = verify_trajectories(plan)
-        rec.update(gripper_moves=mp.sequence.gripper_moves, success=not errs, timing_s=mp.timing_s,
-                   intermediate_poses=[r["intermediate_pose"] for r in mp.regrasps if r["from"] >= 1],
-                   verify_errors=errs[:5])
+        rec.update(
+            gripper_moves=mp.sequence.gripper_moves,
+            success=not errs,
+            timing_s=mp.timing_s,
+            intermediate_poses=[r["intermediate_pose"] for r in mp.regrasps if r["from"] >= 1],
+            verify_errors=errs[:5],
+        )
     except ForceplanError as e:
         rec["error"] = f"{type(e).__name__}: {e}"
     rec["total_s"] = time.perf_counter() - t0
     return rec
 
 
-def bench_timing(tasks: int, seed: int, out_dir: Path, jobs: int = 1, time_limit: float = 120.0,
-                 categories: tuple[str, ...] = tuple(PAPER_TABLE_II)) -> list[dict]:
+def bench_timing(
+    tasks: int,
+    seed: int,
+    out_dir: Path,
+    jobs: int = 1,
+    time_limit: float = 120.0,
+    categories: tuple[str, ...] = tuple(PAPER_TABLE_II),
+) -> list[dict]:
     """Plan with motion on ``tasks`` tasks per category, light and heavy; write results.json, summary.md.
 
     Args:
@@ -90,10 +115,13 @@ def _one_star(w: tuple) -> dict:
 
 def summary(recs: list[dict]) -> str:
     """Markdown table: mean (std) per layer beside the paper's figures, success, intermediate poses."""
-    lines = ["# Table II: planning time per layer [s], mean (std) over successful tasks", "",
-             "| category | object | tasks | success | StabSeq | SampInt | Connect | median total | "
-             "regrasps with intermediate pose | paper StabSeq | paper SampInt | paper Connect |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    lines = [
+        "# Table II: planning time per layer [s], mean (std) over successful tasks",
+        "",
+        "| category | object | tasks | success | StabSeq | SampInt | Connect | median total | "
+        "regrasps with intermediate pose | paper StabSeq | paper SampInt | paper Connect |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
     cats = sorted({r["category"] for r in recs})
     for cat in cats:
         for mass in ("light", "heavy"):
@@ -109,7 +137,12 @@ def summary(recs: list[dict]) -> str:
             ip = [x for r in ok for x in r["intermediate_poses"]]
             frac = f"{np.mean(ip):.2f} of {len(ip)}" if ip else "-"
             paper = PAPER_TABLE_II.get(cat, {}).get(mass, ("-", "-", "-"))
-            lines.append(f"| {cat} | {mass} | {len(rs)} | {len(ok) / len(rs):.2f} | {' | '.join(cells)} | "
-                         f"{tot:.1f} | {frac} | {' | '.join(paper)} |")
-    lines += ["", "Our times: this machine, 2 shared CPU cores; the paper: OpenRAVE on its own hardware."]
+            lines.append(
+                f"| {cat} | {mass} | {len(rs)} | {len(ok) / len(rs):.2f} | {' | '.join(cells)} | "
+                f"{tot:.1f} | {frac} | {' | '.join(paper)} |"
+            )
+    lines += [
+        "",
+        "Our times: this machine, 2 shared CPU cores; the paper: OpenRAVE on its own hardware.",
+    ]
     return "\n".join(lines) + "\n"

@@ -28,10 +28,14 @@ def _cmd_bench_timing(args: argparse.Namespace) -> int:
     if bad:
         raise ForceplanError(f"unknown categories {bad}; one of {', '.join(CATEGORIES)}")
     out = Path(args.out)
-    recs = bench_timing(args.tasks, args.seed, out, jobs=args.jobs, time_limit=args.time_limit, categories=cats)
+    recs = bench_timing(
+        args.tasks, args.seed, out, jobs=args.jobs, time_limit=args.time_limit, categories=cats
+    )
     ok = sum(r["success"] for r in recs)
-    print(f"bench timing: {ok}/{len(recs)} tasks planned and verified; wrote {out / 'results.json'} "
-          f"and {out / 'summary.md'}")
+    print(
+        f"bench timing: {ok}/{len(recs)} tasks planned and verified; wrote {out / 'results.json'} "
+        f"and {out / 'summary.md'}"
+    )
     return 0
 
 
@@ -44,13 +48,18 @@ def add_bench_timing(bench_subparsers: argparse._SubParsersAction) -> argparse.A
     Returns:
         The new parser (its ``func`` returns the exit code).
     """
-    s = bench_subparsers.add_parser("timing", help="Table II: per-layer planning time, light and heavy boards")
+    s = bench_subparsers.add_parser(
+        "timing", help="Table II: per-layer planning time, light and heavy boards"
+    )
     s.add_argument("--tasks", type=int, default=5, help="tasks per category and object (default 5)")
     s.add_argument("--seed", type=int, default=0)
     s.add_argument("--jobs", type=int, default=1, help="parallel processes")
     s.add_argument("--time-limit", type=float, default=120.0, help="planning budget per task [s]")
-    s.add_argument("--categories", default=None,
-                   help="comma-separated categories (default: those of the paper's Table II)")
+    s.add_argument(
+        "--categories",
+        default=None,
+        help="comma-separated categories (default: those of the paper's Table II)",
+    )
     s.add_argument("--out", required=True, help="output folder (results.json, summary.md)")
     s.set_defaults(func=_cmd_bench_timing)
     return s

@@ -27,7 +27,11 @@ def other(arm: str) -> str:
 
 def joints_dict(q: dict[str, np.ndarray]) -> dict[str, float]:
     """{joint name: angle} of both arms from {arm: (7,)} [rad]."""
-    return {n: float(v) for arm in ("left", "right") for n, v in zip(ARM_JOINTS[arm], q[arm], strict=True)}
+    return {
+        n: float(v)
+        for arm in ("left", "right")
+        for n, v in zip(ARM_JOINTS[arm], q[arm], strict=True)
+    }
 
 
 def joints_arrays(d: dict[str, float]) -> dict[str, np.ndarray]:
@@ -41,16 +45,18 @@ def interpolate_se3(a: pin.SE3, b: pin.SE3, t: float) -> pin.SE3:
     return pin.SE3(R, (1 - t) * a.translation + t * b.translation)
 
 
-def se3_steps(a: pin.SE3, b: pin.SE3, step_m: float = WAYPOINT_STEP_M,
-              step_rot: float = WAYPOINT_STEP_ROT) -> int:
+def se3_steps(
+    a: pin.SE3, b: pin.SE3, step_m: float = WAYPOINT_STEP_M, step_rot: float = WAYPOINT_STEP_ROT
+) -> int:
     """Number of interpolation intervals so each is within ``step_m`` and ``step_rot``."""
     dp = float(np.linalg.norm(b.translation - a.translation))
     dr = float(np.linalg.norm(pin.log3(a.rotation.T @ b.rotation)))
     return max(1, int(np.ceil(max(dp / step_m, dr / step_rot))))
 
 
-def dls(kin: ArmKinematics, q: np.ndarray, target: np.ndarray, iterations: int = 60,
-        tol: float = 1e-5) -> np.ndarray | None:
+def dls(
+    kin: ArmKinematics, q: np.ndarray, target: np.ndarray, iterations: int = 60, tol: float = 1e-5
+) -> np.ndarray | None:
     """Damped least squares from a seed (continuation IK) for one gripper pose.
 
     Args:
@@ -81,8 +87,14 @@ def dls(kin: ArmKinematics, q: np.ndarray, target: np.ndarray, iterations: int =
     return None
 
 
-def dls_batch(kin: ArmKinematics, q0: np.ndarray, targets: np.ndarray, iterations: int = 40,
-              tol: float = 1e-5, max_step: float = 0.2) -> tuple[np.ndarray, np.ndarray]:
+def dls_batch(
+    kin: ArmKinematics,
+    q0: np.ndarray,
+    targets: np.ndarray,
+    iterations: int = 40,
+    tol: float = 1e-5,
+    max_step: float = 0.2,
+) -> tuple[np.ndarray, np.ndarray]:
     """Seeded damped least squares for many gripper poses at once (vectorised :func:`dls`).
 
     Args:
@@ -119,8 +131,10 @@ def dls_batch(kin: ArmKinematics, q0: np.ndarray, targets: np.ndarray, iteration
         Jv = np.cross(axes, pe[:, None, :] - origins)
         J = np.concatenate([Jv, axes], axis=2).transpose(0, 2, 1)  # (b,6,7)
         err = np.concatenate([ep, eo], axis=1)
-        dq = (J.transpose(0, 2, 1) @ np.linalg.solve(J @ J.transpose(0, 2, 1) + 1e-6 * np.eye(6),
-                                                     err[:, :, None]))[:, :, 0]
+        dq = (
+            J.transpose(0, 2, 1)
+            @ np.linalg.solve(J @ J.transpose(0, 2, 1) + 1e-6 * np.eye(6), err[:, :, None])
+        )[:, :, 0]
         n = np.max(np.abs(dq), axis=1, keepdims=True)
         dq *= np.minimum(1.0, max_step / np.maximum(n, 1e-12))
         q[idx] = np.clip(q[idx] + dq, kin.lower, kin.upper)
@@ -142,7 +156,9 @@ class Stability:
         reference: Use :func:`planner.stability.is_stable_linprog` for undecided cases.
     """
 
-    def __init__(self, robot: Baxter, board: Board, box: WrenchBox, reference: bool = False) -> None:
+    def __init__(
+        self, robot: Baxter, board: Board, box: WrenchBox, reference: bool = False
+    ) -> None:
         self.robot = robot
         self.board = board
         self.box = box
@@ -169,9 +185,14 @@ class Stability:
         tol = 1e-9
         if len(arms) == 1:
             f = -np.linalg.solve(Ws[0], w)
-            return bool(np.all(f >= self._lo - tol) and np.all(f <= self._hi + tol)
-                        and np.all(np.abs(self.robot.gripper_jacobian(arms[0], grips[arms[0]][1]).T @ f)
-                                   <= self.robot.arms[arms[0]].effort + tol))
+            return bool(
+                np.all(f >= self._lo - tol)
+                and np.all(f <= self._hi + tol)
+                and np.all(
+                    np.abs(self.robot.gripper_jacobian(arms[0], grips[arms[0]][1]).T @ f)
+                    <= self.robot.arms[arms[0]].effort + tol
+                )
+            )
         Js = [self.robot.gripper_jacobian(a, grips[a][1]) for a in arms]
         eff = [self.robot.arms[a].effort for a in arms]
         W = np.hstack(Ws)
@@ -180,9 +201,14 @@ class Stability:
         D = np.diag(half**2)
         f = mid - D @ W.T @ np.linalg.solve(W @ D @ W.T, w + W @ mid)
         lo, hi = np.tile(self._lo, len(arms)), np.tile(self._hi, len(arms))
-        if np.all(f >= lo - tol) and np.all(f <= hi + tol) and all(
-                np.all(np.abs(J.T @ f[6 * i:6 * i + 6]) <= e + tol)
-                for i, (J, e) in enumerate(zip(Js, eff, strict=True))):
+        if (
+            np.all(f >= lo - tol)
+            and np.all(f <= hi + tol)
+            and all(
+                np.all(np.abs(J.T @ f[6 * i : 6 * i + 6]) <= e + tol)
+                for i, (J, e) in enumerate(zip(Js, eff, strict=True))
+            )
+        ):
             return True
         gl = [Grip(grips[a][0], J, e) for a, J, e in zip(arms, Js, eff, strict=True)]
         if self.reference:

@@ -39,14 +39,23 @@ class GraspGraph:
         compatible: Whether a (left, right) grasp pair may be held at once.
     """
 
-    def __init__(self, start: tuple[int, int], target: tuple[int, int], left_grasps: Iterable[int],
-                 right_grasps: Iterable[int], compatible: Callable[[int, int], bool]) -> None:
+    def __init__(
+        self,
+        start: tuple[int, int],
+        target: tuple[int, int],
+        left_grasps: Iterable[int],
+        right_grasps: Iterable[int],
+        compatible: Callable[[int, int], bool],
+    ) -> None:
         self.start = start
         self.target = target
         L = sorted(set(left_grasps) | {start[0], target[0]})
         R = sorted(set(right_grasps) | {start[1], target[1]})
         self.adj: dict[Node, set[Node]] = {}
-        self.grasps: dict[Node, GraspNodes] = {("S",): GraspNodes(*start), ("T",): GraspNodes(*target)}
+        self.grasps: dict[Node, GraspNodes] = {
+            ("S",): GraspNodes(*start),
+            ("T",): GraspNodes(*target),
+        }
         for g in L:
             self.grasps[("U", "left", g)] = GraspNodes(g, None)
         for g in R:

@@ -141,8 +141,15 @@ class ConnectFailed(Exception):
         super().__init__(reason)
 
 
-def _ompl_rrt_connect(lo: np.ndarray, hi: np.ndarray, start: np.ndarray, goal: np.ndarray,
-                      valid, time_limit: float, resolution: float) -> list[np.ndarray] | None:
+def _ompl_rrt_connect(
+    lo: np.ndarray,
+    hi: np.ndarray,
+    start: np.ndarray,
+    goal: np.ndarray,
+    valid,
+    time_limit: float,
+    resolution: float,
+) -> list[np.ndarray] | None:
     """OMPL RRTConnect + simplification in a box of R^d; None when no exact solution."""
     from ompl import base as ob
     from ompl import geometric as og
@@ -233,9 +240,17 @@ class RegraspPlanner:
         deadline: ``time.perf_counter()`` value at which planning stops.
     """
 
-    def __init__(self, robot: Baxter, board: Board, grasps: GraspSet, box: WrenchBox,
-                 checker: CollisionChecker, rng: np.random.Generator,
-                 options: RegraspOptions = RegraspOptions(), deadline: float = float("inf")) -> None:
+    def __init__(
+        self,
+        robot: Baxter,
+        board: Board,
+        grasps: GraspSet,
+        box: WrenchBox,
+        checker: CollisionChecker,
+        rng: np.random.Generator,
+        options: RegraspOptions = RegraspOptions(),
+        deadline: float = float("inf"),
+    ) -> None:
         self.robot = robot
         self.board = board
         self.grasps = grasps
@@ -274,16 +289,26 @@ class RegraspPlanner:
         """object_T_gripper of grasp g."""
         return self.grasps.grasps[g].se3
 
-    def valid(self, q: dict[str, np.ndarray], X: pin.SE3, holding: dict[str, int],
-              exempt: frozenset[str] = frozenset()) -> bool:
+    def valid(
+        self,
+        q: dict[str, np.ndarray],
+        X: pin.SE3,
+        holding: dict[str, int],
+        exempt: frozenset[str] = frozenset(),
+    ) -> bool:
         """Joint limits, collisions and gravity stability under the holding grasps."""
         for arm in ARMS:
             if np.any(q[arm] < self.lower[arm] - 1e-9) or np.any(q[arm] > self.upper[arm] + 1e-9):
                 return False
-        if self.checker.collision(q["left"], q["right"], X, frozenset(holding) | exempt) is not None:
+        if (
+            self.checker.collision(q["left"], q["right"], X, frozenset(holding) | exempt)
+            is not None
+        ):
             return False
         if holding:
-            return self.stability.stable(X, {a: (self.grasp_se3(g), q[a]) for a, g in holding.items()})
+            return self.stability.stable(
+                X, {a: (self.grasp_se3(g), q[a]) for a, g in holding.items()}
+            )
         return True
 
     def stable(self, q: dict[str, np.ndarray], X: pin.SE3, holding: dict[str, int]) -> bool:
@@ -302,8 +327,9 @@ class RegraspPlanner:
         for _ in range(self.options.rrt_retries):
             self._check_time()
             t = min(self.options.rrt_time, max(0.05, self.deadline - time.perf_counter()))
-            path = _ompl_rrt_connect(self.lower[arm], self.upper[arm], start, goal, valid, t,
-                                     WAYPOINT_STEP_RAD)
+            path = _ompl_rrt_connect(
+                self.lower[arm], self.upper[arm], start, goal, valid, t, WAYPOINT_STEP_RAD
+            )
             if path is not None:
                 break
         if path is None:
@@ -313,7 +339,9 @@ class RegraspPlanner:
             return None
         return dense
 
-    def corridor(self, arm: str, q_grasp: np.ndarray, X: pin.SE3, g: int) -> list[np.ndarray] | None:
+    def corridor(
+        self, arm: str, q_grasp: np.ndarray, X: pin.SE3, g: int
+    ) -> list[np.ndarray] | None:
         """Joint path from the grasp g (at q_grasp) straight back along -z by approach_depth."""
         G = X * self.grasp_se3(g)
         back = G * pin.SE3(np.eye(3), np.array([0.0, 0.0, -self.options.approach_depth]))
@@ -326,9 +354,17 @@ class RegraspPlanner:
             qs.append(q)
         return qs
 
-    def free_arm(self, arm: str, q: dict[str, np.ndarray], X: pin.SE3, holding: dict[str, int],
-                 g_from: int | None, q_goal: np.ndarray, g_to: int | None,
-                 gripping: frozenset[str] = frozenset()) -> list[State] | None:
+    def free_arm(
+        self,
+        arm: str,
+        q: dict[str, np.ndarray],
+        X: pin.SE3,
+        holding: dict[str, int],
+        g_from: int | None,
+        q_goal: np.ndarray,
+        g_to: int | None,
+        gripping: frozenset[str] = frozenset(),
+    ) -> list[State] | None:
         """The free arm from its posture (at grasp g_from, or free) to q_goal (at grasp g_to, or free).
 
         ``gripping``: other arms whose fingers are on the board (not holding it).
@@ -352,7 +388,9 @@ class RegraspPlanner:
             return None
         return [(st(x), X) for x in (*c1, *mid[1:-1], *c2)]
 
-    def transfer(self, arm: str, q: dict[str, np.ndarray], g: int, q_goal: np.ndarray) -> list[State] | None:
+    def transfer(
+        self, arm: str, q: dict[str, np.ndarray], g: int, q_goal: np.ndarray
+    ) -> list[State] | None:
         """The holding arm carries the object (single grasp g) from q[arm] to q_goal."""
         o = other(arm)
         Ginv = self.grasp_se3(g).inverse()
@@ -367,8 +405,14 @@ class RegraspPlanner:
         path = self._rrt(arm, q[arm], q_goal, ok)
         return None if path is None else [state(x) for x in path]
 
-    def closed_chain(self, q: dict[str, np.ndarray], X0: pin.SE3, X1: pin.SE3,
-                     g: dict[str, int], q_goal: dict[str, np.ndarray] | None = None) -> list[State] | None:
+    def closed_chain(
+        self,
+        q: dict[str, np.ndarray],
+        X0: pin.SE3,
+        X1: pin.SE3,
+        g: dict[str, int],
+        q_goal: dict[str, np.ndarray] | None = None,
+    ) -> list[State] | None:
         """Both grippers hold grasps g; the object moves from X0 (joints q) to X1.
 
         ``q_goal`` (an IK solution at X1) is a second seed of the planner's IK.
@@ -380,7 +424,9 @@ class RegraspPlanner:
             for X in poses[1:]:
                 nq = {}
                 for arm in ARMS:
-                    s = dls(self.kin[arm], out[-1][0][arm], (X * self.grasp_se3(g[arm])).homogeneous, 40)
+                    s = dls(
+                        self.kin[arm], out[-1][0][arm], (X * self.grasp_se3(g[arm])).homogeneous, 40
+                    )
                     if s is None or np.max(np.abs(s - out[-1][0][arm])) > o.max_joint_jump:
                         return None
                     nq[arm] = s
@@ -456,7 +502,9 @@ class RegraspPlanner:
         o = self.options
         Gh = self.grasp_se3(holder_grasp)
         Gw = centre * Gh
-        r = Gh.rotation.T @ (np.asarray(self.board.com, dtype=float) - Gh.translation)  # gripper frame
+        r = Gh.rotation.T @ (
+            np.asarray(self.board.com, dtype=float) - Gh.translation
+        )  # gripper frame
         rn = float(np.linalg.norm(r))
         out: list[pin.SE3] = []
         for i in range(n):
@@ -475,7 +523,11 @@ class RegraspPlanner:
                     D = np.eye(3)
                 else:
                     D = pin.exp3(np.array([np.pi, 0.0, 0.0]))
-                yaw = self.rng.normal(0.0, 0.4) if self.rng.random() < 0.7 else self.rng.uniform(-np.pi, np.pi)
+                yaw = (
+                    self.rng.normal(0.0, 0.4)
+                    if self.rng.random() < 0.7
+                    else self.rng.uniform(-np.pi, np.pi)
+                )
                 R = pin.exp3(np.array([0.0, 0.0, yaw])) @ D @ Gw.rotation
                 p[2] += self.rng.uniform(0.1, 0.35) if s > 0 else self.rng.uniform(-0.05, 0.15)
             elif kind == 2:
@@ -486,12 +538,14 @@ class RegraspPlanner:
                 R = pin.Quaternion(qv[3], qv[0], qv[1], qv[2]).matrix()
             X = pin.SE3(R, p) * Gh.inverse()
             if np.all(X.translation >= np.array(o.workspace_lo) - 1e-9) and np.all(
-                    X.translation <= np.array(o.workspace_hi) + 1e-9):
+                X.translation <= np.array(o.workspace_hi) + 1e-9
+            ):
                 out.append(X)
         return out
 
-    def sample_intersection(self, g: dict[str, int], holder: str, first: list[State] | None = None
-                            ) -> Iterator[State]:
+    def sample_intersection(
+        self, g: dict[str, int], holder: str, first: list[State] | None = None
+    ) -> Iterator[State]:
         """SampleIntersection(g bimanual, holder's unimanual grasp): up to m stable samples.
 
         Each sample: an object pose (:meth:`_candidate_poses`), kept when the holder's
@@ -525,7 +579,11 @@ class RegraspPlanner:
             self._check_time()
             n = 64
             tries += n
-            Xs = [X for X in self._candidate_poses(n, g[holder], centre) if self.stability.box_ok(X, Gh)]
+            Xs = [
+                X
+                for X in self._candidate_poses(n, g[holder], centre)
+                if self.stability.box_ok(X, Gh)
+            ]
             cnt[0] += len(Xs)
             if not Xs:
                 continue
@@ -561,17 +619,24 @@ class RegraspPlanner:
                     if len(out) >= o.intersection_samples:
                         break
         self.time_intersections += time.perf_counter() - t0
-        log.debug("intersection %s / %s: %d samples from %d poses (box ok %d, holder IK %d, both IK %d, "
-                  "holder alone stable %d, collision-free and two-grip stable %d)", g, holder, len(out), tries,
-                  *cnt)
+        log.debug(
+            "intersection %s / %s: %d samples from %d poses (box ok %d, holder IK %d, both IK %d, "
+            "holder alone stable %d, collision-free and two-grip stable %d)",
+            g,
+            holder,
+            len(out),
+            tries,
+            *cnt,
+        )
 
     # ------------------------------------------------------------ layer 4
     def _bimanual(self, path: list[Node], graph: GraspGraph, j: int) -> dict[str, int]:
         gn = graph.grasps[path[j]]
         return {"left": int(gn.left), "right": int(gn.right)}  # type: ignore[arg-type]
 
-    def connect(self, path: list[Node], graph: GraspGraph, j: int, state: State,
-                target: State) -> list[Segment]:
+    def connect(
+        self, path: list[Node], graph: GraspGraph, j: int, state: State, target: State
+    ) -> list[Segment]:
         """Depth-first Connect from bimanual node path[j] at ``state`` to the target.
 
         Raises:
@@ -625,10 +690,13 @@ class RegraspPlanner:
                 failure = ConnectFailed((u, nxt), f"no motion in {u} from {path[j]} to {nxt}")
         if not any1:
             raise ConnectFailed((path[j], u), f"no stable intersection of {path[j]} and {u}")
-        raise failure or ConnectFailed((path[j], u), f"no closed-chain motion of {path[j]} to a release pose")
+        raise failure or ConnectFailed(
+            (path[j], u), f"no closed-chain motion of {path[j]} to a release pose"
+        )
 
-    def _regrasp_here(self, f: str, h: str, q1: dict[str, np.ndarray], X1: pin.SE3, grasp: int,
-                      seed: np.ndarray) -> list[State]:
+    def _regrasp_here(
+        self, f: str, h: str, q1: dict[str, np.ndarray], X1: pin.SE3, grasp: int, seed: np.ndarray
+    ) -> list[State]:
         """The state with the holder still at q1 and the free arm f at ``grasp`` on the object at X1
         (IK seeded by ``seed``, else random restarts); empty when f does not reach it."""
         tg = (X1 * self.grasp_se3(grasp)).homogeneous[None]
@@ -638,8 +706,9 @@ class RegraspPlanner:
         sol = self.kin[f].solve(tg, self.rng, IKOptions(restarts=6, max_solutions=1))[0]
         return [({h: q1[h], f: sol[0]}, X1)] if sol else []
 
-    def _target_candidates(self, gn: dict[str, int], h: str, target: State, via: list[State] = (),
-                           sample: bool = True) -> Iterator[tuple[State, list[State]]]:
+    def _target_candidates(
+        self, gn: dict[str, int], h: str, target: State, via: list[State] = (), sample: bool = True
+    ) -> Iterator[tuple[State, list[State]]]:
         """Intersection samples of (u, T), each reached from q_t backwards by a closed chain.
 
         Tried first: the target itself (regrasp at x), then the ``via`` states; then
@@ -648,7 +717,9 @@ class RegraspPlanner:
         if sample:
             gen = self.sample_intersection(gn, h, first=[target, *via])
         else:
-            gen = (s for s in via if self.valid(s[0], s[1], gn) and self.stable(s[0], s[1], {h: gn[h]}))
+            gen = (
+                s for s in via if self.valid(s[0], s[1], gn) and self.stable(s[0], s[1], {h: gn[h]})
+            )
         for s in gen:
             if s[1] is tX:
                 yield s, [target]
@@ -657,8 +728,16 @@ class RegraspPlanner:
             if back is not None and self.stable(back[-1][0], s[1], {h: gn[h]}):
                 yield back[-1], back[::-1]
 
-    def _unimanual(self, h: str, g: dict[str, int], gn: dict[str, int], q1: dict[str, np.ndarray],
-                   X1: pin.SE3, q2: dict[str, np.ndarray], X2: pin.SE3) -> Segment | None:
+    def _unimanual(
+        self,
+        h: str,
+        g: dict[str, int],
+        gn: dict[str, int],
+        q1: dict[str, np.ndarray],
+        X1: pin.SE3,
+        q2: dict[str, np.ndarray],
+        X2: pin.SE3,
+    ) -> Segment | None:
         """Release the free arm at X1, carry the object to X2 with h, regrasp at gn."""
         f = other(h)
         hold = {h: g[h]}
@@ -694,7 +773,9 @@ class RegraspPlanner:
         states.extend(fm[1:])
         return Segment(h, dict(hold), {f: [g[f], gn[f]]}, states)
 
-    def self_motion(self, start: State, target: State, grasps: dict[str, int]) -> list[State] | None:
+    def self_motion(
+        self, start: State, target: State, grasps: dict[str, int]
+    ) -> list[State] | None:
         """Both grippers keep their grasps and the object stays: each arm whose joints differ
         moves in turn through its self-motion (the 7th DOF) to the target joints.
 
@@ -727,24 +808,34 @@ class RegraspPlanner:
         return states
 
     # ------------------------------------------------------------ layer 2
-    def plan_regrasp(self, start: State, start_grasps: tuple[int, int], target: State,
-                     target_grasps: tuple[int, int]) -> RegraspResult:
+    def plan_regrasp(
+        self,
+        start: State,
+        start_grasps: tuple[int, int],
+        target: State,
+        target_grasps: tuple[int, int],
+    ) -> RegraspResult:
         """PlanRegrasp(q_s, q_t): grasp graph, shortest sequence, Connect; drop failing edges.
 
         Raises:
             ConnectFailed: every grasp sequence tried failed (the last failure).
             PlanningTimeout: the time budget ran out.
         """
-        if tuple(start_grasps) == tuple(target_grasps) and np.allclose(start[1].homogeneous,
-                                                                       target[1].homogeneous):
+        if tuple(start_grasps) == tuple(target_grasps) and np.allclose(
+            start[1].homogeneous, target[1].homogeneous
+        ):
             g = dict(zip(ARMS, map(int, start_grasps), strict=True))
             sm = self.self_motion(start, target, g)
             if sm is not None:
                 return RegraspResult((Segment("both", g, {}, sm),), (("S",), ("T",)), False, 0)
         n = len(self.grasps)
         k = self.options.extra_grasps
-        extra = {arm: [int(x) for x in self.rng.choice(n, size=min(k, n), replace=False)] for arm in ARMS}
-        graph = GraspGraph(start_grasps, target_grasps, extra["left"], extra["right"], self.grasps.compatible)
+        extra = {
+            arm: [int(x) for x in self.rng.choice(n, size=min(k, n), replace=False)] for arm in ARMS
+        }
+        graph = GraspGraph(
+            start_grasps, target_grasps, extra["left"], extra["right"], self.grasps.compatible
+        )
         last: ConnectFailed | None = None
         for attempt in range(1, self.options.max_graph_attempts + 1):
             path = graph.shortest_path()
@@ -759,15 +850,19 @@ class RegraspPlanner:
                 last = e
                 continue
             X = start[1]
-            inter = any(not np.allclose(s[1].homogeneous, X.homogeneous, atol=1e-6)
-                        for seg in segs for s in seg.states)
+            inter = any(
+                not np.allclose(s[1].homogeneous, X.homogeneous, atol=1e-6)
+                for seg in segs
+                for s in seg.states
+            )
             return RegraspResult(tuple(segs), tuple(path), inter, attempt)
         if last is None:
             last = ConnectFailed((("S",), ("T",)), "the grasp graph has no path from q_s to q_t")
         raise last
 
-    def approach_from_start(self, q0: dict[str, np.ndarray], X: pin.SE3, target: State,
-                            grasps: tuple[int, int]) -> list[Segment]:
+    def approach_from_start(
+        self, q0: dict[str, np.ndarray], X: pin.SE3, target: State, grasps: tuple[int, int]
+    ) -> list[Segment]:
         """q_0 -> q_1: each arm in turn moves freely into its grasp; the object waits at x.
 
         The board is held at x by someone else (handed over at the first grasp):
@@ -780,15 +875,20 @@ class RegraspPlanner:
             fm = self.free_arm(arm, q, X, {}, None, target[0][arm], gi, done)
             done = done | {arm}
             if fm is None:
-                raise ConnectFailed((("q0",), ("S",)), f"the {arm} arm found no free motion from q_0 "
-                                    "to its first grasp")
-            segs.append(Segment("none", {}, {a: [g] for a, g in zip(ARMS, grasps, strict=True)}, fm))
+                raise ConnectFailed(
+                    (("q0",), ("S",)),
+                    f"the {arm} arm found no free motion from q_0 to its first grasp",
+                )
+            segs.append(
+                Segment("none", {}, {a: [g] for a, g in zip(ARMS, grasps, strict=True)}, fm)
+            )
             q = dict(fm[-1][0])
         return segs
 
 
 def segment_to_dict(seg: Segment, grasps: GraspSet) -> dict:
     """SPEC §3 form of a segment (plus ``free_grasps``: corridors of a free gripper)."""
+
     def gp(g: int) -> dict:
         return {"pose_in_object": se3_to_pose(grasps.grasps[g].se3)}
 
@@ -798,6 +898,8 @@ def segment_to_dict(seg: Segment, grasps: GraspSet) -> dict:
         "holding": seg.holding,
         "grasps": {a: gp(g) for a, g in seg.grasps.items()},
         "free_grasps": {a: [gp(g) for g in gs] for a, gs in seg.free_grasps.items()},
-        "waypoints": [{"joint_positions": joints_dict(q), "object_pose": se3_to_pose(X)}
-                      for q, X in seg.states],
+        "waypoints": [
+            {"joint_positions": joints_dict(q), "object_pose": se3_to_pose(X)}
+            for q, X in seg.states
+        ],
     }

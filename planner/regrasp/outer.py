@@ -99,13 +99,17 @@ class MotionPlan:
         for c in self.sequence.configurations:
             sl = self.problem.reach.states["left"][c.left]
             sr = self.problem.reach.states["right"][c.right]
-            out.append({
-                "forces": list(c.forces),
-                "object_pose": list(self.problem.task.pose),
-                "grasps": {"left": {"pose_in_object": se3_to_pose(g.grasps[sl.grasp].se3)},
-                           "right": {"pose_in_object": se3_to_pose(g.grasps[sr.grasp].se3)}},
-                "joint_positions": joints_dict({"left": sl.q, "right": sr.q}),
-            })
+            out.append(
+                {
+                    "forces": list(c.forces),
+                    "object_pose": list(self.problem.task.pose),
+                    "grasps": {
+                        "left": {"pose_in_object": se3_to_pose(g.grasps[sl.grasp].se3)},
+                        "right": {"pose_in_object": se3_to_pose(g.grasps[sr.grasp].se3)},
+                    },
+                    "joint_positions": joints_dict({"left": sl.q, "right": sr.q}),
+                }
+            )
         return out
 
     def to_plan(self, planner: str, seed: int) -> dict:
@@ -129,14 +133,17 @@ class MotionPlan:
         return self.to_plan(self.planner, self.seed)
 
 
-def _state_of(problem: Layer1Problem, c: SelectedConfiguration) -> tuple[dict[str, np.ndarray], tuple[int, int]]:
+def _state_of(
+    problem: Layer1Problem, c: SelectedConfiguration
+) -> tuple[dict[str, np.ndarray], tuple[int, int]]:
     sl = problem.reach.states["left"][c.left]
     sr = problem.reach.states["right"][c.right]
     return {"left": sl.q.copy(), "right": sr.q.copy()}, (sl.grasp, sr.grasp)
 
 
-def reuse_postures(problem: Layer1Problem,
-                   confs: tuple[SelectedConfiguration, ...]) -> tuple[SelectedConfiguration, ...]:
+def reuse_postures(
+    problem: Layer1Problem, confs: tuple[SelectedConfiguration, ...]
+) -> tuple[SelectedConfiguration, ...]:
     """Where a gripper keeps its grasp but layer 1 switched its arm to another IK
     solution, keep the previous posture if the configuration stays collision-free and
     stable against the same forces (exact check); such a switch would need a release.
@@ -166,15 +173,23 @@ def reuse_postures(problem: Layer1Problem,
     return tuple(out)
 
 
-def _replaced_sample(nodes: np.ndarray, pairs: np.ndarray, forces: tuple[int, ...]) -> tuple[int, int]:
+def _replaced_sample(
+    nodes: np.ndarray, pairs: np.ndarray, forces: tuple[int, ...]
+) -> tuple[int, int]:
     """The layer-1 sample the search chose for the first of ``forces``."""
     p = pairs[nodes[forces[0]]]
     return int(p[0]), int(p[1])
 
 
-def plan_with_motion(task: Task, planner: str = "min-regrasp", seed: int = 0, time_limit: float = 60.0,
-                     samples: int | None = None, options: RegraspOptions = RegraspOptions(),
-                     max_sequence_attempts: int = 25) -> MotionPlan:
+def plan_with_motion(
+    task: Task,
+    planner: str = "min-regrasp",
+    seed: int = 0,
+    time_limit: float = 60.0,
+    samples: int | None = None,
+    options: RegraspOptions = RegraspOptions(),
+    max_sequence_attempts: int = 25,
+) -> MotionPlan:
     """Alg. 1: stable sequence, then regrasp motions, re-searching on failures.
 
     Args:
@@ -219,12 +234,15 @@ def plan_with_motion(task: Task, planner: str = "min-regrasp", seed: int = 0, ti
 
     robot = problem.robot
     checker = collision_checker(robot, task.board.shape, tuple(task.board.size))
-    rp = RegraspPlanner(robot, task.board, problem.grasps, problem.box, checker, rng, options, deadline)
+    rp = RegraspPlanner(
+        robot, task.board, problem.grasps, problem.box, checker, rng, options, deadline
+    )
     X = pose_to_se3(np.array(task.pose))
     q0 = joints_arrays({**DEFAULT_START, **task.start}) if task.start else None
     if q0 is not None and checker.collision(q0["left"], q0["right"], X) is not None:
-        raise RegraspFailedError(f"the start q_0 collides: {checker.collision(q0['left'], q0['right'], X)}",
-                                 0, 1)
+        raise RegraspFailedError(
+            f"the start q_0 collides: {checker.collision(q0['left'], q0['right'], X)}", 0, 1
+        )
     allowed = np.ones(len(pairs), dtype=bool)
     cache: dict[tuple, RegraspResult | list[Segment] | str] = {}
     coll_ok: dict[tuple[int, int], bool] = {}
@@ -237,9 +255,12 @@ def plan_with_motion(task: Task, planner: str = "min-regrasp", seed: int = 0, ti
         if S is not None:
             path = search_layers(S, pairs, np.array([1.0, 1.0]), allowed=allowed)
             if path is None:
-                raise RegraspFailedError(f"no stable sequence left among the samples after removing "
-                                         f"{int((~allowed).sum())} configurations; last failure: {last_fail}",
-                                         -1, -1)
+                raise RegraspFailedError(
+                    f"no stable sequence left among the samples after removing "
+                    f"{int((~allowed).sum())} configurations; last failure: {last_fail}",
+                    -1,
+                    -1,
+                )
             from planner.planners.min_regrasp import compress
 
             confs = reuse_postures(problem, compress(path.nodes, pairs))
@@ -290,7 +311,8 @@ def plan_with_motion(task: Task, planner: str = "min-regrasp", seed: int = 0, ti
                 except PlanningTimeout:
                     raise PlanningTimeout(
                         f"time budget of {time_limit:.1f} s ran out while planning regrasp {i} -> {i + 1} "
-                        f"(sequence attempt {attempts})") from None
+                        f"(sequence attempt {attempts})"
+                    ) from None
                 finally:
                     t_connect0 += time.perf_counter() - tc
             res = cache[key]
@@ -298,30 +320,56 @@ def plan_with_motion(task: Task, planner: str = "min-regrasp", seed: int = 0, ti
                 failed = (i, res, (c.left, c.right))
                 break
             if isinstance(res, RegraspResult):
-                segs, inter, gp, ga = res.segments, res.intermediate_pose, res.grasp_path, res.graph_attempts
+                segs, inter, gp, ga = (
+                    res.segments,
+                    res.intermediate_pose,
+                    res.grasp_path,
+                    res.graph_attempts,
+                )
             else:
                 segs, inter, gp, ga = tuple(res), False, (), 0
-            trajectories.append({"from": i, "to": i + 1,
-                                 "segments": [segment_to_dict(s, problem.grasps) for s in segs]})
-            regrasps.append({"from": i, "to": i + 1, "intermediate_pose": bool(inter),
-                             "grasp_path": [list(map(str, n_)) for n_ in gp], "graph_attempts": ga})
+            trajectories.append(
+                {
+                    "from": i,
+                    "to": i + 1,
+                    "segments": [segment_to_dict(s, problem.grasps) for s in segs],
+                }
+            )
+            regrasps.append(
+                {
+                    "from": i,
+                    "to": i + 1,
+                    "intermediate_pose": bool(inter),
+                    "grasp_path": [list(map(str, n_)) for n_ in gp],
+                    "graph_attempts": ga,
+                }
+            )
             prev_key, prev_state, prev_grasps = (c.left, c.right), (q, X), grasps
         if failed is None:
             t_int = rp.time_intersections
-            timing = {"stable_sequence": t_layer1, "sample_intersections": t_int,
-                      "connect": max(0.0, t_connect0 - t_int)}
+            timing = {
+                "stable_sequence": t_layer1,
+                "sample_intersections": t_int,
+                "connect": max(0.0, t_connect0 - t_int),
+            }
             start = joints_dict(q0) if q0 is not None else {}
-            return MotionPlan(seq, problem, trajectories, timing, regrasps, attempts, start, planner, seed)
+            return MotionPlan(
+                seq, problem, trajectories, timing, regrasps, attempts, start, planner, seed
+            )
         i, why, k = failed
         forces = seq.configurations[i].forces
-        last_fail = f"regrasp {i} -> {i + 1} (into the configuration for forces {list(forces)}): {why}"
+        last_fail = (
+            f"regrasp {i} -> {i + 1} (into the configuration for forces {list(forces)}): {why}"
+        )
         log.info("%s; removing that configuration and searching again", last_fail)
         if S is None:
             raise RegraspFailedError(why, i, i + 1)
         if k not in row:  # a posture reused by reuse_postures: drop the sample it replaced
             k = _replaced_sample(path.nodes, pairs, forces)
         allowed[row[k]] = False
-    raise RegraspFailedError(f"gave up after {attempts} sequence searches; last failure: {last_fail}", -1, -1)
+    raise RegraspFailedError(
+        f"gave up after {attempts} sequence searches; last failure: {last_fail}", -1, -1
+    )
 
 
 __all__ = ["DEFAULT_START", "MotionPlan", "plan_with_motion", "InfeasibleTaskError", "pin"]

@@ -81,8 +81,13 @@ def load_scene(path: str | None = None) -> Scene:
     return Scene(tuple(obs))
 
 
-def in_approach_corridor(gripper_in_object: pin.SE3, grasp: pin.SE3, depth: float,
-                         lateral_tol: float = 0.005, angle_tol: float = 0.05) -> bool:
+def in_approach_corridor(
+    gripper_in_object: pin.SE3,
+    grasp: pin.SE3,
+    depth: float,
+    lateral_tol: float = 0.005,
+    angle_tol: float = 0.05,
+) -> bool:
     """Whether a gripper is on the straight approach line of a grasp.
 
     The approach corridor of a grasp is the segment from the grasp pose backwards
@@ -117,7 +122,9 @@ class CollisionChecker:
         self.robot = robot
         self.board = board
         self.scene = scene if scene is not None else load_scene()
-        model, gm, _ = pin.buildModelsFromUrdf(str(robot.urdf_path), package_dirs=[str(robot.share)])
+        model, gm, _ = pin.buildModelsFromUrdf(
+            str(robot.urdf_path), package_dirs=[str(robot.share)]
+        )
         self.model = model
         robot_ids = list(range(len(gm.geometryObjects)))
         gm.addAllCollisionPairs()
@@ -127,15 +134,24 @@ class CollisionChecker:
             shape = coal.Box(float(board.size[0]), float(board.size[1]), float(board.size[2]))
         else:
             shape = coal.Cylinder(float(board.size[0]), float(board.size[1]))
-        self.board_id = gm.addGeometryObject(pin.GeometryObject("board", 0, 0, pin.SE3.Identity(), shape))
+        self.board_id = gm.addGeometryObject(
+            pin.GeometryObject("board", 0, 0, pin.SE3.Identity(), shape)
+        )
         self.obstacle_ids: list[int] = []
         for o in self.scene.obstacles:
-            go = pin.GeometryObject(f"obstacle:{o.name}", 0, 0,
-                                    pin.SE3(np.eye(3), np.array(o.center)), coal.Box(*o.size))
+            go = pin.GeometryObject(
+                f"obstacle:{o.name}",
+                0,
+                0,
+                pin.SE3(np.eye(3), np.array(o.center)),
+                coal.Box(*o.size),
+            )
             self.obstacle_ids.append(gm.addGeometryObject(go))
         names = [g.name for g in gm.geometryObjects]
-        self.finger_ids = {arm: [i for i in robot_ids if names[i].startswith(FINGER_PREFIX[arm])]
-                           for arm in ARM_JOINTS}
+        self.finger_ids = {
+            arm: [i for i in robot_ids if names[i].startswith(FINGER_PREFIX[arm])]
+            for arm in ARM_JOINTS
+        }
         for i in robot_ids:
             gm.addCollisionPair(pin.CollisionPair(i, self.board_id))
         for k in self.obstacle_ids:
@@ -146,10 +162,14 @@ class CollisionChecker:
         self.data = model.createData()
         self.gd = pin.GeometryData(gm)
         self._pair_index = {(p.first, p.second): j for j, p in enumerate(gm.collisionPairs)}
-        self.finger_pairs = {arm: [self._pair_index[(i, self.board_id)] for i in ids]
-                             for arm, ids in self.finger_ids.items()}
-        self._qidx = {arm: np.array([model.joints[model.getJointId(n)].idx_q for n in ARM_JOINTS[arm]])
-                      for arm in ARM_JOINTS}
+        self.finger_pairs = {
+            arm: [self._pair_index[(i, self.board_id)] for i in ids]
+            for arm, ids in self.finger_ids.items()
+        }
+        self._qidx = {
+            arm: np.array([model.joints[model.getJointId(n)].idx_q for n in ARM_JOINTS[arm]])
+            for arm in ARM_JOINTS
+        }
         # fixed robot parts touching an obstacle at load time never move: drop those pairs
         q0 = pin.neutral(model)
         pin.updateGeometryPlacements(model, self.data, gm, self.gd, q0)
@@ -182,8 +202,13 @@ class CollisionChecker:
         q[self._qidx["right"]] = q_right
         return q
 
-    def collision(self, q_left: np.ndarray, q_right: np.ndarray, object_pose: pin.SE3 | None,
-                  exempt: frozenset[str] = frozenset()) -> str | None:
+    def collision(
+        self,
+        q_left: np.ndarray,
+        q_right: np.ndarray,
+        object_pose: pin.SE3 | None,
+        exempt: frozenset[str] = frozenset(),
+    ) -> str | None:
         """The first colliding pair as 'a vs b', or None when collision-free.
 
         Args:
@@ -204,12 +229,16 @@ class CollisionChecker:
         for j, r in enumerate(self.gd.collisionResults):
             if r.isCollision():
                 p = self.gm.collisionPairs[j]
-                return (f"{self.gm.geometryObjects[p.first].name} vs "
-                        f"{self.gm.geometryObjects[p.second].name}")
+                return (
+                    f"{self.gm.geometryObjects[p.first].name} vs "
+                    f"{self.gm.geometryObjects[p.second].name}"
+                )
         return "collision"  # pragma: no cover
 
 
 @functools.lru_cache(maxsize=8)
-def collision_checker(robot: Baxter, board_shape: str, board_size: tuple[float, ...]) -> CollisionChecker:
+def collision_checker(
+    robot: Baxter, board_shape: str, board_size: tuple[float, ...]
+) -> CollisionChecker:
     """A cached :class:`CollisionChecker` per board geometry (mass does not matter)."""
     return CollisionChecker(robot, Board(board_shape, tuple(board_size), 1.0))

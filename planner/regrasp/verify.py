@@ -41,9 +41,14 @@ log = logging.getLogger(__name__)
 RESOLUTION_RAD = 0.01
 
 
-def verify_trajectories(plan: dict, resolution: float = RESOLUTION_RAD, grasp_tol_m: float = 0.005,
-                        grasp_tol_rad: float = 0.05, approach_depth: float = 0.08,
-                        max_messages: int = 50) -> list[str]:
+def verify_trajectories(
+    plan: dict,
+    resolution: float = RESOLUTION_RAD,
+    grasp_tol_m: float = 0.005,
+    grasp_tol_rad: float = 0.05,
+    approach_depth: float = 0.08,
+    max_messages: int = 50,
+) -> list[str]:
     """Check every trajectory of a plan dict; an empty list means all checks hold.
 
     Args:
@@ -77,13 +82,20 @@ def verify_trajectories(plan: dict, resolution: float = RESOLUTION_RAD, grasp_to
             if holding not in ("none", "both", "left", "right"):
                 msgs.append(f"{name} segment {si}: unknown holding {holding!r}")
                 continue
-            grasps = {a: pose_to_se3(seg["grasps"][a]["pose_in_object"]) for a in arms_h
-                      if a in seg.get("grasps", {})}
+            grasps = {
+                a: pose_to_se3(seg["grasps"][a]["pose_in_object"])
+                for a in arms_h
+                if a in seg.get("grasps", {})
+            }
             if len(grasps) != len(arms_h):
-                msgs.append(f"{name} segment {si}: holding {holding} but grasps given for {sorted(grasps)}")
+                msgs.append(
+                    f"{name} segment {si}: holding {holding} but grasps given for {sorted(grasps)}"
+                )
                 continue
-            free = {a: [pose_to_se3(g["pose_in_object"]) for g in gs]
-                    for a, gs in seg.get("free_grasps", {}).items()}
+            free = {
+                a: [pose_to_se3(g["pose_in_object"]) for g in gs]
+                for a, gs in seg.get("free_grasps", {}).items()
+            }
             wps = seg.get("waypoints", [])
             try:
                 qs = [joints_arrays(w["joint_positions"]) for w in wps]
@@ -94,28 +106,50 @@ def verify_trajectories(plan: dict, resolution: float = RESOLUTION_RAD, grasp_to
             if not qs:
                 msgs.append(f"{name} segment {si}: no waypoints")
                 continue
-            if prev_end is not None and max(np.max(np.abs(qs[0][a] - prev_end[a])) for a in ARMS) > 1e-6:
-                msgs.append(f"{name} segment {si} waypoint 0: does not start where the previous segment ended")
+            if (
+                prev_end is not None
+                and max(np.max(np.abs(qs[0][a] - prev_end[a])) for a in ARMS) > 1e-6
+            ):
+                msgs.append(
+                    f"{name} segment {si} waypoint 0: does not start where the previous segment ended"
+                )
             prev_end = qs[-1]
             for wi in range(len(qs)):
                 where = f"{name} segment {si} waypoint {wi}"
                 for a in ARMS:
                     bad = np.flatnonzero((qs[wi][a] < lo[a] - 1e-9) | (qs[wi][a] > hi[a] + 1e-9))
                     for j in bad:
-                        msgs.append(f"{where}: joint {robot.arms[a].joint_names[j]} = {qs[wi][a][j]:.4f} rad "
-                                    f"outside [{lo[a][j]:.4f}, {hi[a][j]:.4f}]")
+                        msgs.append(
+                            f"{where}: joint {robot.arms[a].joint_names[j]} = {qs[wi][a][j]:.4f} rad "
+                            f"outside [{lo[a][j]:.4f}, {hi[a][j]:.4f}]"
+                        )
                 steps = [(0.0, qs[wi], Xs[wi])]
                 if wi + 1 < len(qs):
                     d = max(np.max(np.abs(qs[wi + 1][a] - qs[wi][a])) for a in ARMS)
                     n = max(1, int(np.ceil(d / resolution)))
                     for k in range(1, n):
                         t = k / n
-                        steps.append((t, {a: (1 - t) * qs[wi][a] + t * qs[wi + 1][a] for a in ARMS},
-                                      interpolate_se3(Xs[wi], Xs[wi + 1], t)))
+                        steps.append(
+                            (
+                                t,
+                                {a: (1 - t) * qs[wi][a] + t * qs[wi + 1][a] for a in ARMS},
+                                interpolate_se3(Xs[wi], Xs[wi + 1], t),
+                            )
+                        )
                 for t, q, X in steps:
                     at = where if t == 0 else f"{where} (+{t:.2f} towards waypoint {wi + 1})"
-                    why = _check_state(robot, checker, stab, q, X, grasps, free, approach_depth,
-                                       grasp_tol_m, grasp_tol_rad)
+                    why = _check_state(
+                        robot,
+                        checker,
+                        stab,
+                        q,
+                        X,
+                        grasps,
+                        free,
+                        approach_depth,
+                        grasp_tol_m,
+                        grasp_tol_rad,
+                    )
                     if why:
                         msgs.append(f"{at}: {why}")
                         break  # one message per waypoint interval
@@ -129,17 +163,28 @@ def verify_trajectories(plan: dict, resolution: float = RESOLUTION_RAD, grasp_to
     return msgs
 
 
-def _check_state(robot, checker, stab: Stability, q: dict[str, np.ndarray], X: pin.SE3,
-                 grasps: dict[str, pin.SE3], free: dict[str, list[pin.SE3]], depth: float,
-                 tol_m: float, tol_rad: float) -> str | None:
+def _check_state(
+    robot,
+    checker,
+    stab: Stability,
+    q: dict[str, np.ndarray],
+    X: pin.SE3,
+    grasps: dict[str, pin.SE3],
+    free: dict[str, list[pin.SE3]],
+    depth: float,
+    tol_m: float,
+    tol_rad: float,
+) -> str | None:
     """Why a state fails (grasp, collision, gravity), or None."""
     for a, G in grasps.items():
         rel = (X * G).inverse() * robot.gripper_pose(a, q[a])
         dp = float(np.linalg.norm(rel.translation))
         dr = float(np.linalg.norm(pin.log3(rel.rotation)))
         if dp > tol_m or dr > tol_rad:
-            return (f"{a} gripper off its grasp by {dp * 1000:.1f} mm / {dr:.3f} rad "
-                    f"(tolerance {tol_m * 1000:.1f} mm / {tol_rad:.3f} rad)")
+            return (
+                f"{a} gripper off its grasp by {dp * 1000:.1f} mm / {dr:.3f} rad "
+                f"(tolerance {tol_m * 1000:.1f} mm / {tol_rad:.3f} rad)"
+            )
     exempt = set(grasps)
     for a, gs in free.items():
         if a in exempt:

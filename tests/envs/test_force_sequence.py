@@ -47,7 +47,9 @@ def _rollout(env, seed):
     while not done:
         a = int(env.action_space.sample())
         obs, r, done, trunc, info = env.step(a)
-        trace.append((a, r, info["verdict"], info["moves"], obs["force"].tobytes(), obs["slots"].tobytes()))
+        trace.append(
+            (a, r, info["verdict"], info["moves"], obs["force"].tobytes(), obs["slots"].tobytes())
+        )
         done = done or trunc
     return trace
 
@@ -86,7 +88,11 @@ def test_step_reward_and_info(env):
     bad = np.flatnonzero(~u.action_masks())
     if len(bad):
         _, r, _, _, info = u.step(int(bad[0]))
-        assert r == -5.0 and info["verdict"] in ("unstable", "unreachable") and info["failed_choices"] == 1
+        assert (
+            r == -5.0
+            and info["verdict"] in ("unstable", "unreachable")
+            and info["failed_choices"] == 1
+        )
 
 
 def test_reset_options(env):

@@ -123,7 +123,9 @@ def test_arm_clearance_bound_never_skips_a_collision(tick_task):
     for a, b in comp[rng.choice(len(comp), 200, replace=False)]:
         pl, pr = r._arm_points("left")[a], r._arm_points("right")[b]
         far = np.sqrt(((pl[:, None] - pr[None]) ** 2).sum(-1)).min() > ARM_CLEARANCE
-        full = cc.collision(r.states["left"][a].q, r.states["right"][b].q, T, frozenset({"left", "right"}))
+        full = cc.collision(
+            r.states["left"][a].q, r.states["right"][b].q, T, frozenset({"left", "right"})
+        )
         if far:
             assert full is None
         assert r.pair_free(int(a), int(b)) == (full is None)

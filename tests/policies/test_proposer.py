@@ -20,7 +20,9 @@ def smoke_checkpoint(tmp_path_factory):
     from training.train import train
 
     out = tmp_path_factory.mktemp("smoke")
-    return train(load_config("configs/training_smoke.yaml").with_overrides(steps=64), out).checkpoint
+    return train(
+        load_config("configs/training_smoke.yaml").with_overrides(steps=64), out
+    ).checkpoint
 
 
 def test_extractor_shapes():
@@ -43,7 +45,9 @@ def test_adapter_returns_valid_pairs(smoke_checkpoint):
     assert problem.reach.compatible[pairs[:, 0], pairs[:, 1]].all()
     again = lp(problem.reach, np.random.default_rng(0), 20)
     assert np.array_equal(pairs, again)
-    r = plan_min_regrasp(problem, np.random.default_rng(0), MinRegraspOptions(samples=200), proposer=lp)
+    r = plan_min_regrasp(
+        problem, np.random.default_rng(0), MinRegraspOptions(samples=200), proposer=lp
+    )
     assert r.samples <= 200
 
 
@@ -65,7 +69,9 @@ def test_adapter_sample_mode_and_ranking(smoke_checkpoint):
     assert all(problem.reach.pair_free(int(a), int(b)) for a, b in pairs)
     assert ranked.pair_scores(task).shape == (len(ranked.pair_slots),)
     sampled = base.bind(task)
-    assert sampled.mode == "sample" and len(sampled(problem.reach, np.random.default_rng(0), 10)) > 0
+    assert (
+        sampled.mode == "sample" and len(sampled(problem.reach, np.random.default_rng(0), 10)) > 0
+    )
     with pytest.raises(ProposerError):
         LearnedProposer(smoke_checkpoint, mode="bogus")
 

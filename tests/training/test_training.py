@@ -21,7 +21,9 @@ def test_smoke_and_determinism(tmp_path):
     a = train(cfg, tmp_path / "a")
     b = train(cfg, tmp_path / "b")
     assert a.checkpoint.is_file() and a.timesteps >= 128
-    assert (tmp_path / "a" / "progress.csv").is_file() and (tmp_path / "a" / "pretrain.csv").is_file()
+    assert (tmp_path / "a" / "progress.csv").is_file() and (
+        tmp_path / "a" / "pretrain.csv"
+    ).is_file()
     assert np.array_equal(_params(a.checkpoint), _params(b.checkpoint))
     # resume continues the step count
     c = train(cfg.with_overrides(steps=192), tmp_path / "c", resume=a.checkpoint)

@@ -35,15 +35,22 @@ GRASPS = {"left": _grasp([0, 0.2, 0], [0, -1, 0]), "right": _grasp([0, -0.2, 0],
 
 @pytest.fixture(scope="module")
 def config():
-    jp, check2 = make_configuration(Board("box", (0.6, 0.4, 0.02), 0.1), POSE, GRASPS,
-                                    np.random.default_rng(0))
-    _, check1 = make_configuration(Board("box", (0.6, 0.4, 0.02), 0.1), POSE,
-                                   {"left": GRASPS["left"]}, np.random.default_rng(0))
+    jp, check2 = make_configuration(
+        Board("box", (0.6, 0.4, 0.02), 0.1), POSE, GRASPS, np.random.default_rng(0)
+    )
+    _, check1 = make_configuration(
+        Board("box", (0.6, 0.4, 0.02), 0.1),
+        POSE,
+        {"left": GRASPS["left"]},
+        np.random.default_rng(0),
+    )
     return jp, check2, check1
 
 
 def _lp(check, board, forces=()):
-    w = board.gravity_wrench(POSE) + sum((force_wrench(f.point, f.force) for f in forces), np.zeros(6))
+    w = board.gravity_wrench(POSE) + sum(
+        (force_wrench(f.point, f.force) for f in forces), np.zeros(6)
+    )
     return bool(check.check(w[None])[0])
 
 
@@ -63,8 +70,14 @@ def test_scene_compiles_and_matches_pinocchio_kinematics():
 
 def test_render_rgb_is_nonblank(config):
     jp, _, _ = config
-    img = render_rgb(jp, POSE, [{"point": [0.1, 0.05, 0.01], "force": [0, 0, -12.0]}],
-                     grasps={a: se3_to_pose(g) for a, g in GRASPS.items()}, width=160, height=120)
+    img = render_rgb(
+        jp,
+        POSE,
+        [{"point": [0.1, 0.05, 0.01], "force": [0, 0, -12.0]}],
+        grasps={a: se3_to_pose(g) for a, g in GRASPS.items()},
+        width=160,
+        height=120,
+    )
     assert img.shape == (120, 160, 3) and img.dtype == np.uint8
     assert img.std() > 10.0 and len(np.unique(img.reshape(-1, 3), axis=0)) > 50
 
@@ -112,18 +125,29 @@ def test_lp_margin_brackets_the_boundary(config):
     w = force_wrench([0.0, 0.0, 0.0], [60.0, 0.0, 0.0])
     s = lp_margin(check2, g, w)
     assert 0.2 < s < 1.0
-    assert check2.check((g + 0.99 * s * w)[None])[0] and not check2.check((g + 1.02 * s * w)[None])[0]
+    assert (
+        check2.check((g + 0.99 * s * w)[None])[0] and not check2.check((g + 1.02 * s * w)[None])[0]
+    )
 
 
 def _plan(jp) -> dict:
     return {
         "format": "forceplan.plan/1",
-        "task": {"object": {"shape": "box", "size": [0.6, 0.4, 0.02], "mass": 0.1, "com": [0, 0, 0]},
-                 "pose": POSE,
-                 "forces": [{"kind": "drill", "point": [0.0, 0.0, 0.01], "force": [0.0, 0.0, -10.0]}]},
-        "planner": "min-regrasp", "seed": 0,
-        "configurations": [{"forces": [0], "object_pose": POSE, "joint_positions": jp,
-                            "grasps": {a: {"pose_in_object": se3_to_pose(g)} for a, g in GRASPS.items()}}],
+        "task": {
+            "object": {"shape": "box", "size": [0.6, 0.4, 0.02], "mass": 0.1, "com": [0, 0, 0]},
+            "pose": POSE,
+            "forces": [{"kind": "drill", "point": [0.0, 0.0, 0.01], "force": [0.0, 0.0, -10.0]}],
+        },
+        "planner": "min-regrasp",
+        "seed": 0,
+        "configurations": [
+            {
+                "forces": [0],
+                "object_pose": POSE,
+                "joint_positions": jp,
+                "grasps": {a: {"pose_in_object": se3_to_pose(g)} for a, g in GRASPS.items()},
+            }
+        ],
         "gripper_moves": 0,
     }
 

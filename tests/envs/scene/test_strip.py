@@ -22,13 +22,26 @@ def test_strip_has_one_frame_per_segment_end_and_refuses_plans_without_motion():
     with pytest.raises(ValueError, match="no trajectories"):
         regrasp_strip_png(plan)
     c = plan["configurations"][0]
-    lifted = [c["object_pose"][0], c["object_pose"][1], c["object_pose"][2] + 0.1, *c["object_pose"][3:]]
-    wp = [{"joint_positions": c["joint_positions"], "object_pose": c["object_pose"]},
-          {"joint_positions": c["joint_positions"], "object_pose": lifted}]
-    plan["trajectories"] = [{"from": 1, "to": 2, "segments": [
-        {"holding": "both", "grasps": c["grasps"], "waypoints": wp},
-        {"holding": "left", "grasps": {"left": c["grasps"]["left"]}, "waypoints": wp[::-1]},
-    ]}]
+    lifted = [
+        c["object_pose"][0],
+        c["object_pose"][1],
+        c["object_pose"][2] + 0.1,
+        *c["object_pose"][3:],
+    ]
+    wp = [
+        {"joint_positions": c["joint_positions"], "object_pose": c["object_pose"]},
+        {"joint_positions": c["joint_positions"], "object_pose": lifted},
+    ]
+    plan["trajectories"] = [
+        {
+            "from": 1,
+            "to": 2,
+            "segments": [
+                {"holding": "both", "grasps": c["grasps"], "waypoints": wp},
+                {"holding": "left", "grasps": {"left": c["grasps"]["left"]}, "waypoints": wp[::-1]},
+            ],
+        }
+    ]
     img = Image.open(io.BytesIO(regrasp_strip_png(plan, width=160, height=120)))
     assert img.size == (3 * 160, 120)  # start + 2 segment ends
     assert max(img.convert("L").getextrema()) > 0

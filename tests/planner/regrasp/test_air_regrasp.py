@@ -20,16 +20,25 @@ from planner.task import task_from_dict
 def _conf(problem: Layer1Problem, left: int, right: int) -> dict:
     sl, sr = problem.reach.states["left"][left], problem.reach.states["right"][right]
     g = problem.grasps.grasps
-    return {"forces": [0], "object_pose": list(problem.task.pose),
-            "grasps": {"left": {"pose_in_object": se3_to_pose(g[sl.grasp].se3)},
-                       "right": {"pose_in_object": se3_to_pose(g[sr.grasp].se3)}},
-            "joint_positions": joints_dict({"left": sl.q, "right": sr.q})}
+    return {
+        "forces": [0],
+        "object_pose": list(problem.task.pose),
+        "grasps": {
+            "left": {"pose_in_object": se3_to_pose(g[sl.grasp].se3)},
+            "right": {"pose_in_object": se3_to_pose(g[sr.grasp].se3)},
+        },
+        "joint_positions": joints_dict({"left": sl.q, "right": sr.q}),
+    }
 
 
 @pytest.mark.slow
 def test_light_board_regrasp_in_the_air_verifies() -> None:
-    task = task_from_dict({"object": {"mass": 0.1},
-                           "forces": [{"kind": "drill", "point": [0.0, 0.0, 0.01], "force": [0, 0, -10.0]}]})
+    task = task_from_dict(
+        {
+            "object": {"mass": 0.1},
+            "forces": [{"kind": "drill", "point": [0.0, 0.0, 0.01], "force": [0, 0, -10.0]}],
+        }
+    )
     problem = Layer1Problem(task)
     rng = np.random.default_rng(0)
     X = pose_to_se3(np.array(task.pose))
@@ -37,15 +46,29 @@ def test_light_board_regrasp_in_the_air_verifies() -> None:
     rp = RegraspPlanner(problem.robot, task.board, problem.grasps, problem.box, checker, rng)
     L, R = problem.reach.states["left"], problem.reach.states["right"]
     # the right gripper alone holds the light board at x (so the left may let go there)
-    holders = [j for j, s in enumerate(R) if rp.stable({"left": L[0].q, "right": s.q}, X, {"right": s.grasp})]
+    holders = [
+        j
+        for j, s in enumerate(R)
+        if rp.stable({"left": L[0].q, "right": s.q}, X, {"right": s.grasp})
+    ]
     assert holders
     found = None
     for j in holders:
-        lefts = [i for i, s in enumerate(L) if problem.reach.compatible[i, j] and problem.reach.pair_free(i, j)]
+        lefts = [
+            i
+            for i, s in enumerate(L)
+            if problem.reach.compatible[i, j] and problem.reach.pair_free(i, j)
+        ]
         for a in lefts:
             for b in lefts:
-                if L[a].grasp != L[b].grasp and np.linalg.norm(
-                        problem.grasps.grasps[L[a].grasp].position - problem.grasps.grasps[L[b].grasp].position) > 0.1:
+                if (
+                    L[a].grasp != L[b].grasp
+                    and np.linalg.norm(
+                        problem.grasps.grasps[L[a].grasp].position
+                        - problem.grasps.grasps[L[b].grasp].position
+                    )
+                    > 0.1
+                ):
                     found = (a, b, j)
                     break
             if found:
@@ -59,9 +82,17 @@ def test_light_board_regrasp_in_the_air_verifies() -> None:
     res = rp.plan_regrasp(s, (L[a].grasp, R[j].grasp), t, (L[b].grasp, R[j].grasp))
     holding = [seg.holding for seg in res.segments]
     assert "right" in holding  # the left gripper really let go
-    plan = {"task": task.to_dict(), "configurations": [_conf(problem, a, j), _conf(problem, b, j)],
-            "trajectories": [{"from": 1, "to": 2,
-                              "segments": [segment_to_dict(seg, problem.grasps) for seg in res.segments]}]}
+    plan = {
+        "task": task.to_dict(),
+        "configurations": [_conf(problem, a, j), _conf(problem, b, j)],
+        "trajectories": [
+            {
+                "from": 1,
+                "to": 2,
+                "segments": [segment_to_dict(seg, problem.grasps) for seg in res.segments],
+            }
+        ],
+    }
     assert verify_trajectories(plan) == []
     # the plan starts and ends with the object at x
     assert np.allclose(res.segments[0].states[0][1].homogeneous, X.homogeneous)
@@ -72,6 +103,8 @@ def test_bench_timing_parser() -> None:
     p = argparse.ArgumentParser()
     sub = p.add_subparsers(dest="bench")
     add_bench_timing(sub)
-    args = p.parse_args(["timing", "--tasks", "2", "--seed", "3", "--jobs", "1", "--time-limit", "9", "--out", "x"])
+    args = p.parse_args(
+        ["timing", "--tasks", "2", "--seed", "3", "--jobs", "1", "--time-limit", "9", "--out", "x"]
+    )
     assert (args.tasks, args.seed, args.jobs, args.time_limit, args.out) == (2, 3, 1, 9.0, "x")
     assert callable(args.func)

@@ -15,23 +15,47 @@ from planner.task import task_from_dict
 @pytest.fixture(scope="module")
 def plan() -> dict:
     # with a start q_0 the plan has the approach trajectory (without one it starts at q_1)
-    task = task_from_dict({"start": dict(DEFAULT_START),
-                           "forces": [{"kind": "drill", "point": [0.0, 0.0, 0.01], "force": [0, 0, -10.0]}]})
+    task = task_from_dict(
+        {
+            "start": dict(DEFAULT_START),
+            "forces": [{"kind": "drill", "point": [0.0, 0.0, 0.01], "force": [0, 0, -10.0]}],
+        }
+    )
     mp = plan_with_motion(task, seed=0, time_limit=60.0)
     p = mp.to_plan("min-regrasp", 0)
     # a closed-chain hold at the first configuration (both grippers, object at x)
     last = p["trajectories"][-1]["segments"][-1]["waypoints"][-1]
-    p["trajectories"].append({"from": 1, "to": 1, "segments": [{
-        "holding": "both", "grasps": p["configurations"][0]["grasps"],
-        "waypoints": [copy.deepcopy(last), copy.deepcopy(last)]}]})
+    p["trajectories"].append(
+        {
+            "from": 1,
+            "to": 1,
+            "segments": [
+                {
+                    "holding": "both",
+                    "grasps": p["configurations"][0]["grasps"],
+                    "waypoints": [copy.deepcopy(last), copy.deepcopy(last)],
+                }
+            ],
+        }
+    )
     return p
 
 
 def test_without_start_the_plan_begins_at_q1() -> None:
-    task = task_from_dict({"forces": [{"kind": "drill", "point": [0.0, 0.0, 0.01], "force": [0, 0, -10.0]}]})
+    task = task_from_dict(
+        {"forces": [{"kind": "drill", "point": [0.0, 0.0, 0.01], "force": [0, 0, -10.0]}]}
+    )
     p = plan_with_motion(task, seed=0, time_limit=60.0).to_plan_dict()
     assert p["trajectories"] == [] and "start" not in p
-    assert {"task", "planner", "seed", "configurations", "gripper_moves", "trajectories", "timing_s"} <= set(p)
+    assert {
+        "task",
+        "planner",
+        "seed",
+        "configurations",
+        "gripper_moves",
+        "trajectories",
+        "timing_s",
+    } <= set(p)
 
 
 def test_planned_trajectory_verifies(plan: dict) -> None:
@@ -43,7 +67,9 @@ def test_joint_limit_break_is_named(plan: dict) -> None:
     p = copy.deepcopy(plan)
     p["trajectories"][0]["segments"][0]["waypoints"][3]["joint_positions"]["left_s0"] = 5.0
     msgs = verify_trajectories(p)
-    assert any("segment 0 waypoint 3" in m and "left_s0" in m and "outside" in m for m in msgs), msgs
+    assert any("segment 0 waypoint 3" in m and "left_s0" in m and "outside" in m for m in msgs), (
+        msgs
+    )
 
 
 def test_collision_break_is_named(plan: dict) -> None:
