@@ -34,9 +34,8 @@ from planner.grasps import GraspSet
 from planner.layer1 import grasp_set_for, pair_cache_for
 from planner.reachability import Reachability, reachability
 from planner.robot import Baxter, load_baxter
-from planner.stability import ConfigurationCheck, Grip
+from planner.stability import Grip
 from planner.stability_table import StabilityTable
-from planner.zonotope import pair_facets
 
 log = logging.getLogger(__name__)
 
@@ -95,136 +94,21 @@ def single_blas_thread() -> Iterator[None]:
 
 
 class EnvStabilityTable(StabilityTable):
-    """:class:`StabilityTable` specialised for a fixed set of configurations checked many times.
+    """:class:`StabilityTable` for a fixed set of configurations checked many times.
 
-    Same exact stages and tolerances as the planner's table, with what depends
-    only on the configurations computed once (the zonotope facets of every
-    pair, stacked; a null-space basis of each grasp matrix), and one more exact
-    acceptance stage before the LP: a batched first-order search, in the null
-    space of W (so ``W f = -w`` holds by construction), for gripper wrenches
-    that satisfy the box *and* the joint-torque limits. Every acceptance is a
-    feasible ``f`` verified by ``_feasible`` (as the planner's certificates);
-    every rejection is the line or facet test or the LP. Only pairs none of the
-    certificates decides reach the LP.
+    The planner's exact stages unchanged (the facets and null-space data it caches
+    per configuration persist with the table), with a shorter projection stage
+    before the null-space search and one BLAS thread.
     """
 
     def __init__(self, *args, **kwargs) -> None:
+        kwargs.setdefault("project_iterations", 30)
         super().__init__(*args, **kwargs)
-        self._candidates()
-        fs = pair_facets(self.geoms)
-        self._Nn = np.array([f.normals for f in fs])  # (C, 792, 6)
-        self._Nc = np.array([f.center for f in fs])  # (C, 792)
-        self._Nh = np.array([f.halfwidth for f in fs])
-        self._null = np.linalg.svd(self._W)[2][:, 6:, :].transpose(0, 2, 1)  # (C, 12, 6)
-        eye = np.eye(12)
-        M = np.concatenate(
-            [
-                np.broadcast_to(eye, (self.C, 12, 12)),
-                -np.broadcast_to(eye, (self.C, 12, 12)),
-                self.A,
-                -self.A,
-            ],
-            axis=1,
-        )  # (C, 52, 12): M f <= b
-        norm = np.linalg.norm(M, axis=2, keepdims=True)
-        norm = np.where(norm > 0, norm, 1.0)
-        self._M = M / norm
-        self._b = (
-            np.concatenate(
-                [
-                    np.broadcast_to(self.hi, (self.C, 12)),
-                    np.broadcast_to(-self.lo, (self.C, 12)),
-                    self.t,
-                    self.t,
-                ],
-                axis=1,
-            )
-            / norm[:, :, 0]
-        )
-        self._G = np.einsum("cki,cij->ckj", self._M, self._null)  # (C, 52, 6)
-        self._L = np.linalg.eigvalsh(np.einsum("cki,ckj->cij", self._G, self._G))[:, -1]
-
-    def _nullspace(self, c: np.ndarray, w: np.ndarray, iterations: int = 240) -> np.ndarray:
-        """Exact acceptance by a null-space search for a strictly feasible f. Shape (P,) bool.
-
-        Accelerated gradient descent on the squared violations of the box and torque
-        limits (tightened by a small margin) over z, with f = f(w) + N z.
-        """
-        ok = np.zeros(len(c), dtype=bool)
-        if not len(c):
-            return ok
-        fp = self._f02[c] + np.einsum("pij,pj->pi", self._K2[c], w)
-        G, N = self._G[c], self._null[c]
-        b = self._b[c]
-        h = (b - (self._M[c] @ fp[:, :, None])[:, :, 0] - 1e-6 * np.abs(b) - 1e-9)[:, :, None]
-        step = (1.0 / self._L[c])[:, None, None]
-        Gt = G.transpose(0, 2, 1)
-        z = np.zeros((len(c), 6, 1))
-        y = z.copy()
-        live = np.arange(len(c))
-        for it in range(iterations):
-            zn = y - step * (Gt @ np.maximum(G @ y - h, 0.0))
-            y = zn + (it / (it + 3)) * (zn - z)
-            z = zn
-            if it % 20 == 19:
-                f = fp + (N @ z)[:, :, 0]
-                good = self._feasible(f, c[live])
-                if good.any():
-                    ok[live[good]] = True
-                    keep = ~good
-                    live, fp, G, Gt, N, h, step, z, y = (
-                        x[keep] for x in (live, fp, G, Gt, N, h, step, z, y)
-                    )
-                    if not live.size:
-                        break
-        return ok
 
     def check(self, wrenches: np.ndarray) -> np.ndarray:
         """Verdicts of every configuration against every wrench. Shape (m, 6) -> (C, m) bool."""
         with single_blas_thread():
-            return self._check(wrenches)
-
-    def _check(self, wrenches: np.ndarray) -> np.ndarray:
-        w = np.atleast_2d(np.asarray(wrenches, dtype=float))
-        m = w.shape[0]
-        out = np.zeros((self.C, m), dtype=bool)
-        line = np.abs(self.line_dir @ w.T) > self.line_limit[:, None] * (1 + 1e-7) + 1e-7
-        self.counters.rejected_by_zonotope += int(line.sum())
-        ci, mi = np.nonzero(~line)
-        f = self.f0[ci] + np.einsum("pij,pj->pi", self.K[ci], w[mi])
-        acc = self._feasible(f, ci)
-        r = ~acc
-        f2 = self._f02[ci[r]] + np.einsum("pij,pj->pi", self._K2[ci[r]], w[mi[r]])
-        acc[np.flatnonzero(r)[self._feasible(f2, ci[r])]] = True
-        out[ci[acc], mi[acc]] = True
-        self.counters.accepted_by_certificate += int(acc.sum())
-        ci, mi = ci[~acc], mi[~acc]
-        if not ci.size:
-            return out
-        # exact rejection by the facets of W(box), one matrix product per configuration
-        inside = np.zeros(ci.size, dtype=bool)
-        order = np.argsort(ci, kind="stable")
-        bounds = np.flatnonzero(np.diff(ci[order])) + 1
-        for grp in np.split(order, bounds):
-            k = ci[grp[0]]
-            d = np.abs(self._Nn[k] @ (-w[mi[grp]]).T - self._Nc[k][:, None])
-            inside[grp] = ~np.any(d > self._Nh[k][:, None] * (1 + 1e-7) + 1e-7, axis=0)
-        self.counters.rejected_by_zonotope += int((~inside).sum())
-        ci, mi = ci[inside], mi[inside]
-        if ci.size:
-            ok = self._project(ci, w[mi], iterations=30)
-            ok[~ok] = self._nullspace(ci[~ok], w[mi[~ok]])
-            out[ci[ok], mi[ok]] = True
-            self.counters.accepted_by_certificate += int(ok.sum())
-            ci, mi = ci[~ok], mi[~ok]
-        for k, jj in zip(ci, mi, strict=True):
-            chk = self._lp.get(int(k))
-            if chk is None:
-                chk = ConfigurationCheck(self.grips[int(k)], self.box, lp_only=True)
-                self._lp[int(k)] = chk
-            self.counters.lp += 1
-            out[k, jj] = chk.lp(w[jj])
-        return out
+            return super().check(wrenches)
 
 
 def slot_states(reach: Reachability, slots: np.ndarray) -> np.ndarray:

@@ -62,6 +62,10 @@ class StabilityTable:
         geometries: One :class:`PairGeometry` per configuration.
         grips: The two :class:`Grip` of each configuration (for Jᵀ, τ_max and the LP).
         box: Grasp wrench box.
+        chunk: Undecided (configuration, wrench) pairs handled per batch.
+        keys: Grasp-pair key of each configuration, to share facets through ``cache``.
+        cache: Per grasp-pair factorisations shared across tables.
+        project_iterations: Sweeps of the projection certificate before the null-space one.
     """
 
     def __init__(
@@ -72,7 +76,9 @@ class StabilityTable:
         chunk: int = 4096,
         keys: list[tuple[int, int]] | None = None,
         cache: GraspPairCache | None = None,
+        project_iterations: int = 200,
     ) -> None:
+        self.project_iterations = project_iterations
         self._keys = keys
         self._cache = cache
         self.box = box
@@ -295,7 +301,7 @@ class StabilityTable:
             c, j = c[~outside], j[~outside]
             # 4. exact acceptance by alternating projections (affine set <-> shrunken box)
             if c.size:
-                ok = self._project(c, w[j])
+                ok = self._project(c, w[j], self.project_iterations)
                 ok[~ok] = self._nullspace(c[~ok], w[j][~ok])
                 out[c[ok], j[ok]] = True
                 self.counters.accepted_by_certificate += int(ok.sum())
