@@ -12,10 +12,7 @@ stiffness and the soft constraints (see the module doc of :mod:`envs.scene.sim`)
 
 from __future__ import annotations
 
-import json
 import logging
-import os
-import tempfile
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -27,6 +24,7 @@ from planner.board import Board
 from planner.geometry import pose_to_se3, se3_to_pose
 from planner.grasps import GraspSet
 from planner.ik import ArmKinematics
+from planner.io import write_json
 from planner.robot import ARMS, load_baxter
 from planner.stability import ConfigurationCheck, Grip, force_wrench
 from planner.wrench import WrenchBox
@@ -292,7 +290,7 @@ def run_agreement(
     }
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    _write_json(out_dir / "agreement.json", {**summary, "records": [_record(r) for r in records]})
+    write_json(out_dir / "agreement.json", {**summary, "records": [_record(r) for r in records]})
     return summary
 
 
@@ -300,17 +298,6 @@ def _record(r: Pair) -> dict:
     d = asdict(r)
     d["holding"] = list(r.holding)
     return d
-
-
-def _write_json(path: Path, obj) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as fh:
-            json.dump(obj, fh, indent=1)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 __all__ = ["MARGIN_CAP", "Pair", "lp_margin", "make_configuration", "run_agreement"]

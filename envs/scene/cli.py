@@ -12,11 +12,10 @@ from __future__ import annotations
 import argparse
 import json
 import logging
-import os
-import tempfile
 from pathlib import Path
 
 from planner.errors import ForceplanError
+from planner.io import write_atomic
 
 log = logging.getLogger(__name__)
 
@@ -72,18 +71,6 @@ def add_bench_agreement(bench_subparsers) -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, required=True, metavar="DIR")
     p.set_defaults(func=bench_agreement)
     return p
-
-
-def _atomic_text(path: Path, text: str) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as fh:
-            fh.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 def cmd_render(args) -> int:
@@ -158,7 +145,7 @@ def cmd_simulate(args) -> int:
         )
     ok = all(r["stable"] for r in recs)
     if args.out is not None:
-        _atomic_text(
+        write_atomic(
             Path(args.out),
             json.dumps({"plan": str(args.plan), "stable": ok, "forces": recs}, indent=1),
         )

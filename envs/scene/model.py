@@ -37,6 +37,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from planner.io import write_atomic
 from planner.robot import ARM_JOINTS, ARMS, GRIPPER_FRAME, baxter_paths
 
 log = logging.getLogger(__name__)
@@ -77,18 +78,6 @@ def cache_dir() -> Path:
     return base / "mujoco"
 
 
-def _atomic_write(path: Path, data: bytes) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
 def _convert_mesh(src: Path, dst: Path) -> None:
     """One COLLADA mesh to binary STL, in metres (the DAE's unit is applied by trimesh)."""
     import trimesh
@@ -97,7 +86,7 @@ def _convert_mesh(src: Path, dst: Path) -> None:
     if isinstance(mesh, trimesh.Scene):  # pragma: no cover - force="mesh" concatenates
         mesh = mesh.dump(concatenate=True)
     data = mesh.export(file_type="stl")
-    _atomic_write(dst, data if isinstance(data, bytes) else data.encode())
+    write_atomic(dst, data if isinstance(data, bytes) else data.encode())
 
 
 def _rewrite_urdf(urdf: Path, share: Path, mesh_root: Path) -> str:
@@ -157,7 +146,7 @@ def baxter_mjcf() -> Path:
     text = _rewrite_urdf(urdf, share, root / "meshes")
     root.mkdir(parents=True, exist_ok=True)
     tmp_urdf = root / "baxter.urdf"
-    _atomic_write(tmp_urdf, text.encode())
+    write_atomic(tmp_urdf, text.encode())
     model = mujoco.MjModel.from_xml_path(str(tmp_urdf))
     fd, tmp = tempfile.mkstemp(dir=root, suffix=".xml")
     os.close(fd)
@@ -167,7 +156,7 @@ def baxter_mjcf() -> Path:
     finally:
         Path(tmp).unlink(missing_ok=True)
     del model
-    _atomic_write(out, xml.encode())
+    write_atomic(out, xml.encode())
     return out
 
 

@@ -8,9 +8,8 @@ small spheres (blue: left, green: right).
 
 from __future__ import annotations
 
+import io
 import logging
-import os
-import tempfile
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -22,6 +21,7 @@ from envs.scene.model import options_for_board, scene_model, set_board_pose, set
 from envs.scene.plan import board_of, forces_of, holding_arms
 from planner.board import Board
 from planner.geometry import pose_to_se3
+from planner.io import write_atomic
 
 log = logging.getLogger(__name__)
 
@@ -198,15 +198,9 @@ def render_rgb(
 
 
 def _save_png(img: np.ndarray, path: Path) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".png")
-    os.close(fd)
-    try:
-        Image.fromarray(img).save(tmp, format="PNG")
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    buf = io.BytesIO()
+    Image.fromarray(img).save(buf, format="PNG")
+    write_atomic(path, buf.getvalue())
 
 
 def _grasp_poses(cfg: dict) -> dict[str, list[float]]:
@@ -327,22 +321,16 @@ def animate_plan(
     with SceneRenderer(board, width, height) as r:
         for jp, pose, fs, gr in frames:
             images.append(Image.fromarray(r.frame(jp, pose, fs, gr)))
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=out.parent, prefix=f".{out.name}.", suffix=".gif")
-    os.close(fd)
-    try:
-        images[0].save(
-            tmp,
-            format="GIF",
-            save_all=True,
-            append_images=images[1:],
-            duration=int(1000 / fps),
-            loop=0,
-        )
-        os.replace(tmp, out)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    buf = io.BytesIO()
+    images[0].save(
+        buf,
+        format="GIF",
+        save_all=True,
+        append_images=images[1:],
+        duration=int(1000 / fps),
+        loop=0,
+    )
+    write_atomic(out, buf.getvalue())
     return out
 
 
