@@ -31,7 +31,7 @@ from planner.board import Board
 from planner.config import Defaults, load_defaults
 from planner.errors import ForceplanError
 from planner.grasps import GraspSet
-from planner.layer1 import grasp_set_for, pair_cache_for
+from planner.layer1 import default_grasp_set, pair_cache_for
 from planner.reachability import Reachability, reachability
 from planner.robot import Baxter, load_baxter
 from planner.stability import Grip
@@ -240,16 +240,7 @@ class SlotSpace:
         self.key = key
         self.robot = robot or load_baxter()
         self.defaults = defaults or load_defaults()
-        g = self.defaults.grasps
-        self.grasps: GraspSet = grasp_set_for(
-            key.shape,
-            tuple(key.size),
-            g.spacing,
-            g.corner_margin,
-            tuple(g.yaws_deg),
-            tuple(g.flips),
-            g.min_separation,
-        )
+        self.grasps: GraspSet = default_grasp_set(key.shape, tuple(key.size), self.defaults)
         self.box = self.defaults.wrench_box
         self.n_slots = len(self.grasps)
         reach = reachability(self.robot, self.grasps, key.pose, self.defaults.ik)

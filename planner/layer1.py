@@ -93,6 +93,20 @@ def grasp_set_for(
     return GraspSet(Board(shape, size, 1.0), spacing, corner_margin, yaws, flips, min_sep)
 
 
+def default_grasp_set(shape: str, size: tuple[float, ...], defaults: Defaults) -> GraspSet:
+    """The grasp candidates of a board geometry under the configured grasp options."""
+    g = defaults.grasps
+    return grasp_set_for(
+        shape,
+        tuple(size),
+        g.spacing,
+        g.corner_margin,
+        tuple(g.yaws_deg),
+        tuple(g.flips),
+        g.min_separation,
+    )
+
+
 _PAIR_CACHES: dict[tuple, GraspPairCache] = {}
 
 
@@ -130,17 +144,7 @@ class Layer1Problem:
         self.task = task
         self.robot = robot or load_baxter()
         self.defaults = defaults or load_defaults()
-        g = self.defaults.grasps
-        b = task.board
-        self.grasps = grasp_set_for(
-            b.shape,
-            tuple(b.size),
-            g.spacing,
-            g.corner_margin,
-            tuple(g.yaws_deg),
-            tuple(g.flips),
-            g.min_separation,
-        )
+        self.grasps = default_grasp_set(task.board.shape, tuple(task.board.size), self.defaults)
         self.box = self.defaults.wrench_box
         self.reach: Reachability = reachability(
             self.robot, self.grasps, task.pose, self.defaults.ik

@@ -11,9 +11,9 @@ set) for the process (the IK cache the issue allows across tasks).
 from __future__ import annotations
 
 import hashlib
+import io
 import logging
 import os
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -22,6 +22,7 @@ import numpy as np
 from planner.geometry import pose_to_se3
 from planner.grasps import GraspSet
 from planner.ik import ArmKinematics, IKOptions
+from planner.io import write_atomic
 from planner.robot import ARMS, Baxter
 
 log = logging.getLogger(__name__)
@@ -211,10 +212,9 @@ def _save(path: Path, r: Reachability) -> None:
         for arm in ARMS:
             arrays[f"{arm}_grasp"] = np.array([s.grasp for s in r.states[arm]], dtype=int)
             arrays[f"{arm}_q"] = np.array([s.q for s in r.states[arm]]).reshape(-1, 7)
-        fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".npz")
-        with os.fdopen(fd, "wb") as f:
-            np.savez(f, **arrays)
-        os.replace(tmp, path)
+        buf = io.BytesIO()
+        np.savez(buf, **arrays)
+        write_atomic(path, buf.getvalue())
     except OSError as e:  # a read-only home is not an error
         log.debug("IK cache not written: %s", e)
 
