@@ -217,6 +217,18 @@ def _ms(vals: list[float]) -> str:
     return f"{np.mean(vals):.1f} ({np.std(vals):.1f})"
 
 
+def _planner_table(records: list[dict[str, Any]], cats: list[str], cell) -> list[str]:
+    """Markdown rows: one per planner, one column per category, ``cell(records, category, planner)``."""
+    lines = ["| planner | " + " | ".join(cats) + " |", "|---" * (len(cats) + 1) + "|"]
+    for planner in BENCH_PLANNERS:
+        row = [planner]
+        for c in cats:
+            rs = [r for r in records if r["category"] == c and r["planner"] == planner]
+            row.append(cell(rs, c, planner))
+        lines.append("| " + " | ".join(row) + " |")
+    return lines
+
+
 def summary_regrasps(records: list[dict[str, Any]], tasks: int, seed: int, samples: int) -> str:
     """The Table I markdown summary."""
     cats = list(dict.fromkeys(r["category"] for r in records))
@@ -226,36 +238,24 @@ def summary_regrasps(records: list[dict[str, Any]], tasks: int, seed: int, sampl
         f"{tasks} tasks per category, seed {seed}, {samples} sampled configurations per task "
         "(min-regrasp and greedy share the samples; random draws its own). Paper's figures in brackets.",
         "",
-        "| planner | " + " | ".join(cats) + " |",
-        "|---" * (len(cats) + 1) + "|",
     ]
-    for planner in BENCH_PLANNERS:
-        row = [planner]
-        for c in cats:
-            v = [
-                r["gripper_moves"]
-                for r in records
-                if r["category"] == c and r["planner"] == planner and r["success"]
-            ]
-            cell = _ms(v)
-            if c in PAPER_TABLE1:
-                m, s = PAPER_TABLE1[c][planner]
-                cell += f" [{m} ({s})]"
-            row.append(cell)
-        lines.append("| " + " | ".join(row) + " |")
+
+    def moves(rs: list[dict[str, Any]], c: str, planner: str) -> str:
+        cell = _ms([r["gripper_moves"] for r in rs if r["success"]])
+        if c in PAPER_TABLE1:
+            m, sd = PAPER_TABLE1[c][planner]
+            cell += f" [{m} ({sd})]"
+        return cell
+
+    lines += _planner_table(records, cats, moves)
     lines += [
         "",
         "## Success (a task fails when some force is resisted by no sampled configuration)",
         "",
-        "| planner | " + " | ".join(cats) + " |",
-        "|---" * (len(cats) + 1) + "|",
     ]
-    for planner in BENCH_PLANNERS:
-        row = [planner]
-        for c in cats:
-            rs = [r for r in records if r["category"] == c and r["planner"] == planner]
-            row.append(f"{sum(r['success'] for r in rs)}/{len(rs)}")
-        lines.append("| " + " | ".join(row) + " |")
+    lines += _planner_table(
+        records, cats, lambda rs, c, p: f"{sum(r['success'] for r in rs)}/{len(rs)}"
+    )
     spf = [r["samples_per_force"] for r in records if r.get("samples_per_force") is not None]
     lines += [
         "",
