@@ -77,13 +77,7 @@ def is_stable_linprog(grips: list[Grip], wrench: np.ndarray, box: WrenchBox) -> 
         wrench: External wrench including the weight. Shape (6,) [N, N·m].
         box: Grasp wrench box.
     """
-    W, A, t, lo, hi = _stack(grips, box)
-    n, m = W.shape[1], A.shape[0]
-    A_eq = np.block([[W, np.zeros((6, m))], [A, -np.eye(m)]])
-    b_eq = np.concatenate([-np.asarray(wrench, dtype=float), np.zeros(m)])
-    bounds = [(lo[i], hi[i]) for i in range(n)] + [(-t[i], t[i]) for i in range(m)]
-    res = linprog(np.zeros(n + m), A_eq=A_eq, b_eq=b_eq, bounds=bounds, method="highs")
-    return bool(res.status == 0)
+    return is_stable_linprog_matrices(*_stack(grips, box), np.asarray(wrench, dtype=float))
 
 
 @dataclass

@@ -15,8 +15,8 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
+import pinocchio as pin
 
-from planner.errors import TaskFileError
 from planner.geometry import pose_to_se3
 from planner.robot import ARM_JOINTS, ARMS, load_baxter
 from planner.stability import Grip, is_stable_linprog
@@ -61,7 +61,7 @@ def verify_plan(plan: dict[str, Any], path: str = "<plan>") -> list[str]:
             want = T_obj * G
             got = robot.gripper_pose(arm, q)
             dp = float(np.linalg.norm(got.translation - want.translation))
-            dr = float(np.linalg.norm(__import__("pinocchio").log3(got.rotation.T @ want.rotation)))
+            dr = float(np.linalg.norm(pin.log3(got.rotation.T @ want.rotation)))
             if dp > POS_TOL or dr > ROT_TOL:
                 errors.append(
                     f"{where}: {arm} gripper is {dp * 1000:.1f} mm / {dr:.3f} rad from its grasp"
@@ -104,4 +104,4 @@ def verify_plan(plan: dict[str, Any], path: str = "<plan>") -> list[str]:
     return errors
 
 
-__all__ = ["verify_plan", "TaskFileError"]
+__all__ = ["verify_plan"]

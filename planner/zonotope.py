@@ -18,7 +18,6 @@ import pinocchio as pin
 from planner.wrench import WrenchBox, grasp_matrix
 
 _SUBSETS5 = np.array(list(itertools.combinations(range(12), 5)), dtype=int)  # (792, 5)
-_NF = len(_SUBSETS5)
 
 
 @dataclass(frozen=True)
