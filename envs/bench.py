@@ -1,7 +1,8 @@
 """Steps per second of ``forceplan/BaxterForceSequence-v0`` (``python -m envs.bench``).
 
 Prints the rate with random actions (one check per step) and with random
-masked actions (one batched check of every pair per step), resets included.
+masked actions (the stable choices of every force, one batched check per
+episode), resets included.
 """
 
 from __future__ import annotations
@@ -38,7 +39,11 @@ def main() -> None:
     p = argparse.ArgumentParser(description=__doc__)
     p.add_argument("--seconds", type=float, default=5.0)
     a = p.parse_args()
-    gym.make(ENV_ID)  # warm the IK / slot caches outside the timing
+    # warm the per-process caches outside the timing: IK and slots (make), the slot
+    # pairs' tables and family polytopes (the first mask; loaded from disk when cached)
+    warm = gym.make(ENV_ID).unwrapped
+    warm.reset(seed=0)
+    warm.action_masks()
     print(f"random actions:        {steps_per_second(False, a.seconds):8.0f} steps/s")
     print(f"masked random actions: {steps_per_second(True, a.seconds):8.0f} steps/s")
 

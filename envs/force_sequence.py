@@ -1,9 +1,10 @@
 """``forceplan/BaxterForceSequence-v0``: choose a grasp pair for each revealed force.
 
 The online setting of the greedy planner (Sec. III-A of the paper) as a
-Gymnasium environment. Every verdict comes from the planner's exact Eq. 1
-check (:class:`planner.stability_table.StabilityTable`); nothing is learned or
-assumed inside the environment.
+Gymnasium environment. Every verdict is the planner's exact Eq. 1 check
+(:class:`planner.stability_table.StabilityTable`), or the same verdict read off
+the slot pairs' precomputed stable polytopes (:mod:`envs.polytopes`); nothing
+is learned or assumed inside the environment.
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from envs.polytopes import board_families
 from envs.slots import EnvConfigError, PoseTable, SlotSpace, slot_space
 from planner.board import Board
 from planner.config import load_defaults
@@ -29,6 +31,17 @@ MAX_FORCES = 64
 VERDICTS = ("stable", "unstable", "unreachable")
 
 _POINT_LIM, _FORCE_LIM, _TORQUE_LIM = 2.0, 500.0, 100.0
+
+
+def _wrenches(task: Task) -> np.ndarray:
+    """``task.wrenches()`` in one vectorised pass (same arithmetic). Shape (m, 6) [N, N·m]."""
+    g = task.board.gravity_wrench(np.array(task.pose))
+    if not task.forces:
+        return np.zeros((0, 6))
+    p = np.array([f.point for f in task.forces], dtype=float)
+    f = np.array([f.force for f in task.forces], dtype=float)
+    t = np.array([f.torque for f in task.forces], dtype=float)
+    return np.concatenate([f, np.cross(p, f) + t], axis=1) + g
 
 
 def encode_force(force: Force | None) -> np.ndarray:
@@ -111,8 +124,11 @@ class BaxterForceSequenceEnv(gym.Env):
 
     :meth:`action_masks` gives the stable choices for the revealed force, for
     ``MaskablePPO``. At the first mask of an episode the environment checks every
-    pair against every force of the task in one batched exact check
-    (``envs.slots.EnvStabilityTable``); without masks a step checks its one pair.
+    pair against every force of the task in one batched check with the exact
+    check's verdicts (``envs.slots.EnvStabilityTable``: the pairs' precomputed
+    stable polytopes within the board's drilling and cutting wrench families,
+    ``envs.polytopes``, the exact stages for the rest); without masks a step checks
+    its one pair.
     ``checks`` counts what an online agent asks for either way.
 
     Args:
@@ -235,7 +251,10 @@ class BaxterForceSequenceEnv(gym.Env):
             raise EnvConfigError(f"task has {len(task.forces)} forces, at most {MAX_FORCES}")
         self._task = task
         self._table = self.space.at_pose(task.pose)
-        self._wrenches = task.wrenches()
+        self._wrenches = _wrenches(task)
+        self._families = board_families(
+            task.board.gravity_wrench(np.array(task.pose)), task.board.thickness / 2
+        )
         m = len(task.forces)
         # verdicts: one pair at a time while no mask is asked for; at the first mask of the
         # episode, every pair against every force in one batched exact check (the agent
@@ -261,7 +280,7 @@ class BaxterForceSequenceEnv(gym.Env):
     def _all(self) -> np.ndarray:
         if self._S is None:
             assert self._table is not None
-            self._S = self._table.columns(self._wrenches)
+            self._S = self._table.columns(self._wrenches, self._families)
         return self._S
 
     def _column(self, i: int) -> np.ndarray:

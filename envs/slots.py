@@ -11,9 +11,11 @@ not change between episodes.
 What depends only on (pose, slot pairs) -- arm states, Jacobians, the batched
 :class:`planner.stability_table.StabilityTable` with its per-pair factorisations --
 is computed once per process and shared by every environment instance
-(:func:`slot_space`, :meth:`SlotSpace.at_pose`). What depends on the forces is
-one batched check of every pair against every force of the task at reset
-(:class:`EnvStabilityTable`).
+(:func:`slot_space`, :meth:`SlotSpace.at_pose`), and so are the pairs' stable
+sets within the tasks' wrench families (:mod:`envs.polytopes`, also cached on
+disk). What depends on the forces is one batched check of every pair against
+every force of the task at the first mask (:class:`EnvStabilityTable`): a few
+matrix products against the polytopes, the exact stages for what they leave open.
 """
 
 from __future__ import annotations
@@ -27,6 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from envs.polytopes import FamilyPolytopes, WrenchFamily, build_polytopes
 from planner.board import Board
 from planner.config import Defaults, load_defaults
 from planner.errors import ForceplanError
@@ -34,7 +37,7 @@ from planner.grasps import GraspSet
 from planner.layer1 import default_grasp_set, pair_cache_for
 from planner.reachability import Reachability, reachability
 from planner.robot import Baxter, load_baxter
-from planner.stability import Grip
+from planner.stability import ConfigurationCheck, Grip
 from planner.stability_table import StabilityTable
 
 log = logging.getLogger(__name__)
@@ -53,9 +56,9 @@ def _openblas_handles() -> list[tuple[object, object]]:
     if _BLAS is None:
         _BLAS = []
         try:
-            libs = sorted(
-                set(re.findall(r"(/\S*openblas\S*\.so\S*)", open("/proc/self/maps").read()))
-            )
+            with open("/proc/self/maps") as fh:
+                maps = fh.read()
+            libs = sorted(set(re.findall(r"(/\S*openblas\S*\.so\S*)", maps)))
         except OSError:
             libs = []
         for path in libs:
@@ -96,19 +99,113 @@ def single_blas_thread() -> Iterator[None]:
 class EnvStabilityTable(StabilityTable):
     """:class:`StabilityTable` for a fixed set of configurations checked many times.
 
-    The planner's exact stages unchanged (the facets and null-space data it caches
-    per configuration persist with the table), with a shorter projection stage
-    before the null-space search and one BLAS thread.
+    With wrench families (:mod:`envs.polytopes`), the wrenches of a family are
+    decided by each configuration's precomputed inner and outer polytopes (a few
+    small matrix products per force); the undecided rest, and every wrench outside
+    the families, by the planner's exact stages (the facets and null-space data it
+    caches per configuration persist with the table), with a shorter projection
+    stage before the null-space search and one BLAS thread.
     """
 
     def __init__(self, *args, **kwargs) -> None:
         kwargs.setdefault("project_iterations", 30)
         super().__init__(*args, **kwargs)
+        self._poly: dict[bytes, FamilyPolytopes] = {}
 
-    def check(self, wrenches: np.ndarray) -> np.ndarray:
-        """Verdicts of every configuration against every wrench. Shape (m, 6) -> (C, m) bool."""
+    def polytopes(self, fam: WrenchFamily) -> FamilyPolytopes:
+        """The (cached) family polytopes of every configuration of the table."""
+        k = fam.key()
+        p = self._poly.get(k)
+        if p is None:
+            W = np.array([g.W for g in self.geoms]).reshape(self.C, 6, 12)
+            with single_blas_thread():
+                p = build_polytopes(W, self.A, self.t, self.lo, self.hi, fam)
+            self._poly[k] = p
+        return p
+
+    def check(self, wrenches: np.ndarray, families: tuple[WrenchFamily, ...] = ()) -> np.ndarray:
+        """Verdicts of every configuration against every wrench.
+
+        Args:
+            wrenches: Shape (m, 6) [N, N·m], weight included.
+            families: Wrench families to decide by polytopes (all are built at the
+                first call that names them); the exact stages decide the rest.
+
+        Returns:
+            Shape (C, m) bool.
+        """
+        w = np.atleast_2d(np.asarray(wrenches, dtype=float))
+        if not families:
+            with single_blas_thread():
+                return super().check(w)
+        polys = [self.polytopes(f) for f in families]
+        m = w.shape[0]
+        out = np.zeros((self.C, m), dtype=bool)
+        todo = np.ones((self.C, m), dtype=bool)
+        member_any = np.zeros(m, dtype=bool)
+        for fam, poly in zip(families, polys, strict=True):
+            u, member = fam.coords(w)
+            cols = np.flatnonzero(member & ~member_any)
+            member_any |= member
+            if not cols.size:
+                continue
+            st, un = poly.classify(u[cols])
+            out[:, cols] = st
+            todo[:, cols] = ~(st | un)
+            self.counters.accepted_by_certificate += int(st.sum())
+            self.counters.rejected_by_zonotope += int(un.sum())
         with single_blas_thread():
-            return super().check(wrenches)
+            rest = np.flatnonzero(~member_any)
+            if rest.size:
+                out[:, rest] = super().check(w[rest])
+            todo[:, rest] = False
+            ci, mi = np.nonzero(todo)
+            if ci.size:
+                out[ci, mi] = self.check_pairs(ci, w[mi])
+        return out
+
+    def check_pairs(self, c: np.ndarray, w: np.ndarray) -> np.ndarray:
+        """The exact stages of :meth:`StabilityTable.check` for single (configuration, wrench) pairs.
+
+        Args:
+            c: Configuration indices. Shape (P,) int.
+            w: One wrench per index. Shape (P, 6) [N, N·m].
+
+        Returns:
+            Shape (P,) bool.
+        """
+        if not hasattr(self, "_K2"):
+            self._candidates()
+        c = np.asarray(c, dtype=int)
+        w = np.atleast_2d(np.asarray(w, dtype=float))
+        out = np.zeros(len(c), dtype=bool)
+        line = np.einsum("pj,pj->p", self.line_dir[c], w)
+        live = ~(np.abs(line) > self.line_limit[c] * (1 + 1e-7) + 1e-7)
+        idx = np.flatnonzero(live)
+        f = self.f0[c[idx]] + np.einsum("pij,pj->pi", self.K[c[idx]], w[idx])
+        acc = self._feasible(f, c[idx])
+        r = idx[~acc]
+        f2 = self._f02[c[r]] + np.einsum("pij,pj->pi", self._K2[c[r]], w[r])
+        acc2 = self._feasible(f2, c[r])
+        out[idx[acc]] = True
+        out[r[acc2]] = True
+        idx = r[~acc2]
+        if idx.size:
+            idx = idx[~self._outside_zonotope(c[idx], w[idx])]
+        if idx.size:
+            ok = self._project(c[idx], w[idx], self.project_iterations)
+            ok[~ok] = self._nullspace(c[idx][~ok], w[idx][~ok])
+            out[idx[ok]] = True
+            idx = idx[~ok]
+        for i in idx:
+            k = int(c[i])
+            chk = self._lp.get(k)
+            if chk is None:
+                chk = ConfigurationCheck(self.grips[k], self.box, lp_only=True)
+                self._lp[k] = chk
+            self.counters.lp += 1
+            out[i] = chk.lp(w[i])
+        return out
 
 
 def slot_states(reach: Reachability, slots: np.ndarray) -> np.ndarray:
@@ -151,7 +248,7 @@ class PoseTable:
         self.states[~ok] = -1
         self.reachable = ok
         self._rows = np.flatnonzero(self.reachable)
-        self._table: StabilityTable | None = None
+        self._table: EnvStabilityTable | None = None
         self._single: dict[int, StabilityTable] = {}
 
     def grips(self, left: int, right: int) -> list[Grip]:
@@ -163,7 +260,7 @@ class PoseTable:
             Grip(g.grasps[sr.grasp].se3, sr.jacobian, rob.arms["right"].effort),
         ]
 
-    def _make_table(self, rows: np.ndarray) -> StabilityTable:
+    def _make_table(self, rows: np.ndarray) -> EnvStabilityTable:
         cache = pair_cache_for(self.space.grasps, self.space.box)
         L, R = self.reach.states["left"], self.reach.states["right"]
         geoms, grips = [], []
@@ -184,15 +281,24 @@ class PoseTable:
         """
         return self.columns(np.asarray(wrench, dtype=float)[None])[:, 0]
 
-    def columns(self, wrenches: np.ndarray) -> np.ndarray:
-        """Verdicts of every slot pair against many wrenches. Shape (P, m) bool."""
+    def columns(self, wrenches: np.ndarray, families: tuple[WrenchFamily, ...] = ()) -> np.ndarray:
+        """Verdicts of every slot pair against many wrenches. Shape (m, 6) -> (P, m) bool.
+
+        ``families`` (:func:`envs.polytopes.board_families`): wrench families whose
+        members are decided by the pairs' precomputed polytopes (same verdicts).
+        """
         w = np.atleast_2d(np.asarray(wrenches, dtype=float))
         out = np.zeros((len(self.reachable), w.shape[0]), dtype=bool)
         if self._rows.size:
-            if self._table is None:
-                self._table = self._make_table(self._rows)
-            out[self._rows] = self._table.check(w)
+            out[self._rows] = self.table.check(w, families)
         return out
+
+    @property
+    def table(self) -> EnvStabilityTable:
+        """The batched table of the reachable slot pairs (built on first use)."""
+        if self._table is None:
+            self._table = self._make_table(self._rows)
+        return self._table
 
     def single(self, pair: int, wrench: np.ndarray) -> bool:
         """Verdict of one slot pair against one wrench (same algorithm as :meth:`column`)."""

@@ -237,6 +237,52 @@ def predicted_future(
     return future_moves(z.T > threshold, net.pair_slots.cpu().numpy(), horizon)
 
 
+def _relax(V: np.ndarray, left: np.ndarray, right: np.ndarray) -> np.ndarray:
+    """min over c' of V[c'] + moves(c' -> c) for every configuration c.
+
+    A move changes one gripper (cost 1, the other key shared) or both (cost 2).
+
+    Args:
+        V: Cost per configuration (inf: not reachable). Shape (N,).
+        left, right: Per-gripper keys (ints >= 0). Shape (N,) each.
+    """
+    best = np.full(V.shape, V.min() + 2.0)
+    for keys in (left, right):
+        g = np.full(int(keys.max()) + 1, np.inf)
+        np.minimum.at(g, keys, V)
+        best = np.minimum(best, g[keys] + 1.0)
+    return np.minimum(best, V)
+
+
+def through_moves(stable: np.ndarray, keys: np.ndarray) -> np.ndarray:
+    """Fewest gripper moves of a stable sequence that holds configuration c for some force.
+
+    Forward-backward dynamic programming over the layered graph of min-regrasp
+    (one layer per force, a node per configuration stable against it, a link
+    costs the grippers it changes): forward[i, c] + backward[i, c], minimised
+    over the forces i where c is stable. The configurations on every optimal
+    sequence score the optimum; inf where c is on none.
+
+    Args:
+        stable: stable[c, i]. Shape (N, m) bool, m >= 1.
+        keys: (left, right) identity of each configuration. Shape (N, 2) int >= 0.
+
+    Returns:
+        Shape (N,) float.
+    """
+    S = np.asarray(stable, dtype=bool)
+    N, m = S.shape
+    kl, kr = keys[:, 0], keys[:, 1]
+    fwd = [np.where(S[:, 0], 0.0, np.inf)]
+    for i in range(1, m):
+        fwd.append(np.where(S[:, i], _relax(fwd[-1], kl, kr), np.inf))
+    bwd = [np.where(S[:, m - 1], 0.0, np.inf)]
+    for i in range(m - 2, -1, -1):
+        bwd.append(np.where(S[:, i], _relax(bwd[-1], kl, kr), np.inf))
+    bwd = bwd[::-1]
+    return np.min(np.stack([fwd[i] + bwd[i] for i in range(m)]), axis=0)
+
+
 class _FirstColumns(nn.Module):
     """Takes the first ``n`` features (the pair logits) as the action logits."""
 
@@ -298,21 +344,27 @@ def load_model(checkpoint: str | Path | None = None):
 class LearnedProposer:
     """The planner's :data:`planner.layer1.Proposer`, sampling from a trained proposer.
 
-    For a task, each force gets an equal share of the proposals, drawn without
-    replacement from ``softmax(stability_logits / temperature)`` over the slot
-    pairs reachable at the planner's pose, with the planner's ``rng`` (so a
-    seeded planner stays deterministic). Slots map to arm states by the first IK
-    solution of each grasp (:func:`envs.slots.slot_states`).
+    ``mode="plan"`` (default, :meth:`_planned`): the slot pairs on the cheapest
+    stable sequences of the task's forces *as predicted* by the stability head
+    (no stability check is spent), then per-force samples. ``mode="sample"``:
+    each force gets an equal share of the proposals, drawn without replacement
+    from ``softmax(stability_logits / temperature)``. Only slot pairs reachable
+    and collision-free at the planner's pose are proposed, drawn with the
+    planner's ``rng`` (so a seeded planner stays deterministic). Slots map to arm
+    states by the first IK solution of each grasp (:func:`envs.slots.slot_states`).
 
     Args:
         checkpoint: MaskablePPO zip; None for the shipped checkpoint.
         task: The task whose forces the proposals target (see :meth:`bind`).
-        temperature: Softmax temperature (> 0) of ``mode="sample"``; lower is greedier.
-        mode: ``sample`` (default): an equal share per force, sampled from the stability
-            distribution; ``rank``: greedy predicted coverage of the task's forces and of
+        temperature: Softmax temperature (> 0) of the per-force draws (``sample``, and
+            ``plan``'s remaining budget); lower is greedier.
+        mode: ``plan`` (default): :meth:`_planned`; ``sample``: an equal share per force,
+            sampled from the stability distribution; ``rank``: greedy predicted coverage of the task's forces and of
             consecutive force pairs over all arm-state pairs (measured worse, kept for study:
             ``training/README.md``).
         transition_weight: ``rank``: weight of consecutive forces resisted by one pair.
+        thresholds: ``plan``: stability logits above which a pair is predicted stable; one
+            ranking per threshold, interleaved.
     """
 
     def __init__(
@@ -320,15 +372,17 @@ class LearnedProposer:
         checkpoint: str | Path | None = None,
         task: Task | None = None,
         temperature: float = 0.5,
-        mode: str = "sample",
+        mode: str = "plan",
         transition_weight: float = 2.0,
+        thresholds: tuple[float, ...] = (0.0, -2.0, 2.0),
         _model: Any = None,
     ) -> None:
         if temperature <= 0:
             raise ProposerError(f"temperature must be > 0, got {temperature}")
-        if mode not in ("rank", "sample"):
-            raise ProposerError(f"mode must be 'rank' or 'sample', got {mode!r}")
+        if mode not in ("plan", "rank", "sample"):
+            raise ProposerError(f"mode must be 'plan', 'rank' or 'sample', got {mode!r}")
         self.mode = mode
+        self.thresholds = tuple(float(x) for x in thresholds)
         self.transition_weight = float(transition_weight)
         self.model = _model if _model is not None else load_model(checkpoint)
         self.net: GraspProposer = self.model.policy.features_extractor
@@ -345,6 +399,7 @@ class LearnedProposer:
             temperature=self.temperature,
             mode=self.mode,
             transition_weight=self.transition_weight,
+            thresholds=self.thresholds,
             _model=self.model,
         )
 
@@ -367,8 +422,8 @@ class LearnedProposer:
     def __call__(self, reach: Any, rng: np.random.Generator, n: int) -> np.ndarray:
         """``n`` (left state, right state) proposals for the bound task. Shape (n', 2), n' <= n.
 
-        ``mode="sample"``: an equal share per force drawn from :meth:`probabilities` over
-        the slot pairs. ``mode="rank"``: :meth:`_ranked`.
+        ``mode="plan"``: :meth:`_planned`. ``mode="sample"``: an equal share per force drawn
+        from :meth:`probabilities` over the slot pairs. ``mode="rank"``: :meth:`_ranked`.
         """
         if self.task is None:
             raise ProposerError("LearnedProposer needs a task: use proposer.bind(task)")
@@ -376,7 +431,66 @@ class LearnedProposer:
             return np.zeros((0, 2), dtype=int)
         if self.mode == "rank":
             return self._ranked(reach, rng, n)
+        if self.mode == "plan":
+            return self._planned(reach, rng, n)
         return self._sampled(reach, rng, n)
+
+    def _planned(self, reach: Any, rng: np.random.Generator, n: int) -> np.ndarray:
+        """Slot pairs on the predicted cheapest stable sequences first, then per-force samples.
+
+        For each threshold τ of ``thresholds``, the pairs whose stability logit exceeds τ
+        are the predicted stable ones; :func:`through_moves` scores every pair by the
+        fewest predicted gripper moves of a sequence through it, and the pairs on some
+        predicted sequence are ranked by that score (ties: higher mean predicted
+        probability, then at random). The rankings of the thresholds are interleaved
+        (a strict, a neutral and a lenient reading of the head), and what budget is left
+        goes round-robin over the forces, each drawing without replacement from
+        ``softmax(logits / temperature)``. Candidates: the network's slot pairs reachable
+        and collision-free at the planner's pose (arm states by first IK solution).
+        """
+        from envs.slots import slot_states
+
+        states = slot_states(reach, self.pair_slots)
+        ok = np.flatnonzero((states >= 0).all(axis=1))
+        ok = ok[[reach.pair_free(int(a), int(b)) for a, b in states[ok]]]
+        if not ok.size:
+            return np.zeros((0, 2), dtype=int)
+        keys = states[ok]
+        z = self.logits(self.task)[:, ok]  # (m, Q)
+        pm = (1.0 / (1.0 + np.exp(-np.clip(z, -50, 50)))).mean(axis=0)
+        tie = rng.random(len(ok))
+        rankings = []
+        for tau in self.thresholds:
+            S = (z > tau).T
+            if not S.any(axis=0).all():  # a force no pair is predicted to resist
+                continue
+            c = through_moves(S, keys)
+            order = np.lexsort((tie, -pm, c))
+            rankings.append(order[np.isfinite(c[order])])
+        out: list[int] = []
+        seen: set[int] = set()
+        for r in range(max((len(x) for x in rankings), default=0)):
+            for x in rankings:
+                if r < len(x) and int(x[r]) not in seen and len(out) < n:
+                    seen.add(int(x[r]))
+                    out.append(int(x[r]))
+        # the rest: round-robin over the forces, Gumbel top-k of each force's distribution
+        zt = z / self.temperature
+        logp = zt - zt.max(axis=1, keepdims=True)
+        logp -= np.log(np.exp(logp).sum(axis=1, keepdims=True))
+        orders = np.argsort(-(logp + rng.gumbel(size=logp.shape)), axis=1)
+        m = len(orders)
+        ptr = np.zeros(m, dtype=int)
+        i = 0
+        while len(out) < min(n, len(ok)):
+            row = orders[i]
+            while ptr[i] < len(row) and int(row[ptr[i]]) in seen:
+                ptr[i] += 1
+            if ptr[i] < len(row):
+                seen.add(int(row[ptr[i]]))
+                out.append(int(row[ptr[i]]))
+            i = (i + 1) % m
+        return keys[np.array(out, dtype=int)].reshape(-1, 2)
 
     def pair_scores(self, task: Task) -> np.ndarray:
         """Predicted number of the task's forces each slot pair resists (sum of the

@@ -7,7 +7,9 @@ Per held-out task:
   samples, a fraction ``1 - mix`` of them proposed by
   :class:`policies.proposer.LearnedProposer` bound to the task (default
   checkpoint: ``policies/checkpoints/proposer_offline.zip``, 1,024 slot pairs,
-  else the online one; softmax temperature 1.0).
+  else the online one; default ``mode="plan"``: the pairs on the cheapest
+  stable sequences predicted by the stability head first, then per-force
+  draws at softmax temperature 1.0).
 
 ``proposals_to_first_stable`` is, averaged over the task's forces, how many
 pairs the sampler proposes (without replacement) before the first one that
@@ -81,13 +83,14 @@ def bench_proposer(
     mix: float = 0.2,
     categories: list[str] | None = None,
     temperature: float = 1.0,
+    mode: str = "plan",
 ) -> str:
     """Run the benchmark and write ``results.json`` and ``summary.md`` into ``out``."""
     from policies.proposer import OFFLINE_CHECKPOINT, LearnedProposer
 
     if policy is None and OFFLINE_CHECKPOINT.is_file():
         policy = OFFLINE_CHECKPOINT
-    base = LearnedProposer(policy, temperature=temperature)
+    base = LearnedProposer(policy, temperature=temperature, mode=mode)
     kw = getattr(base.model, "forceplan_env_kwargs", {})
     cats = list(categories or kw.get("categories") or ["random-drilling"])
     records: list[dict[str, Any]] = []

@@ -67,6 +67,13 @@ def add_bench_proposer_arguments(p: argparse.ArgumentParser) -> None:
         default=1.0,
         help="proposal softmax temperature of the learned sampler (default 1.0)",
     )
+    p.add_argument(
+        "--mode",
+        choices=("plan", "sample", "rank"),
+        default="plan",
+        help="learned proposals: plan (predicted cheapest sequences first; default), "
+        "sample (per-force draws) or rank (greedy predicted coverage)",
+    )
 
 
 def bench_proposer(args: argparse.Namespace) -> int:
@@ -83,6 +90,7 @@ def bench_proposer(args: argparse.Namespace) -> int:
         mix=getattr(args, "mix", 0.2),
         categories=getattr(args, "categories", None),
         temperature=getattr(args, "temperature", 1.0),
+        mode=getattr(args, "mode", "plan"),
     )
     print(s)
     return 0

@@ -146,3 +146,77 @@ def test_env_table_matches_planner_table(env):
     u.step(0)
     c = u.action_masks().sum()
     assert c >= 0 and S.shape[0] == u.action_space.n
+
+
+def test_family_polytope_masks_equal_exact_checks():
+    """Masks decided by the pairs' family polytopes are the planner's exact verdicts:
+    against a fresh planner StabilityTable on tasks of every box category (drilling and
+    cutting families), and against the linprog reference on a sample; a wrench outside
+    both families (a tilted force) goes to the exact stages."""
+    from envs.polytopes import board_families
+    from planner.stability import is_stable_linprog
+    from planner.stability_table import StabilityTable
+    from planner.task import Force, Task
+
+    e = gym.make(ENV_ID, n_pairs=24).unwrapped
+    e.reset(seed=0)
+    table = e.space.at_pose(e.task.pose)
+    t = table.table
+    ref = StabilityTable(t.geoms, t.grips, t.box)
+    rng = np.random.default_rng(0)
+    for k, cat in enumerate(
+        ("random-drilling", "tick-drilling", "drilling-cutting", "circle-cutting")
+    ):
+        e.reset(seed=100 + k, options={"category": cat})
+        S = e.stability_matrix()[table.reachable]
+        W = e.task.wrenches()
+        assert np.array_equal(S, ref.check(W)), cat
+        drill, cut = e._families
+        member = drill.coords(W)[1] | cut.coords(W)[1]
+        assert member.all(), cat  # every generated force lies in a family
+        for c, j in zip(
+            rng.integers(len(t.grips), size=6), rng.integers(len(W), size=6), strict=True
+        ):
+            assert S[c, j] == is_stable_linprog(t.grips[c], W[j], t.box), (cat, c, j)
+    # a force outside both families, and a family member, checked together
+    b = e.task.board
+    task = Task(
+        b,
+        e.task.pose,
+        (
+            Force("drill", (0.05, 0.02, b.thickness / 2), (1.0, 2.0, -12.0)),
+            Force("drill", (0.05, 0.02, b.thickness / 2), (0.0, 0.0, -12.0)),
+        ),
+    )
+    e.reset(options={"task": task})
+    W = task.wrenches()
+    fams = board_families(b.gravity_wrench(np.array(task.pose)), b.thickness / 2)
+    assert not any(f.coords(W)[1][0] for f in fams) and fams[0].coords(W)[1][1]
+    assert np.array_equal(e.stability_matrix()[table.reachable], ref.check(W))
+
+
+def test_family_polytope_is_inner_and_outer():
+    """By construction: a wrench past an outer cut is rejected, the weight alone (u = 0)
+    is accepted where the hull contains it, and linprog agrees with both."""
+    from envs.polytopes import board_families
+    from planner.stability import is_stable_linprog
+
+    e = gym.make(ENV_ID, n_pairs=8).unwrapped
+    e.reset(seed=0)
+    t = e.space.at_pose(e.task.pose).table
+    drill, _ = board_families(e.task.board.gravity_wrench(np.array(e.task.pose)), 0.01)
+    p = t.polytopes(drill)
+    assert p.known.any()
+    for c in np.flatnonzero(p.known):
+        rows = np.flatnonzero(np.isfinite(p.inner[c]))
+        b, s = p.inner[c, rows], p.outer[c, rows]
+        assert np.all(s >= b) and np.all(s - b <= 1e-5 * np.abs(s).max())
+        n = p.normals[c, rows[0]]
+        u = (s[0] + 1.0) * n  # n is a unit vector: n·u = s + 1 > s
+        st, un = p.classify(u[None])
+        assert un[c, 0] and not st[c, 0]
+        assert not is_stable_linprog(t.grips[c], drill.offset + drill.basis @ u, t.box)
+        st, un = p.classify(np.zeros((1, 3)))
+        assert not (st[c, 0] and un[c, 0])
+        if st[c, 0]:
+            assert is_stable_linprog(t.grips[c], drill.offset, t.box)

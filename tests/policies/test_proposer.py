@@ -68,7 +68,8 @@ def test_adapter_sample_mode_and_ranking(smoke_checkpoint):
     assert problem.reach.compatible[pairs[:, 0], pairs[:, 1]].all()
     assert all(problem.reach.pair_free(int(a), int(b)) for a, b in pairs)
     assert ranked.pair_scores(task).shape == (len(ranked.pair_slots),)
-    sampled = base.bind(task)
+    assert base.mode == "plan"
+    sampled = LearnedProposer(smoke_checkpoint, mode="sample").bind(task)
     assert (
         sampled.mode == "sample" and len(sampled(problem.reach, np.random.default_rng(0), 10)) > 0
     )
@@ -104,3 +105,56 @@ def test_future_term_in_logits():
     assert after[3] == pytest.approx(float(before[3]) - 2.0, abs=1e-5)
     keep = th.arange(16) != 3
     assert th.allclose(after[keep], before[keep])
+
+
+def test_through_moves_by_hand():
+    """Three forces; configurations as (left, right) keys:
+
+    c0 = (0, 0) resists forces 0 and 1, c1 = (0, 1) resists force 2 (one move from c0),
+    c2 = (2, 2) resists forces 0, 1, 2 (a sequence with no move), c3 = (3, 3) force 1 only
+    (through it: c2 -> c3 -> c2, 4 moves), c4 = (4, 4) resists nothing (inf).
+    """
+    from policies.proposer import through_moves
+
+    S = np.array(
+        [[1, 1, 0], [0, 0, 1], [1, 1, 1], [0, 1, 0], [0, 0, 0]],
+        dtype=bool,
+    )
+    keys = np.array([[0, 0], [0, 1], [2, 2], [3, 3], [4, 4]])
+    c = through_moves(S, keys)
+    assert c.tolist() == [1.0, 1.0, 0.0, 4.0, np.inf]
+
+
+def test_plan_mode_proposes_the_predicted_sequence_first(smoke_checkpoint):
+    """The first proposals of ``mode="plan"`` are the configurations of a cheapest
+    sequence over the predicted verdicts (threshold 0), and all are distinct, reachable,
+    collision-free pairs; the planner stays complete with mix > 0."""
+    from envs.slots import slot_states
+    from planner.graph_search import search_layers
+    from policies.proposer import through_moves
+
+    task = generate_task("random-drilling", np.random.default_rng(3))
+    problem = Layer1Problem(task)
+    lp = LearnedProposer(smoke_checkpoint, thresholds=(0.0,)).bind(task)
+    st = slot_states(problem.reach, lp.pair_slots)
+    ok = np.flatnonzero((st >= 0).all(axis=1))
+    ok = ok[[problem.reach.pair_free(int(a), int(b)) for a, b in st[ok]]]
+    n = min(40, len(ok))
+    pairs = lp(problem.reach, np.random.default_rng(0), 40)
+    assert len(pairs) == n and len({(int(a), int(b)) for a, b in pairs}) == n
+    assert problem.reach.compatible[pairs[:, 0], pairs[:, 1]].all()
+    assert all(problem.reach.pair_free(int(a), int(b)) for a, b in pairs)
+    S = (lp.logits(task)[:, ok] > 0.0).T
+    if S.any(axis=0).all():
+        c = through_moves(S, st[ok])
+        best = c.min()
+        path = search_layers(S, st[ok], np.array([1.0, 1.0]))
+        assert path is not None and path.cost == best
+        on_path = {tuple(st[ok][j]) for j in path.nodes}
+        n_opt = int((c == best).sum())
+        first = {tuple(p) for p in pairs[:n_opt]}
+        assert on_path <= first  # every configuration of that sequence is proposed first
+    r = plan_min_regrasp(
+        problem, np.random.default_rng(0), MinRegraspOptions(samples=60, mix=0.2), proposer=lp
+    )
+    assert r.samples <= 60
