@@ -46,7 +46,12 @@ def _group_min(keys: np.ndarray, values: np.ndarray, n_keys: int) -> tuple[np.nd
 
 
 def search_layers(
-    stable: np.ndarray, keys: np.ndarray, weights: np.ndarray, allowed: np.ndarray | None = None
+    stable: np.ndarray,
+    keys: np.ndarray,
+    weights: np.ndarray,
+    allowed: np.ndarray | None = None,
+    holdable: np.ndarray | None = None,
+    release_penalty: float = 0.0,
 ) -> LayeredPath | None:
     """Minimum-weight path visiting, for each force in order, a node stable against it.
 
@@ -57,6 +62,15 @@ def search_layers(
         weights: Cost of changing each gripper. Shape (K,).
         allowed: Optional mask of removed links as a callable-free form: allowed[c] False drops
             node c entirely. Shape (N,).
+        holdable: Optional, two grippers only: holdable[c, k] is True where gripper k of
+            configuration c holds the object alone at its pose (so the other gripper can be
+            released there, a *direct* regrasp). Shape (N, 2). Each release whose holder is not
+            holdable adds ``release_penalty`` to the link: a link moving gripper j costs
+            w_j + p·[not holdable(holder)]; a link moving both costs Σw + p·(the fewer
+            non-holdable holders of the two orders: first hold with gripper 0, then with the
+            moved gripper 1, or the reverse).
+        release_penalty: p above. With p·2m < min(w) the search stays a minimum-move search
+            that, among the minimum-move sequences, prefers direct regrasps.
 
     Returns:
         The path, or None when some force has no stable node.
@@ -67,6 +81,13 @@ def search_layers(
     if allowed is not None:
         stable = stable & allowed[:, None]
     n_keys = [int(keys[:, k].max()) + 1 if N else 0 for k in range(K)]
+    if holdable is not None:
+        if K != 2 or holdable.shape != (N, 2):
+            raise ValueError("holdable needs two grippers: shape (N, 2)")
+        # nh[c, k]: penalty of holding with gripper k of configuration c
+        nh = release_penalty * (~np.asarray(holdable, dtype=bool)).astype(float)
+    else:
+        nh = np.zeros((N, K))
     D = np.where(stable[:, 0], 0.0, INF)
     back = np.full((m, N), -1, dtype=int)
     for i in range(1, m):
@@ -75,14 +96,23 @@ def search_layers(
         cand = np.where(stable[:, i], D, INF)  # stay: same node, weight 0
         arg = np.where(np.isfinite(cand), np.arange(N), -1)
         # move everything: the best node overall
-        g = int(np.argmin(D))
-        c_all = D[g] + w.sum()
+        if holdable is None:
+            g = int(np.argmin(D))
+            c_all = np.full(N, D[g] + w.sum())
+            g_all = np.full(N, g)
+        else:
+            # order 1: gripper 0 of a holds, then gripper 1 of b; order 2: the reverse
+            g1, g2 = int(np.argmin(D + nh[:, 0])), int(np.argmin(D + nh[:, 1]))
+            c1 = D[g1] + nh[g1, 0] + nh[:, 1] + w.sum()
+            c2 = D[g2] + nh[g2, 1] + nh[:, 0] + w.sum()
+            c_all = np.minimum(c1, c2)
+            g_all = np.where(c1 <= c2, g1, g2)
         better = c_all < cand
         cand = np.where(better, c_all, cand)
-        arg = np.where(better, g, arg)
+        arg = np.where(better, g_all, arg)
         for k in range(K):
             best, barg = _group_min(keys[:, k], D, n_keys[k])
-            c_k = best[keys[:, k]] + (w.sum() - w[k])
+            c_k = best[keys[:, k]] + (w.sum() - w[k]) + nh[:, k]
             better = c_k < cand
             cand = np.where(better, c_k, cand)
             arg = np.where(better, barg[keys[:, k]], arg)

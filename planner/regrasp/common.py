@@ -55,7 +55,12 @@ def se3_steps(
 
 
 def dls(
-    kin: ArmKinematics, q: np.ndarray, target: np.ndarray, iterations: int = 60, tol: float = 1e-5
+    kin: ArmKinematics,
+    q: np.ndarray,
+    target: np.ndarray,
+    iterations: int = 60,
+    tol: float = 1e-5,
+    limit_avoidance: float = 0.0,
 ) -> np.ndarray | None:
     """Damped least squares from a seed (continuation IK) for one gripper pose.
 
@@ -65,12 +70,18 @@ def dls(
         target: Gripper pose in ``base``. Shape (4, 4).
         iterations: Iteration limit.
         tol: Position [m] / orientation [rad] tolerance.
+        limit_avoidance: Gain of a null-space step toward the middle of the joint ranges
+            (the arm's 7th DOF): each of the first 3 iterations adds
+            (I - J⁺J)·k·(mid - q)/half_range, which leaves the gripper pose unchanged to first
+            order and keeps a tracked chain away from its joint limits. 0: plain DLS.
 
     Returns:
         The solution (7,) within the joint limits, or None.
     """
     q = np.asarray(q, dtype=float).copy()
-    for _ in range(iterations):
+    mid = (kin.lower + kin.upper) / 2
+    half = (kin.upper - kin.lower) / 2
+    for it in range(iterations):
         T, axes, origins = kin.forward(q[None])
         ep = target[:3, 3] - T[0, :3, 3]
         eo = pin.log3(target[:3, :3] @ T[0, :3, :3].T)
@@ -79,7 +90,11 @@ def dls(
         Jv = np.cross(axes[0], T[0, :3, 3][None] - origins[0])
         J = np.concatenate([Jv, axes[0]], axis=1).T  # (6,7)
         err = np.concatenate([ep, eo])
-        dq = J.T @ np.linalg.solve(J @ J.T + 1e-6 * np.eye(6), err)
+        Jp = J.T @ np.linalg.inv(J @ J.T + 1e-6 * np.eye(6))
+        dq = Jp @ err
+        if limit_avoidance and it < 3:  # a few null-space steps, then plain DLS converges
+            z = limit_avoidance * (mid - q) / half
+            dq = dq + z - Jp @ (J @ z)
         n = np.max(np.abs(dq))
         if n > 0.2:
             dq *= 0.2 / n

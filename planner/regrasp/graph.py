@@ -84,16 +84,27 @@ class GraspGraph:
         self.adj.get(a, set()).discard(b)
         self.adj.get(b, set()).discard(a)
 
-    def shortest_path(self) -> list[Node] | None:
-        """Shortest alternating grasp sequence S, U, B, U, ..., T (BFS, deterministic ties)."""
+    def shortest_path(self, rank: Callable[[Node], float] | None = None) -> list[Node] | None:
+        """Shortest alternating grasp sequence S, U, B, U, ..., T (BFS, deterministic ties).
+
+        Args:
+            rank: Optional preference among equally short sequences: neighbours are
+                explored in increasing ``rank`` (then by name), so of two shortest
+                sequences the one through the lower-ranked unimanual grasp next to S is
+                returned (e.g. the gripper that can hold the object alone where it is).
+        """
         src, dst = ("S",), ("T",)
+
+        def order(b: Node) -> tuple[float, str]:
+            return (rank(b) if rank is not None else 0.0, repr(b))
+
         prev: dict[Node, Node | None] = {src: None}
         dq: deque[Node] = deque([src])
         while dq:
             a = dq.popleft()
             if a == dst:
                 break
-            for b in sorted(self.adj.get(a, ()), key=repr):
+            for b in sorted(self.adj.get(a, ()), key=order):
                 if b not in prev:
                     prev[b] = a
                     dq.append(b)

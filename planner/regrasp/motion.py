@@ -37,7 +37,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
-from planner.board import Board
+from planner.board import GRAVITY, Board
 from planner.errors import PlanningTimeout
 from planner.geometry import se3_to_pose
 from planner.grasps import GraspSet
@@ -82,13 +82,20 @@ class RegraspOptions:
         max_joint_jump: Largest joint change between tracked closed-chain states [rad].
         max_barren_releases: Release poses tried in a row without finding any state at the
             next grasp before Connect gives up on that grasp-graph edge.
+        limit_avoidance: Null-space gain toward the joint ranges' middle while tracking a
+            closed chain (:func:`planner.regrasp.common.dls`).
+        release_penalty: Cost, in gripper moves, that the outer loop's layered search adds
+            to a regrasp whose holding gripper cannot hold the object alone at x (it needs an
+            intermediate pose). 1.01: one more gripper move is worth one direct regrasp
+            instead of an intermediate pose; a tiny value (below 1/(2m)) keeps the minimum
+            number of moves and only breaks ties toward direct regrasps.
     """
 
     intersection_samples: int = 8
     pose_tries: int = 256
     extra_grasps: int = 6
     max_graph_attempts: int = 4
-    rrt_time: float = 1.0
+    rrt_time: float = 0.5
     rrt_retries: int = 2
     closed_chain_rrt: bool = False
     approach_depth: float = 0.08
@@ -96,6 +103,8 @@ class RegraspOptions:
     workspace_hi: tuple[float, float, float] = (1.05, 0.75, 0.75)
     max_joint_jump: float = 0.1
     max_barren_releases: int = 3
+    limit_avoidance: float = 0.05
+    release_penalty: float = 1.01
 
 
 @dataclass
@@ -224,6 +233,29 @@ def densify(path: list[np.ndarray], step: float) -> list[np.ndarray]:
 
 
 _OMPL_SEEDED = False
+#: Directions checked by :meth:`RegraspPlanner.holding_directions`.
+_SPHERE_POINTS = 4000
+
+
+def _fibonacci_sphere(n: int) -> np.ndarray:
+    """n nearly uniform unit vectors (deterministic). Shape (n, 3)."""
+    k = np.arange(n) + 0.5
+    z = 1.0 - 2.0 * k / n
+    phi = np.pi * (1.0 + 5.0**0.5) * k
+    rho = np.sqrt(1.0 - z * z)
+    return np.stack([rho * np.cos(phi), rho * np.sin(phi), z], axis=1)
+
+
+def _board_corners(board: Board) -> np.ndarray:
+    """Points bounding the board in its frame: the box's 8 corners, or 16 rim points
+    above and below a disc. Shape (k, 3) [m]."""
+    if board.shape == "box":
+        sx, sy, sz = (v / 2 for v in board.size)
+        return np.array([[x, y, z] for x in (-sx, sx) for y in (-sy, sy) for z in (-sz, sz)])
+    r, t = board.size[0], board.size[1] / 2
+    a = np.linspace(0, 2 * np.pi, 8, endpoint=False)
+    ring = np.stack([r * np.cos(a), r * np.sin(a)], axis=1)
+    return np.concatenate([np.c_[ring, np.full(8, -t)], np.c_[ring, np.full(8, t)]])
 
 
 class RegraspPlanner:
@@ -263,6 +295,8 @@ class RegraspPlanner:
         self.lower = {arm: robot.arms[arm].lower for arm in ARMS}
         self.upper = {arm: robot.arms[arm].upper for arm in ARMS}
         self.time_intersections = 0.0
+        self._good_dirs: dict[int, np.ndarray] = {}
+        self._board_corners = _board_corners(board)
         self._seed_ompl()
 
     def _seed_ompl(self) -> None:
@@ -324,11 +358,19 @@ class RegraspPlanner:
         if all(valid(x) for x in line):
             return line
         path = None
-        for _ in range(self.options.rrt_retries):
+        for k in range(self.options.rrt_retries):
             self._check_time()
             t = min(self.options.rrt_time, max(0.05, self.deadline - time.perf_counter()))
+            t0 = time.perf_counter()
             path = _ompl_rrt_connect(
                 self.lower[arm], self.upper[arm], start, goal, valid, t, WAYPOINT_STEP_RAD
+            )
+            log.debug(
+                "rrt %s try %d: %s in %.2f s",
+                arm,
+                k + 1,
+                "solved" if path is not None else "no path",
+                time.perf_counter() - t0,
             )
             if path is not None:
                 break
@@ -421,16 +463,34 @@ class RegraspPlanner:
 
         def track(poses: list[pin.SE3]) -> list[State] | None:
             out: list[State] = [(q, poses[0])]
-            for X in poses[1:]:
+            for k, X in enumerate(poses[1:], 1):
                 nq = {}
                 for arm in ARMS:
                     s = dls(
-                        self.kin[arm], out[-1][0][arm], (X * self.grasp_se3(g[arm])).homogeneous, 40
+                        self.kin[arm],
+                        out[-1][0][arm],
+                        (X * self.grasp_se3(g[arm])).homogeneous,
+                        40,
+                        limit_avoidance=o.limit_avoidance,
                     )
                     if s is None or np.max(np.abs(s - out[-1][0][arm])) > o.max_joint_jump:
+                        log.debug(
+                            "closed chain: %s arm IK %s at step %d/%d",
+                            arm,
+                            "fails" if s is None else "jumps",
+                            k,
+                            len(poses) - 1,
+                        )
                         return None
                     nq[arm] = s
                 if not self.valid(nq, X, g):
+                    log.debug(
+                        "closed chain: invalid at step %d/%d (%s)",
+                        k,
+                        len(poses) - 1,
+                        self.checker.collision(nq["left"], nq["right"], X, frozenset(g))
+                        or "unstable",
+                    )
                     return None
                 out.append((nq, X))
             return out
@@ -483,7 +543,71 @@ class RegraspPlanner:
         return track(poses)
 
     # ------------------------------------------------------------ layer 3
-    def _candidate_poses(self, n: int, holder_grasp: int, centre: pin.SE3) -> list[pin.SE3]:
+    def holding_directions(self, holder_grasp: int) -> np.ndarray:
+        """Gravity directions, in the holder's gripper frame, under which its grip alone
+        balances the board's weight within the wrench box (joint efforts not included).
+
+        The weight m·g·u (u a unit vector, gripper frame) acts at the centre of mass r
+        (gripper frame); the gripper must exert f = -(m·g·u, r × m·g·u). Checked on a
+        Fibonacci sphere of :data:`_SPHERE_POINTS` directions, once per grasp.
+
+        Returns:
+            The good directions u. Shape (k, 3), k may be 0.
+        """
+        if holder_grasp in self._good_dirs:
+            return self._good_dirs[holder_grasp]
+        Gh = self.grasp_se3(holder_grasp)
+        r = Gh.rotation.T @ (np.asarray(self.board.com, dtype=float) - Gh.translation)
+        F = self.board.mass * GRAVITY * _fibonacci_sphere(_SPHERE_POINTS)
+        f = -np.concatenate([F, np.cross(r[None], F)], axis=1)
+        lo, hi = self.stability._lo, self.stability._hi
+        ok = np.all((f >= lo - 1e-9) & (f <= hi + 1e-9), axis=1)
+        self._good_dirs[holder_grasp] = _fibonacci_sphere(_SPHERE_POINTS)[ok]
+        return self._good_dirs[holder_grasp]
+
+    def release_angle(self, holder_grasp: int, Gw: pin.SE3) -> float:
+        """Least rotation [rad] of the board that lets the grip at gripper pose Gw hold it
+        alone (0: it already does, as far as the wrench box goes; pi: never)."""
+        good = self.holding_directions(holder_grasp)
+        if len(good) == 0:
+            return float(np.pi)
+        d0 = Gw.rotation.T @ np.array([0.0, 0.0, -1.0])
+        return float(np.arccos(np.clip(np.max(good @ d0), -1.0, 1.0)))
+
+    def _nearest_holding_pose(
+        self, holder_grasp: int, X: pin.SE3, pivot: np.ndarray | None = None
+    ) -> pin.SE3 | None:
+        """An object pose reached from X by a small rotation that brings gravity into the
+        holder's :meth:`holding_directions` (drawn favouring the least rotation), about
+        ``pivot`` (default: the grip point), then a random yaw about the vertical and a
+        lift that keeps the board above the table. None when no direction holds."""
+        good = self.holding_directions(holder_grasp)
+        if len(good) == 0:
+            return None
+        Gw = X * self.grasp_se3(holder_grasp)
+        c = Gw.translation if pivot is None else np.asarray(pivot, dtype=float)
+        d0 = Gw.rotation.T @ np.array([0.0, 0.0, -1.0])
+        ang = np.arccos(np.clip(good @ d0, -1.0, 1.0))
+        w = np.exp(-(ang - ang.min()) / 0.15)
+        u = good[self.rng.choice(len(good), p=w / w.sum())]
+        ax = np.cross(u, d0)
+        sa = float(np.linalg.norm(ax))
+        a = float(np.arctan2(sa, float(u @ d0)))
+        Q = pin.exp3(ax / sa * a) if sa > 1e-9 else np.eye(3)  # Q u = d0
+        yaw = self.rng.normal(0.0, 0.3)
+        # world rotation W: the gripper's new orientation is W·Gw.R = Rz(yaw)·Gw.R·Q
+        W = pin.exp3(np.array([0.0, 0.0, yaw])) @ Gw.rotation @ Q @ Gw.rotation.T
+        p = c + W @ (X.translation - c) + self.rng.normal(0.0, 0.02, 3)
+        X = pin.SE3(W @ X.rotation, p)
+        low = float(np.min((X.rotation @ self._board_corners.T)[2] + X.translation[2]))
+        floor = self.options.workspace_lo[2] + 0.03
+        if low < floor:
+            X = pin.SE3(X.rotation, X.translation + np.array([0.0, 0.0, floor - low]))
+        return X
+
+    def _candidate_poses(
+        self, n: int, holder_grasp: int, centre: pin.SE3, others: tuple[int, ...] = ()
+    ) -> list[pin.SE3]:
         """Object poses where the holder's grip alone is likely to hold the board.
 
         Three kinds, built around the holder's gripper pose at ``centre``:
@@ -496,6 +620,10 @@ class RegraspPlanner:
         * a quarter *tilted*: the current orientation tilted by ~0.3 rad;
         * a quarter *uniform*: random orientations near the current position.
 
+        Half of the n poses come first from :meth:`_nearest_holding_pose` (the least
+        rotation about the grip point that lets the holder hold alone); the kinds
+        above make up the rest.
+
         Returns:
             Up to n poses in ``base`` whose object position is inside the workspace box.
         """
@@ -507,7 +635,18 @@ class RegraspPlanner:
         )  # gripper frame
         rn = float(np.linalg.norm(r))
         out: list[pin.SE3] = []
-        for i in range(n):
+        lo_ws, hi_ws = np.array(o.workspace_lo) - 1e-9, np.array(o.workspace_hi) + 1e-9
+        X0 = centre
+        pts = [(X0 * self.grasp_se3(gi)).translation for gi in (others or ())]
+        for _ in range(n // 2):
+            pivot = None
+            if pts:  # about a point between the holder's and the other gripper's grip
+                w = self.rng.uniform(0.0, 1.0)
+                pivot = (1 - w) * Gw.translation + w * pts[0]
+            X = self._nearest_holding_pose(holder_grasp, X0, pivot)
+            if X is not None and np.all(X.translation >= lo_ws) and np.all(X.translation <= hi_ws):
+                out.append(X)
+        for i in range(n - n // 2):
             kind = i % 4
             p = Gw.translation + self.rng.normal(0.0, 0.04, 3)
             if kind in (0, 1) and rn > 1e-6:
@@ -581,7 +720,7 @@ class RegraspPlanner:
             tries += n
             Xs = [
                 X
-                for X in self._candidate_poses(n, g[holder], centre)
+                for X in self._candidate_poses(n, g[holder], centre, (g[other(holder)],))
                 if self.stability.box_ok(X, Gh)
             ]
             cnt[0] += len(Xs)
@@ -836,9 +975,33 @@ class RegraspPlanner:
         graph = GraspGraph(
             start_grasps, target_grasps, extra["left"], extra["right"], self.grasps.compatible
         )
+        # Prefer the order of releases in which the holding grippers hold the object alone
+        # where it is (a direct regrasp, no intermediate pose): rank the unimanual nodes next
+        # to S by the releases that order makes at x without a holder able to hold alone.
+        sq, X0 = start
+        tq, Xt = target
+
+        def alone(q: dict[str, np.ndarray], X: pin.SE3, arm: str, g: int) -> bool:
+            return self.stable(q, X, {arm: g})
+
+        sl, sr = map(int, start_grasps)
+        tl, tr = map(int, target_grasps)
+        pen = {
+            # right holds first (start's right), then the new left (target's left)
+            ("U", "right", sr): (not alone(sq, X0, "right", sr)) + (not alone(tq, Xt, "left", tl)),
+            ("U", "left", sl): (not alone(sq, X0, "left", sl)) + (not alone(tq, Xt, "right", tr)),
+        }
+        if sl == tl:  # only the right gripper moves: the left holds throughout
+            pen[("U", "left", sl)] = float(not alone(sq, X0, "left", sl))
+        if sr == tr:
+            pen[("U", "right", sr)] = float(not alone(sq, X0, "right", sr))
+
+        def rank(b: Node) -> float:
+            return float(pen.get(b, 0.0))
+
         last: ConnectFailed | None = None
         for attempt in range(1, self.options.max_graph_attempts + 1):
-            path = graph.shortest_path()
+            path = graph.shortest_path(rank)
             if path is None:
                 break
             log.debug("grasp sequence (attempt %d): %s", attempt, path)

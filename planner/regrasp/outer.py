@@ -173,6 +173,51 @@ def reuse_postures(
     return tuple(out)
 
 
+def holdable_at_pose(problem: Layer1Problem, X: pin.SE3) -> dict[str, np.ndarray]:
+    """Per arm state, whether its gripper alone holds the board against gravity at X
+    (wrench box and joint efforts, exact closed form).
+
+    Returns:
+        arm -> shape (n_states,) bool, indexed like ``problem.reach.states[arm]``.
+    """
+    from planner.regrasp.common import Stability
+
+    st = Stability(problem.robot, problem.task.board, problem.box)
+    return {
+        arm: np.array(
+            [
+                st.stable(X, {arm: (problem.grasps.grasps[s.grasp].se3, s.q)})
+                for s in problem.reach.states[arm]
+            ],
+            dtype=bool,
+        )
+        for arm in ARMS
+    }
+
+
+def _verify_regrasp(
+    problem: Layer1Problem,
+    seq: StableSequence,
+    i: int,
+    res: RegraspResult | list[Segment],
+    q0: dict[str, np.ndarray] | None,
+) -> str | None:
+    """The verifier's first message on trajectory i -> i+1 alone, or None when it passes."""
+    from planner.regrasp.verify import verify_trajectories
+
+    segs = res.segments if isinstance(res, RegraspResult) else tuple(res)
+    mp = MotionPlan(seq, problem, [], {}, [], 0)
+    plan = {
+        "task": problem.task.to_dict(),
+        "configurations": mp.configurations(),
+        "trajectories": [
+            {"from": i, "to": i + 1, "segments": [segment_to_dict(s, problem.grasps) for s in segs]}
+        ],
+    }
+    errs = verify_trajectories(plan, max_messages=1)
+    return errs[0] if errs else None
+
+
 def _replaced_sample(
     nodes: np.ndarray, pairs: np.ndarray, forces: tuple[int, ...]
 ) -> tuple[int, int]:
@@ -189,6 +234,7 @@ def plan_with_motion(
     samples: int | None = None,
     options: RegraspOptions = RegraspOptions(),
     max_sequence_attempts: int = 25,
+    verify_each: bool = True,
 ) -> MotionPlan:
     """Alg. 1: stable sequence, then regrasp motions, re-searching on failures.
 
@@ -202,6 +248,9 @@ def plan_with_motion(
         samples: Layer-1 samples (default from configs).
         options: Regrasp layer options.
         max_sequence_attempts: Layered-graph searches at most.
+        verify_each: Check each planned regrasp with
+            :func:`planner.regrasp.verify.verify_trajectories` (the independent verifier) and
+            treat a failure as a failed regrasp.
 
     Returns:
         The plan with trajectories and per-layer timings.
@@ -244,6 +293,10 @@ def plan_with_motion(
             f"the start q_0 collides: {checker.collision(q0['left'], q0['right'], X)}", 0, 1
         )
     allowed = np.ones(len(pairs), dtype=bool)
+    # Which arm states hold the board alone at x (a release there is a direct regrasp):
+    # among the minimum-move sequences the search prefers those whose regrasps are direct.
+    h = holdable_at_pose(problem, X)
+    holdable = np.stack([h["left"][pairs[:, 0]], h["right"][pairs[:, 1]]], axis=1)
     cache: dict[tuple, RegraspResult | list[Segment] | str] = {}
     coll_ok: dict[tuple[int, int], bool] = {}
     last_fail = "no sequence"
@@ -253,7 +306,14 @@ def plan_with_motion(
         attempts += 1
         t1 = time.perf_counter()
         if S is not None:
-            path = search_layers(S, pairs, np.array([1.0, 1.0]), allowed=allowed)
+            path = search_layers(
+                S,
+                pairs,
+                np.array([1.0, 1.0]),
+                allowed=allowed,
+                holdable=holdable,
+                release_penalty=options.release_penalty,
+            )
             if path is None:
                 raise RegraspFailedError(
                     f"no stable sequence left among the samples after removing "
@@ -315,6 +375,16 @@ def plan_with_motion(
                     ) from None
                 finally:
                     t_connect0 += time.perf_counter() - tc
+                res = cache[key]
+                if not isinstance(res, str) and verify_each:
+                    # the independent verifier has the last word: a regrasp whose motion
+                    # fails it counts as a failed regrasp (so a written plan always verifies)
+                    tv = time.perf_counter()
+                    why = _verify_regrasp(problem, seq, i, res, q0)
+                    t_connect0 += time.perf_counter() - tv
+                    if why is not None:
+                        log.info("regrasp %d -> %d fails verification: %s", i, i + 1, why)
+                        cache[key] = f"its motion failed verification ({why})"
             res = cache[key]
             if isinstance(res, str):
                 failed = (i, res, (c.left, c.right))

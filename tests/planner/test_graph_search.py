@@ -77,3 +77,82 @@ def test_matches_dijkstra_on_random_graphs(seed):
     assert sum(
         move_cost(keys, w, a, b) for a, b in zip(p.nodes[:-1], p.nodes[1:], strict=True)
     ) == pytest.approx(p.cost)
+
+
+def release_cost(keys, holdable, p, a, b):
+    """Link cost with the direct-release penalty, written out case by case."""
+    moved = keys[a] != keys[b]
+    nh = p * (~holdable).astype(float)
+    if not moved.any():
+        return 0.0
+    if moved.all():  # both: hold with 0 of a then 1 of b, or 1 of a then 0 of b
+        return 2.0 + min(nh[a, 0] + nh[b, 1], nh[a, 1] + nh[b, 0])
+    k = int(np.flatnonzero(~moved)[0])  # the gripper that holds
+    return 1.0 + nh[a, k]
+
+
+def dijkstra_cost(stable, cost):
+    N, m = stable.shape
+    dist = {}
+    pq = [(0.0, 0, c) for c in range(N) if stable[c, 0]]
+    heapq.heapify(pq)
+    while pq:
+        d, i, c = heapq.heappop(pq)
+        if (i, c) in dist:
+            continue
+        dist[(i, c)] = d
+        if i == m - 1:
+            return d
+        for b in range(N):
+            if stable[b, i + 1] and (i + 1, b) not in dist:
+                heapq.heappush(pq, (d + cost(c, b), i + 1, b))
+    return None
+
+
+def test_release_penalty_prefers_the_direct_regrasp():
+    # f0 needs (0,0); f1 needs (1,0) or (0,1): one move either way. Only the right
+    # gripper's state 0 holds alone, so releasing the left (right holds) is direct.
+    keys = np.array([[0, 0], [1, 0], [0, 1]])
+    stable = np.array([[1, 0], [0, 1], [0, 1]], dtype=bool)
+    holdable = np.array([[False, True], [False, True], [False, False]])
+    p = search_layers(stable, keys, np.array([1.0, 1.0]), holdable=holdable, release_penalty=0.1)
+    assert list(p.nodes) == [0, 1] and p.cost == pytest.approx(1.0)
+    # nobody holds alone: still one move, now with one penalised release
+    p = search_layers(
+        stable, keys, np.array([1.0, 1.0]), holdable=np.zeros((3, 2), bool), release_penalty=0.1
+    )
+    assert p.cost == pytest.approx(1.1)
+    # the penalty never buys an extra move: (0,0) -> (1,1) directly costs 2 + penalties
+    keys = np.array([[0, 0], [1, 1]])
+    stable = np.array([[1, 0], [0, 1]], dtype=bool)
+    holdable = np.array([[True, False], [False, True]])  # left of a, right of b
+    p = search_layers(stable, keys, np.array([1.0, 1.0]), holdable=holdable, release_penalty=0.1)
+    assert p.cost == pytest.approx(2.0)  # hold with left (state 0), then with right (state 1)
+    holdable = np.array([[False, True], [False, True]])  # right of a and of b: one order is direct
+    p = search_layers(stable, keys, np.array([1.0, 1.0]), holdable=holdable, release_penalty=0.1)
+    assert p.cost == pytest.approx(2.1)
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_release_penalty_matches_dijkstra_on_random_graphs(seed):
+    rng = np.random.default_rng(100 + seed)
+    N, m = 25, 7
+    keys = np.unique(rng.integers(0, 5, size=(N, 2)), axis=0)
+    N = len(keys)
+    stable = rng.random((N, m)) < 0.3
+    stable[rng.integers(N, size=m), np.arange(m)] = True
+    # holdability belongs to an arm state (a key), not to a configuration
+    h_state = rng.random((2, 5)) < 0.4
+    holdable = np.stack([h_state[0][keys[:, 0]], h_state[1][keys[:, 1]]], axis=1)
+    pen = 1.0 / (2 * m + 1)
+    p = search_layers(stable, keys, np.array([1.0, 1.0]), holdable=holdable, release_penalty=pen)
+    want = dijkstra_cost(stable, lambda a, b: release_cost(keys, holdable, pen, a, b))
+    assert p.cost == pytest.approx(want)
+    # same number of moves as without the penalty
+    plain = search_layers(stable, keys, np.array([1.0, 1.0]))
+    assert np.floor(p.cost + 1e-9) == plain.cost
+    got = sum(
+        release_cost(keys, holdable, pen, a, b)
+        for a, b in zip(p.nodes[:-1], p.nodes[1:], strict=True)
+    )
+    assert got == pytest.approx(p.cost)
