@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import logging
 import time
 from pathlib import Path
@@ -10,6 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from planner.errors import ForceplanError
+from planner.io import write_atomic, write_json
 from planner.regrasp.outer import plan_with_motion
 from planner.regrasp.verify import verify_trajectories
 from planner.taskgen import generate_tasks
@@ -104,8 +104,8 @@ def bench_timing(
         for k, w in enumerate(work):
             log.info("bench timing %d/%d: %s %s", k + 1, len(work), w[0], w[3])
             recs.append(_one(*w))
-    (out_dir / "results.json").write_text(json.dumps(recs, indent=1))
-    (out_dir / "summary.md").write_text(summary(recs))
+    write_json(out_dir / "results.json", recs)
+    write_atomic(out_dir / "summary.md", summary(recs))
     return recs
 
 
@@ -144,5 +144,28 @@ def summary(recs: list[dict]) -> str:
     lines += [
         "",
         "Our times: this machine, 2 shared CPU cores; the paper: OpenRAVE on its own hardware.",
+        "",
+        "## Gripper moves and failures",
+        "",
+        "| category | object | mean gripper moves (planned tasks) | failures by cause |",
+        "|---|---|---|---|",
     ]
+    for cat in cats:
+        for mass in ("light", "heavy"):
+            rs = [r for r in recs if r["category"] == cat and r["object"] == mass]
+            if not rs:
+                continue
+            mv = [r["gripper_moves"] for r in rs if r["success"]]
+            causes: dict[str, int] = {}
+            for r in rs:
+                if r["success"]:
+                    continue
+                why = (r.get("error") or "failed verification").split(":")[0]
+                causes[why] = causes.get(why, 0) + 1
+            cell = ", ".join(f"{k} {v}" for k, v in sorted(causes.items())) or "-"
+            lines.append(
+                f"| {cat} | {mass} | {np.mean(mv):.2f} | {cell} |"
+                if mv
+                else f"| {cat} | {mass} | - | {cell} |"
+            )
     return "\n".join(lines) + "\n"

@@ -51,7 +51,12 @@ def add_bench_timing(bench_subparsers: argparse._SubParsersAction) -> argparse.A
     s = bench_subparsers.add_parser(
         "timing", help="Table II: per-layer planning time, light and heavy boards"
     )
-    s.add_argument("--tasks", type=int, default=5, help="tasks per category and object (default 5)")
+    s.add_argument(
+        "--tasks",
+        type=int,
+        default=100,
+        help="tasks per category and object (default 100, the paper's)",
+    )
     s.add_argument("--seed", type=int, default=0)
     s.add_argument("--jobs", type=int, default=1, help="parallel processes")
     s.add_argument("--time-limit", type=float, default=120.0, help="planning budget per task [s]")

@@ -89,6 +89,8 @@ class RegraspOptions:
             intermediate pose). 1.01: one more gripper move is worth one direct regrasp
             instead of an intermediate pose; a tiny value (below 1/(2m)) keeps the minimum
             number of moves and only breaks ties toward direct regrasps.
+        regrasp_time: Budget of one regrasp (PlanRegrasp) [s]; when it runs out the regrasp
+            fails and the outer loop searches another stable sequence.
     """
 
     intersection_samples: int = 8
@@ -105,6 +107,7 @@ class RegraspOptions:
     max_barren_releases: int = 3
     limit_avoidance: float = 0.05
     release_penalty: float = 1.01
+    regrasp_time: float = 15.0
 
 
 @dataclass
@@ -148,6 +151,11 @@ class ConnectFailed(Exception):
         self.edge = edge
         self.reason = reason
         super().__init__(reason)
+
+
+class RegraspTimeout(ConnectFailed):
+    """One regrasp used up its own budget (``RegraspOptions.regrasp_time``): the regrasp
+    fails as a whole (the outer loop then tries another stable sequence)."""
 
 
 def _ompl_rrt_connect(
@@ -290,6 +298,7 @@ class RegraspPlanner:
         self.rng = rng
         self.options = options
         self.deadline = deadline
+        self._regrasp_deadline = deadline
         self.stability = Stability(robot, board, box)
         self.kin = {arm: ArmKinematics(robot, arm) for arm in ARMS}
         self.lower = {arm: robot.arms[arm].lower for arm in ARMS}
@@ -316,8 +325,18 @@ class RegraspPlanner:
 
     # ------------------------------------------------------------ checks
     def _check_time(self) -> None:
-        if time.perf_counter() > self.deadline:
+        now = time.perf_counter()
+        if now > self._regrasp_deadline and now <= self.deadline:
+            raise RegraspTimeout(
+                (("S",), ("T",)),
+                f"the regrasp's own budget of {self.options.regrasp_time:.0f} s ran out",
+            )
+        if now > self.deadline:
             raise PlanningTimeout("regrasp planning ran out of its time budget")
+
+    def _time_left(self) -> float:
+        """Seconds until the nearer of the call's and the current regrasp's deadlines."""
+        return min(self.deadline, self._regrasp_deadline) - time.perf_counter()
 
     def grasp_se3(self, g: int) -> pin.SE3:
         """object_T_gripper of grasp g."""
@@ -329,17 +348,23 @@ class RegraspPlanner:
         X: pin.SE3,
         holding: dict[str, int],
         exempt: frozenset[str] = frozenset(),
+        moving: str | None = None,
     ) -> bool:
-        """Joint limits, collisions and gravity stability under the holding grasps."""
+        """Joint limits, collisions and gravity stability under the holding grasps.
+
+        ``moving``: only this arm differs from a state already found valid with the same
+        object pose and holding arms, so only its collision pairs are checked and
+        stability (which the free arm does not change) is not checked again.
+        """
         for arm in ARMS:
             if np.any(q[arm] < self.lower[arm] - 1e-9) or np.any(q[arm] > self.upper[arm] + 1e-9):
                 return False
         if (
-            self.checker.collision(q["left"], q["right"], X, frozenset(holding) | exempt)
+            self.checker.collision(q["left"], q["right"], X, frozenset(holding) | exempt, moving)
             is not None
         ):
             return False
-        if holding:
+        if holding and moving is None:
             return self.stability.stable(
                 X, {a: (self.grasp_se3(g), q[a]) for a, g in holding.items()}
             )
@@ -360,7 +385,7 @@ class RegraspPlanner:
         path = None
         for k in range(self.options.rrt_retries):
             self._check_time()
-            t = min(self.options.rrt_time, max(0.05, self.deadline - time.perf_counter()))
+            t = min(self.options.rrt_time, max(0.05, self._time_left()))
             t0 = time.perf_counter()
             path = _ompl_rrt_connect(
                 self.lower[arm], self.upper[arm], start, goal, valid, t, WAYPOINT_STEP_RAD
@@ -425,7 +450,10 @@ class RegraspPlanner:
         for x in (*c1, *c2):
             if not self.valid(st(x), X, holding, ex):
                 return None
-        mid = self._rrt(arm, c1[-1], c2[0], lambda x: self.valid(st(x), X, holding, gripping))
+        # the corridors' states were checked in full; the free arm alone moves in between
+        mid = self._rrt(
+            arm, c1[-1], c2[0], lambda x: self.valid(st(x), X, holding, gripping, moving=arm)
+        )
         if mid is None:
             return None
         return [(st(x), X) for x in (*c1, *mid[1:-1], *c2)]
@@ -532,7 +560,7 @@ class RegraspPlanner:
         lo, hi = np.minimum(lo, np.minimum(v0, v1)), np.maximum(hi, np.maximum(v0, v1))
         if not ok(v0) or not ok(v1):
             return None
-        t = min(o.rrt_time, max(0.05, self.deadline - time.perf_counter()))
+        t = min(o.rrt_time, max(0.05, self._time_left()))
         path = _ompl_rrt_connect(lo, hi, v0, v1, ok, t, 0.02)
         if path is None:
             return None
@@ -823,6 +851,8 @@ class RegraspPlanner:
                     return [*out, Segment("both", dict(gn), {}, tail)]
                 try:
                     return [*out, *self.connect(path, graph, j + 2, (q2, X2), target)]
+                except RegraspTimeout:
+                    raise
                 except ConnectFailed as e:
                     failure = e
             if failure is None:
@@ -960,6 +990,7 @@ class RegraspPlanner:
             ConnectFailed: every grasp sequence tried failed (the last failure).
             PlanningTimeout: the time budget ran out.
         """
+        self._regrasp_deadline = time.perf_counter() + self.options.regrasp_time
         if tuple(start_grasps) == tuple(target_grasps) and np.allclose(
             start[1].homogeneous, target[1].homogeneous
         ):
@@ -1007,6 +1038,8 @@ class RegraspPlanner:
             log.debug("grasp sequence (attempt %d): %s", attempt, path)
             try:
                 segs = self.connect(path, graph, 0, start, target)
+            except RegraspTimeout:
+                raise
             except ConnectFailed as e:
                 log.debug("connect failed at %s: %s", e.edge, e.reason)
                 graph.remove_edge(*e.edge)
@@ -1031,6 +1064,7 @@ class RegraspPlanner:
         The board is held at x by someone else (handed over at the first grasp):
         segments with ``holding: none``; the left arm goes first.
         """
+        self._regrasp_deadline = time.perf_counter() + self.options.regrasp_time
         q = {a: np.asarray(q0[a], dtype=float) for a in ARMS}
         segs = []
         done: frozenset[str] = frozenset()

@@ -180,20 +180,64 @@ class CollisionChecker:
                     if pin.computeCollision(gm, self.gd, j):
                         log.info("fixed %s touches %s: pair ignored", names[i], names[k])
                         self.gd.deactivateCollisionPair(j)
-        self._exempt: frozenset[str] = frozenset()
-        log.debug("collision model: %d self pairs, %d in all", n_self, len(gm.collisionPairs))
+        npairs = len(gm.collisionPairs)
+        #: pairs checked at all (fixed parts already touching an obstacle are not)
+        self._base = np.array([self.gd.activeCollisionPairs[j] for j in range(npairs)], dtype=bool)
+        self._active = self._base.copy()
+        # geometries that move with each arm (its links, wrist, gripper and fingers)
+        arm_joints = {arm: {model.getJointId(n) for n in ARM_JOINTS[arm]} for arm in ARM_JOINTS}
 
-    def _set_exempt(self, arms: frozenset[str]) -> None:
-        if arms == self._exempt:
+        def on_arm(joint: int, arm: str) -> bool:
+            while joint != 0:
+                if joint in arm_joints[arm]:
+                    return True
+                joint = model.parents[joint]
+            return False
+
+        geo_arm = {
+            arm: {
+                i
+                for i in robot_ids
+                if on_arm(model.frames[gm.geometryObjects[i].parentFrame].parentJoint, arm)
+                or on_arm(gm.geometryObjects[i].parentJoint, arm)
+            }
+            for arm in ARM_JOINTS
+        }
+        #: arm -> pairs with at least one geometry moving with that arm
+        self._moving_pairs = {
+            arm: np.array(
+                [p.first in geo_arm[arm] or p.second in geo_arm[arm] for p in gm.collisionPairs],
+                dtype=bool,
+            )
+            for arm in ARM_JOINTS
+        }
+        self._board_pairs = np.array(
+            [self.board_id in (p.first, p.second) for p in gm.collisionPairs], dtype=bool
+        )
+        self._finger_mask = {
+            arm: np.isin(np.arange(npairs), self.finger_pairs[arm]) for arm in ARM_JOINTS
+        }
+        self._mode: tuple = (frozenset(), None)
+        log.debug("collision model: %d self pairs, %d in all", n_self, npairs)
+
+    def _set_mode(self, exempt: frozenset[str], moving: str | None) -> None:
+        """Activate the pairs to check: all but the exempt arms' finger-board pairs, and, when
+        only ``moving`` moves (the rest already checked in this placement), only the pairs
+        that involve it."""
+        if (exempt, moving) == self._mode:
             return
-        for arm in ARM_JOINTS:
-            on = arm not in arms
-            for j in self.finger_pairs[arm]:
-                if on:
-                    self.gd.activateCollisionPair(j)
-                else:
-                    self.gd.deactivateCollisionPair(j)
-        self._exempt = arms
+        want = self._base.copy()
+        for arm in exempt:
+            want &= ~self._finger_mask[arm]
+        if moving is not None:
+            want &= self._moving_pairs[moving]
+        for j in np.flatnonzero(want != self._active):
+            if want[j]:
+                self.gd.activateCollisionPair(int(j))
+            else:
+                self.gd.deactivateCollisionPair(int(j))
+        self._active = want
+        self._mode = (exempt, moving)
 
     def full_q(self, q_left: np.ndarray, q_right: np.ndarray) -> np.ndarray:
         """Full-model configuration from the two arms' joints (7,) each [rad] (fingers at 0)."""
@@ -208,6 +252,7 @@ class CollisionChecker:
         q_right: np.ndarray,
         object_pose: pin.SE3 | None,
         exempt: frozenset[str] = frozenset(),
+        moving: str | None = None,
     ) -> str | None:
         """The first colliding pair as 'a vs b', or None when collision-free.
 
@@ -216,6 +261,9 @@ class CollisionChecker:
             q_right: Right arm joints. Shape (7,) [rad].
             object_pose: Board pose in ``base`` (None: no board in the scene).
             exempt: Arms whose fingers may touch the board (gripping or approaching).
+            moving: Check only the pairs involving this arm's geometry: for states where
+                only that arm differs from a state already checked at the same board pose
+                (the other pairs cannot have changed). None: every pair.
         """
         q = self.full_q(q_left, q_right)
         pin.updateGeometryPlacements(self.model, self.data, self.gm, self.gd, q)
@@ -223,7 +271,7 @@ class CollisionChecker:
             self.gd.oMg[self.board_id] = pin.SE3(np.eye(3), np.array([0.0, 0.0, 1e3]))
         else:
             self.gd.oMg[self.board_id] = object_pose
-        self._set_exempt(frozenset(exempt))
+        self._set_mode(frozenset(exempt), moving)
         if not pin.computeCollisions(self.gm, self.gd, True):
             return None
         for j, r in enumerate(self.gd.collisionResults):
