@@ -94,7 +94,11 @@ def dls(
         dq = Jp @ err
         if limit_avoidance and it < 3:  # a few null-space steps, then plain DLS converges
             z = limit_avoidance * (mid - q) / half
-            dq = dq + z - Jp @ (J @ z)
+            z = z - Jp @ (J @ z)
+            nz = np.max(np.abs(z))
+            if nz > 0.01:  # at most 0.01 rad of self-motion per iteration
+                z *= 0.01 / nz
+            dq = dq + z
         n = np.max(np.abs(dq))
         if n > 0.2:
             dq *= 0.2 / n

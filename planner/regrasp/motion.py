@@ -489,28 +489,46 @@ class RegraspPlanner:
         """
         o = self.options
 
+        def step(prev: dict[str, np.ndarray], X: pin.SE3) -> tuple[dict | None, str]:
+            nq = {}
+            for arm in ARMS:
+                s = dls(
+                    self.kin[arm],
+                    prev[arm],
+                    (X * self.grasp_se3(g[arm])).homogeneous,
+                    40,
+                    limit_avoidance=o.limit_avoidance,
+                )
+                if s is None:
+                    return None, f"{arm} arm IK fails"
+                if np.max(np.abs(s - prev[arm])) > o.max_joint_jump:
+                    return None, f"{arm} arm IK jumps"
+                nq[arm] = s
+            return nq, ""
+
         def track(poses: list[pin.SE3]) -> list[State] | None:
             out: list[State] = [(q, poses[0])]
             for k, X in enumerate(poses[1:], 1):
-                nq = {}
-                for arm in ARMS:
-                    s = dls(
-                        self.kin[arm],
-                        out[-1][0][arm],
-                        (X * self.grasp_se3(g[arm])).homogeneous,
-                        40,
-                        limit_avoidance=o.limit_avoidance,
-                    )
-                    if s is None or np.max(np.abs(s - out[-1][0][arm])) > o.max_joint_jump:
-                        log.debug(
-                            "closed chain: %s arm IK %s at step %d/%d",
-                            arm,
-                            "fails" if s is None else "jumps",
-                            k,
-                            len(poses) - 1,
-                        )
+                nq, why = step(out[-1][0], X)
+                if nq is None:
+                    # near a singularity the joints move fast: bisect the step (up to 1/8)
+                    A = out[-1][1]
+                    for parts in (2, 4, 8):
+                        sub: list[State] = []
+                        cur = out[-1][0]
+                        for j in range(1, parts + 1):
+                            Z = interpolate_se3(A, X, j / parts)
+                            cur, why = step(cur, Z)
+                            if cur is None or not self.valid(cur, Z, g):
+                                break
+                            sub.append((cur, Z))
+                        if len(sub) == parts:
+                            break
+                    else:
+                        log.debug("closed chain: %s at step %d/%d", why, k, len(poses) - 1)
                         return None
-                    nq[arm] = s
+                    out.extend(sub[:-1])
+                    nq = sub[-1][0]
                 if not self.valid(nq, X, g):
                     log.debug(
                         "closed chain: invalid at step %d/%d (%s)",
