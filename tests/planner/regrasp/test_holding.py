@@ -1,0 +1,87 @@
+"""Where one gripper alone holds the board (hand-computed cases), and the moving-arm
+collision check against the full one."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from planner.board import Board
+from planner.config import load_defaults
+from planner.geometry import pose_to_se3
+from planner.layer1 import default_grasp_set
+from planner.regrasp.motion import RegraspPlanner
+from planner.regrasp.scene import collision_checker
+from planner.robot import load_baxter
+
+SIZE = (0.60, 0.40, 0.02)
+X = pose_to_se3(np.array([0.62, 0.0, 0.15, 0.0, 0.0, 0.0, 1.0]))  # horizontal board
+
+
+def _planner(mass: float) -> RegraspPlanner:
+    robot = load_baxter()
+    d = load_defaults()
+    board = Board("box", SIZE, mass)
+    grasps = default_grasp_set("box", SIZE, d)
+    checker = collision_checker(robot, "box", SIZE)
+    return RegraspPlanner(robot, board, grasps, d.wrench_box, checker, np.random.default_rng(0))
+
+
+def _mid_long_edge(rp: RegraspPlanner) -> int:
+    """A yaw-0 grasp next to the middle of a long edge, at (0.015, -0.2): the centre of
+    mass lies 0.2 m along gripper z and 0.015 m along gripper x."""
+    for g in rp.grasps.grasps:
+        if abs(g.yaw) < 1e-9 and np.allclose(g.position[:2], [0.015, -0.2], atol=1e-6):
+            return g.index
+    raise AssertionError("no mid-edge grasp")
+
+
+def test_light_board_is_held_alone_at_the_mid_edge_while_horizontal() -> None:
+    # weight 0.98 N along the board normal (gripper y), lever (0.015, 0, 0.2) m:
+    # |Mx| = 0.196 N·m <= 0.3, |Mz| = 0.015 N·m <= 0.1: the grip holds it as it is
+    rp = _planner(0.1)
+    g = _mid_long_edge(rp)
+    assert rp.release_angle(g, X * rp.grasp_se3(g)) < 0.06  # the sphere's spacing
+    assert rp.stability.box_ok(X, rp.grasp_se3(g))
+
+
+def test_heavy_board_must_be_turned_about_81_degrees() -> None:
+    # 9.81 N at r = (0.015, 0, 0.2): gravity u (gripper frame) needs
+    # |0.2·u_y|·9.81 <= 0.3 (Mx) and |0.2·u_x - 0.015·u_z|·9.81 <= 0.05 (My), so
+    # |u_y| <= 0.153: at least acos(0.153) = 81.2° from the horizontal board's u = ±y
+    rp = _planner(1.0)
+    g = _mid_long_edge(rp)
+    assert not rp.stability.box_ok(X, rp.grasp_se3(g))
+    good = rp.holding_directions(g)
+    assert len(good) > 0
+    assert np.all(np.abs(good[:, 1]) <= 0.3 / (0.2 * 9.81) + 1e-9)
+    assert np.all(np.abs(0.2 * good[:, 0] - 0.015 * good[:, 2]) <= 0.05 / 9.81 + 1e-9)
+    assert np.degrees(rp.release_angle(g, X * rp.grasp_se3(g))) == pytest.approx(81.2, abs=3.0)
+
+
+@pytest.mark.parametrize("mass", [0.1, 1.0])
+def test_nearest_holding_poses_hold(mass: float) -> None:
+    rp = _planner(mass)
+    g = _mid_long_edge(rp)
+    for _ in range(20):
+        Y = rp._nearest_holding_pose(g, X)
+        assert Y is not None
+        assert rp.stability.box_ok(Y, rp.grasp_se3(g))
+
+
+def test_moving_arm_check_equals_the_full_check() -> None:
+    robot = load_baxter()
+    c = collision_checker(robot, "box", SIZE)
+    rng = np.random.default_rng(3)
+    lo, hi = robot.arms["left"].lower, robot.arms["left"].upper
+    qr = np.array([-0.6, -0.9, 0.0, 1.8, 0.0, 0.6, 0.0])  # right arm out to the side
+    base_left = np.array([0.6, -0.9, 0.0, 1.8, 0.0, 0.6, 0.0])
+    assert c.collision(base_left, qr, X) is None
+    hits = 0
+    for _ in range(150):
+        ql = rng.uniform(lo, hi)
+        full = c.collision(ql, qr, X)
+        fast = c.collision(ql, qr, X, moving="left")
+        assert (full is None) == (fast is None), (full, fast)
+        hits += full is not None
+    assert 0 < hits < 150  # both kinds of states were drawn
