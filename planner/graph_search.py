@@ -52,6 +52,8 @@ def search_layers(
     allowed: np.ndarray | None = None,
     holdable: np.ndarray | None = None,
     release_penalty: float = 0.0,
+    leave_cost: np.ndarray | None = None,
+    enter_cost: np.ndarray | None = None,
 ) -> LayeredPath | None:
     """Minimum-weight path visiting, for each force in order, a node stable against it.
 
@@ -71,6 +73,9 @@ def search_layers(
             moved gripper 1, or the reverse).
         release_penalty: p above. With p·2m < min(w) the search stays a minimum-move search
             that, among the minimum-move sequences, prefers direct regrasps.
+        leave_cost: Optional, with ``holdable``: leave_cost[c, k] is added when gripper k
+            moves away from its state in c (e.g. its straight retreat is blocked). Shape (N, 2).
+        enter_cost: Likewise when gripper k moves into its state in c (its approach). Shape (N, 2).
 
     Returns:
         The path, or None when some force has no stable node.
@@ -87,7 +92,11 @@ def search_layers(
         # nh[c, k]: penalty of holding with gripper k of configuration c
         nh = release_penalty * (~np.asarray(holdable, dtype=bool)).astype(float)
     else:
+        if leave_cost is not None or enter_cost is not None:
+            raise ValueError("leave_cost / enter_cost need holdable")
         nh = np.zeros((N, K))
+    lc = np.zeros((N, K)) if leave_cost is None else np.asarray(leave_cost, dtype=float)
+    ec = np.zeros((N, K)) if enter_cost is None else np.asarray(enter_cost, dtype=float)
     D = np.where(stable[:, 0], 0.0, INF)
     back = np.full((m, N), -1, dtype=int)
     for i in range(1, m):
@@ -102,17 +111,22 @@ def search_layers(
             g_all = np.full(N, g)
         else:
             # order 1: gripper 0 of a holds, then gripper 1 of b; order 2: the reverse
-            g1, g2 = int(np.argmin(D + nh[:, 0])), int(np.argmin(D + nh[:, 1]))
-            c1 = D[g1] + nh[g1, 0] + nh[:, 1] + w.sum()
-            c2 = D[g2] + nh[g2, 1] + nh[:, 0] + w.sum()
+            out_a, in_b = D + lc.sum(axis=1), ec.sum(axis=1)
+            g1, g2 = int(np.argmin(out_a + nh[:, 0])), int(np.argmin(out_a + nh[:, 1]))
+            c1 = out_a[g1] + nh[g1, 0] + nh[:, 1] + in_b + w.sum()
+            c2 = out_a[g2] + nh[g2, 1] + nh[:, 0] + in_b + w.sum()
             c_all = np.minimum(c1, c2)
             g_all = np.where(c1 <= c2, g1, g2)
         better = c_all < cand
         cand = np.where(better, c_all, cand)
         arg = np.where(better, g_all, arg)
         for k in range(K):
-            best, barg = _group_min(keys[:, k], D, n_keys[k])
-            c_k = best[keys[:, k]] + (w.sum() - w[k]) + nh[:, k]
+            # gripper k keeps its state; with two grippers the other (j) leaves and enters
+            j = 1 - k if K == 2 else k
+            mv_out = lc[:, j] if K == 2 else 0.0
+            mv_in = ec[:, j] if K == 2 else 0.0
+            best, barg = _group_min(keys[:, k], D + mv_out, n_keys[k])
+            c_k = best[keys[:, k]] + (w.sum() - w[k]) + nh[:, k] + mv_in
             better = c_k < cand
             cand = np.where(better, c_k, cand)
             arg = np.where(better, barg[keys[:, k]], arg)

@@ -421,6 +421,50 @@ class RegraspPlanner:
             qs.append(q)
         return qs
 
+    def corridors_ok(
+        self, arm: str, qs: np.ndarray, X: pin.SE3, grasps: list[int], other_q: np.ndarray
+    ) -> np.ndarray:
+        """Batched, approximate :meth:`corridor` for many arm states at object pose X: the
+        straight retreat tracked by seeded DLS (no joint step above ``max_joint_jump``) and
+        the arm clear of the board and scene at the corridor's middle and end (the other
+        arm at ``other_q``). A planning heuristic: the planner checks every state it uses.
+
+        Args:
+            arm: The arm.
+            qs: Arm states at their grasps. Shape (B, 7) [rad].
+            X: Object pose.
+            grasps: Grasp index of each state. Length B.
+            other_q: The other arm's joints. Shape (7,) [rad].
+
+        Returns:
+            Shape (B,) bool.
+        """
+        d = self.options.approach_depth
+        n = max(1, int(np.ceil(d / 0.005)))
+        G = [X * self.grasp_se3(g) for g in grasps]
+        cur = np.asarray(qs, dtype=float).copy()
+        ok = np.ones(len(cur), dtype=bool)
+        mid = []
+        for k in range(1, n + 1):
+            tg = np.array(
+                [
+                    (Gi * pin.SE3(np.eye(3), np.array([0.0, 0.0, -d * k / n]))).homogeneous
+                    for Gi in G
+                ]
+            )
+            q, conv = dls_batch(self.kin[arm], cur, tg)
+            ok &= conv & (np.max(np.abs(q - cur), axis=1) <= self.options.max_joint_jump)
+            cur = q
+            if k == n // 2:
+                mid = cur.copy()
+        for i in np.flatnonzero(ok):
+            for x in (mid[i], cur[i]):
+                pair = (x, other_q) if arm == "left" else (other_q, x)
+                if self.checker.collision(*pair, X, frozenset({arm}), arm) is not None:
+                    ok[i] = False
+                    break
+        return ok
+
     def free_arm(
         self,
         arm: str,

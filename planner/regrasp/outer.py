@@ -48,6 +48,7 @@ from planner.regrasp.motion import (
     RegraspOptions,
     RegraspPlanner,
     RegraspResult,
+    RegraspTimeout,
     Segment,
     segment_to_dict,
 )
@@ -195,6 +196,29 @@ def holdable_at_pose(problem: Layer1Problem, X: pin.SE3) -> dict[str, np.ndarray
     }
 
 
+def corridor_ok_at_pose(
+    problem: Layer1Problem, rp: RegraspPlanner, X: pin.SE3
+) -> dict[str, np.ndarray]:
+    """Per arm state, whether its gripper can retreat from (and so approach) its grasp at X
+    along the straight corridor: IK tracks it and the arm clears the board and the scene
+    (the other arm out at :data:`DEFAULT_START`'s side posture).
+
+    Returns:
+        arm -> shape (n_states,) bool, indexed like ``problem.reach.states[arm]``.
+    """
+    side = joints_arrays(DEFAULT_START)
+    out = {}
+    for arm in ARMS:
+        o = "right" if arm == "left" else "left"
+        st = problem.reach.states[arm]
+        if not st:
+            out[arm] = np.zeros(0, dtype=bool)
+            continue
+        qs = np.array([s.q for s in st])
+        out[arm] = rp.corridors_ok(arm, qs, X, [s.grasp for s in st], side[o])
+    return out
+
+
 def _verify_regrasp(
     problem: Layer1Problem,
     seq: StableSequence,
@@ -295,9 +319,17 @@ def plan_with_motion(
     allowed = np.ones(len(pairs), dtype=bool)
     # Which arm states hold the board alone at x (a release there is a direct regrasp):
     # among the minimum-move sequences the search prefers those whose regrasps are direct.
+    t_direct = time.perf_counter()
     h = holdable_at_pose(problem, X)
     holdable = np.stack([h["left"][pairs[:, 0]], h["right"][pairs[:, 1]]], axis=1)
+    # a gripper whose straight retreat / approach at x is blocked cannot be regrasped there
+    cor = corridor_ok_at_pose(problem, rp, X)
+    blocked = options.release_penalty * np.stack(
+        [~cor["left"][pairs[:, 0]], ~cor["right"][pairs[:, 1]]], axis=1
+    )
+    t_layer1 += time.perf_counter() - t_direct  # part of the layered search's costs
     cache: dict[tuple, RegraspResult | list[Segment] | str] = {}
+    blame_from: set[tuple] = set()
     coll_ok: dict[tuple[int, int], bool] = {}
     last_fail = "no sequence"
     t_connect0 = 0.0
@@ -313,6 +345,8 @@ def plan_with_motion(
                 allowed=allowed,
                 holdable=holdable,
                 release_penalty=options.release_penalty,
+                leave_cost=blocked,
+                enter_cost=blocked,
             )
             if path is None:
                 raise RegraspFailedError(
@@ -368,6 +402,8 @@ def plan_with_motion(
                         cache[key] = rp.plan_regrasp(prev_state, prev_grasps, (q, X), grasps)
                 except ConnectFailed as e:
                     cache[key] = e.reason
+                    if e.edge[0] == ("S",) and not isinstance(e, RegraspTimeout):
+                        blame_from.add(key)  # the start could not release: blame q_i
                 except PlanningTimeout:
                     raise PlanningTimeout(
                         f"time budget of {time_limit:.1f} s ran out while planning regrasp {i} -> {i + 1} "
@@ -387,7 +423,11 @@ def plan_with_motion(
                         cache[key] = f"its motion failed verification ({why})"
             res = cache[key]
             if isinstance(res, str):
-                failed = (i, res, (c.left, c.right))
+                if key in blame_from and i >= 1:
+                    p_ = seq.configurations[i - 1]
+                    failed = (i - 1, res, (p_.left, p_.right), i)
+                else:
+                    failed = (i, res, (c.left, c.right), i)
                 break
             if isinstance(res, RegraspResult):
                 segs, inter, gp, ga = (
@@ -426,14 +466,15 @@ def plan_with_motion(
             return MotionPlan(
                 seq, problem, trajectories, timing, regrasps, attempts, start, planner, seed
             )
-        i, why, k = failed
+        # i: the configuration blamed (the regrasp's target, or its start); r: the regrasp
+        i, why, k, r = failed
         forces = seq.configurations[i].forces
         last_fail = (
-            f"regrasp {i} -> {i + 1} (into the configuration for forces {list(forces)}): {why}"
+            f"regrasp {r} -> {r + 1}: {why} (blamed: the configuration for forces {list(forces)})"
         )
         log.info("%s; removing that configuration and searching again", last_fail)
         if S is None:
-            raise RegraspFailedError(why, i, i + 1)
+            raise RegraspFailedError(why, r, r + 1)
         if k not in row:  # a posture reused by reuse_postures: drop the sample it replaced
             k = _replaced_sample(path.nodes, pairs, forces)
         allowed[row[k]] = False

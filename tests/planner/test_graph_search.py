@@ -79,16 +79,20 @@ def test_matches_dijkstra_on_random_graphs(seed):
     ) == pytest.approx(p.cost)
 
 
-def release_cost(keys, holdable, p, a, b):
-    """Link cost with the direct-release penalty, written out case by case."""
+def release_cost(keys, holdable, p, a, b, lc=None, ec=None):
+    """Link cost with the direct-release penalty (and leave / enter costs), case by case."""
     moved = keys[a] != keys[b]
     nh = p * (~holdable).astype(float)
+    lc = np.zeros(keys.shape) if lc is None else lc
+    ec = np.zeros(keys.shape) if ec is None else ec
     if not moved.any():
         return 0.0
     if moved.all():  # both: hold with 0 of a then 1 of b, or 1 of a then 0 of b
-        return 2.0 + min(nh[a, 0] + nh[b, 1], nh[a, 1] + nh[b, 0])
+        extra = lc[a].sum() + ec[b].sum()
+        return 2.0 + min(nh[a, 0] + nh[b, 1], nh[a, 1] + nh[b, 0]) + extra
     k = int(np.flatnonzero(~moved)[0])  # the gripper that holds
-    return 1.0 + nh[a, k]
+    j = 1 - k  # the one that moves
+    return 1.0 + nh[a, k] + lc[a, j] + ec[b, j]
 
 
 def dijkstra_cost(stable, cost):
@@ -156,3 +160,48 @@ def test_release_penalty_matches_dijkstra_on_random_graphs(seed):
         for a, b in zip(p.nodes[:-1], p.nodes[1:], strict=True)
     )
     assert got == pytest.approx(p.cost)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_leave_and_enter_costs_match_dijkstra(seed):
+    rng = np.random.default_rng(200 + seed)
+    N, m = 20, 6
+    keys = np.unique(rng.integers(0, 4, size=(N, 2)), axis=0)
+    N = len(keys)
+    stable = rng.random((N, m)) < 0.35
+    stable[rng.integers(N, size=m), np.arange(m)] = True
+    # per arm state, like holdability
+    h_state = rng.random((2, 4)) < 0.5
+    bad = rng.random((2, 4)) < 0.4
+    holdable = np.stack([h_state[0][keys[:, 0]], h_state[1][keys[:, 1]]], axis=1)
+    lc = 0.7 * np.stack([bad[0][keys[:, 0]], bad[1][keys[:, 1]]], axis=1)
+    ec = 0.3 * np.stack([bad[0][keys[:, 0]], bad[1][keys[:, 1]]], axis=1)
+    p = search_layers(
+        stable,
+        keys,
+        np.array([1.0, 1.0]),
+        holdable=holdable,
+        release_penalty=1.01,
+        leave_cost=lc,
+        enter_cost=ec,
+    )
+    want = dijkstra_cost(stable, lambda a, b: release_cost(keys, holdable, 1.01, a, b, lc, ec))
+    assert p.cost == pytest.approx(want)
+    got = sum(
+        release_cost(keys, holdable, 1.01, a, b, lc, ec)
+        for a, b in zip(p.nodes[:-1], p.nodes[1:], strict=True)
+    )
+    assert got == pytest.approx(p.cost)
+
+
+def test_leave_cost_steers_away_from_a_blocked_retreat():
+    # f0: (0,0); f1: (1,0) or (0,1). Both holders hold alone, but the left state 0 cannot
+    # retreat straight: moving the right (left holds) is the cheaper regrasp.
+    keys = np.array([[0, 0], [1, 0], [0, 1]])
+    stable = np.array([[1, 0], [0, 1], [0, 1]], dtype=bool)
+    holdable = np.ones((3, 2), bool)
+    lc = np.array([[1.01, 0.0], [0.0, 0.0], [1.01, 0.0]])
+    p = search_layers(
+        stable, keys, np.array([1.0, 1.0]), holdable=holdable, release_penalty=1.01, leave_cost=lc
+    )
+    assert list(p.nodes) == [0, 2] and p.cost == pytest.approx(1.0)
