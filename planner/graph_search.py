@@ -54,6 +54,7 @@ def search_layers(
     release_penalty: float = 0.0,
     leave_cost: np.ndarray | None = None,
     enter_cost: np.ndarray | None = None,
+    hold_cost: np.ndarray | None = None,
 ) -> LayeredPath | None:
     """Minimum-weight path visiting, for each force in order, a node stable against it.
 
@@ -76,6 +77,9 @@ def search_layers(
         leave_cost: Optional, with ``holdable``: leave_cost[c, k] is added when gripper k
             moves away from its state in c (e.g. its straight retreat is blocked). Shape (N, 2).
         enter_cost: Likewise when gripper k moves into its state in c (its approach). Shape (N, 2).
+        hold_cost: Optional, instead of ``holdable``/``release_penalty``: the cost of each
+            release held by gripper k of configuration c, graded (e.g. 0 where it holds
+            alone at x, less where an intermediate pose is likely to be found). Shape (N, 2).
 
     Returns:
         The path, or None when some force has no stable node.
@@ -86,7 +90,12 @@ def search_layers(
     if allowed is not None:
         stable = stable & allowed[:, None]
     n_keys = [int(keys[:, k].max()) + 1 if N else 0 for k in range(K)]
-    if holdable is not None:
+    if hold_cost is not None:
+        if K != 2 or np.shape(hold_cost) != (N, 2):
+            raise ValueError("hold_cost needs two grippers: shape (N, 2)")
+        nh = np.asarray(hold_cost, dtype=float)
+        holdable = nh == 0.0
+    elif holdable is not None:
         if K != 2 or holdable.shape != (N, 2):
             raise ValueError("holdable needs two grippers: shape (N, 2)")
         # nh[c, k]: penalty of holding with gripper k of configuration c

@@ -465,6 +465,61 @@ class RegraspPlanner:
                     break
         return ok
 
+    def swings_ok(
+        self,
+        arm: str,
+        qs: np.ndarray,
+        X: pin.SE3,
+        grasps: list[int],
+        rng: np.random.Generator,
+        tries: int = 2,
+    ) -> np.ndarray:
+        """Batched heuristic: can each arm state, holding alone, turn the board from X to a
+        pose where its grip alone holds it (:meth:`_nearest_holding_pose` about the grip
+        point, ``tries`` draws)? The holder's gripper path is tracked by seeded DLS in 40
+        steps (no joint step above ``max_joint_jump``); the other arm and collisions are
+        not considered (the planner checks every state it uses).
+
+        Args:
+            arm: The holding arm.
+            qs: Arm states at their grasps at X. Shape (B, 7) [rad].
+            X: Object pose.
+            grasps: Grasp index of each state. Length B.
+            rng: Draws the target poses (a table of its own: the caller passes a fixed seed
+                so that the result depends on the pose and board only).
+            tries: Target poses drawn per state.
+
+        Returns:
+            Shape (B,) bool.
+        """
+        B = len(grasps)
+        ok = np.zeros(B, dtype=bool)
+        n = 20
+        for _ in range(tries):
+            todo = np.flatnonzero(~ok)
+            Ys = [self._nearest_holding_pose(grasps[i], X, rng=rng) for i in todo]
+            keep = [j for j, Y in enumerate(Ys) if Y is not None]
+            if not keep:
+                break
+            idx = todo[keep]
+            Gs = [self.grasp_se3(grasps[i]) for i in idx]
+            Yk = [Ys[j] for j in keep]
+            cur = np.asarray(qs, dtype=float)[idx].copy()
+            good = np.ones(len(idx), dtype=bool)
+            for k in range(1, n + 1):
+                tg = np.array(
+                    [
+                        (interpolate_se3(X, Y, k / n) * G).homogeneous
+                        for Y, G in zip(Yk, Gs, strict=True)
+                    ]
+                )
+                q, conv = dls_batch(self.kin[arm], cur, tg, iterations=20)
+                # steps twice the planner's: twice its joint-jump bound
+                good &= conv & (np.max(np.abs(q - cur), axis=1) <= 2 * self.options.max_joint_jump)
+                cur = q
+            ok[idx[good]] = True
+        return ok
+
     def free_arm(
         self,
         arm: str,
@@ -665,12 +720,17 @@ class RegraspPlanner:
         return float(np.arccos(np.clip(np.max(good @ d0), -1.0, 1.0)))
 
     def _nearest_holding_pose(
-        self, holder_grasp: int, X: pin.SE3, pivot: np.ndarray | None = None
+        self,
+        holder_grasp: int,
+        X: pin.SE3,
+        pivot: np.ndarray | None = None,
+        rng: np.random.Generator | None = None,
     ) -> pin.SE3 | None:
         """An object pose reached from X by a small rotation that brings gravity into the
         holder's :meth:`holding_directions` (drawn favouring the least rotation), about
         ``pivot`` (default: the grip point), then a random yaw about the vertical and a
         lift that keeps the board above the table. None when no direction holds."""
+        rng = self.rng if rng is None else rng
         good = self.holding_directions(holder_grasp)
         if len(good) == 0:
             return None
@@ -679,15 +739,15 @@ class RegraspPlanner:
         d0 = Gw.rotation.T @ np.array([0.0, 0.0, -1.0])
         ang = np.arccos(np.clip(good @ d0, -1.0, 1.0))
         w = np.exp(-(ang - ang.min()) / 0.15)
-        u = good[self.rng.choice(len(good), p=w / w.sum())]
+        u = good[rng.choice(len(good), p=w / w.sum())]
         ax = np.cross(u, d0)
         sa = float(np.linalg.norm(ax))
         a = float(np.arctan2(sa, float(u @ d0)))
         Q = pin.exp3(ax / sa * a) if sa > 1e-9 else np.eye(3)  # Q u = d0
-        yaw = self.rng.normal(0.0, 0.3)
+        yaw = rng.normal(0.0, 0.3)
         # world rotation W: the gripper's new orientation is W·Gw.R = Rz(yaw)·Gw.R·Q
         W = pin.exp3(np.array([0.0, 0.0, yaw])) @ Gw.rotation @ Q @ Gw.rotation.T
-        p = c + W @ (X.translation - c) + self.rng.normal(0.0, 0.02, 3)
+        p = c + W @ (X.translation - c) + rng.normal(0.0, 0.02, 3)
         X = pin.SE3(W @ X.rotation, p)
         low = float(np.min((X.rotation @ self._board_corners.T)[2] + X.translation[2]))
         floor = self.options.workspace_lo[2] + 0.03

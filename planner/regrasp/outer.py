@@ -206,6 +206,9 @@ def corridor_ok_at_pose(
     Returns:
         arm -> shape (n_states,) bool, indexed like ``problem.reach.states[arm]``.
     """
+    key = ("corridor", _board_key(problem)[:2], tuple(problem.task.pose))
+    if key in _POSE_TABLES:
+        return _POSE_TABLES[key]
     side = joints_arrays(DEFAULT_START)
     out = {}
     for arm in ARMS:
@@ -216,7 +219,48 @@ def corridor_ok_at_pose(
             continue
         qs = np.array([s.q for s in st])
         out[arm] = rp.corridors_ok(arm, qs, X, [s.grasp for s in st], side[o])
+    _POSE_TABLES[key] = out
     return out
+
+
+def swing_ok_at_pose(
+    problem: Layer1Problem, rp: RegraspPlanner, X: pin.SE3, holdable: dict[str, np.ndarray]
+) -> dict[str, np.ndarray]:
+    """Per arm state that does not hold the board alone at X, whether its arm can turn the
+    board to a pose where it does (:meth:`RegraspPlanner.swings_ok`); True where it holds
+    at X already.
+
+    Returns:
+        arm -> shape (n_states,) bool, indexed like ``problem.reach.states[arm]``.
+    """
+    key = ("swing", _board_key(problem), tuple(problem.task.pose))
+    if key in _POSE_TABLES:
+        return _POSE_TABLES[key]
+    rng = np.random.default_rng(_TABLE_SEED)
+    out = {}
+    for arm in ARMS:
+        st = problem.reach.states[arm]
+        ok = holdable[arm].copy()
+        todo = np.flatnonzero(~ok)
+        if todo.size:
+            qs = np.array([st[i].q for i in todo])
+            ok[todo] = rp.swings_ok(arm, qs, X, [st[i].grasp for i in todo], rng)
+        out[arm] = ok
+    _POSE_TABLES[key] = out
+    return out
+
+
+#: Per-process tables that depend only on the pose, the board and the arm states:
+#: the direct-regrasp heuristics of :func:`corridor_ok_at_pose` and :func:`swing_ok_at_pose`.
+_POSE_TABLES: dict[tuple, dict[str, np.ndarray]] = {}
+#: Seed of the swing table's own draws (the table is a function of pose and board only).
+_TABLE_SEED = 2018
+
+
+def _board_key(problem: Layer1Problem) -> tuple:
+    b = problem.task.board
+    n = {arm: len(problem.reach.states[arm]) for arm in ARMS}
+    return (b.shape, tuple(b.size), float(b.mass), tuple(b.com), n["left"], n["right"])
 
 
 def _verify_regrasp(
@@ -322,6 +366,11 @@ def plan_with_motion(
     t_direct = time.perf_counter()
     h = holdable_at_pose(problem, X)
     holdable = np.stack([h["left"][pairs[:, 0]], h["right"][pairs[:, 1]]], axis=1)
+    # a holder that cannot hold alone at x costs a release penalty, half of it when it can
+    # at least turn the board to a pose where it does (an intermediate pose is likely)
+    sw = swing_ok_at_pose(problem, rp, X, h)
+    swing = np.stack([sw["left"][pairs[:, 0]], sw["right"][pairs[:, 1]]], axis=1)
+    hold_cost = options.release_penalty * np.where(holdable, 0.0, np.where(swing, 0.5, 1.0))
     # a gripper whose straight retreat / approach at x is blocked cannot be regrasped there
     cor = corridor_ok_at_pose(problem, rp, X)
     blocked = options.release_penalty * np.stack(
@@ -343,8 +392,7 @@ def plan_with_motion(
                 pairs,
                 np.array([1.0, 1.0]),
                 allowed=allowed,
-                holdable=holdable,
-                release_penalty=options.release_penalty,
+                hold_cost=hold_cost,
                 leave_cost=blocked,
                 enter_cost=blocked,
             )
