@@ -833,16 +833,20 @@ class RegraspPlanner:
         return out
 
     def sample_intersection(
-        self, g: dict[str, int], holder: str, first: list[State] | None = None
+        self,
+        g: dict[str, int],
+        holder: str,
+        first: list[State] | None = None,
+        restarts: bool = True,
     ) -> Iterator[State]:
         """SampleIntersection(g bimanual, holder's unimanual grasp): up to m stable samples.
 
         Each sample: an object pose (:meth:`_candidate_poses`), kept when the holder's
         wrench box alone balances the weight (closed form), then IK of both grippers
         for the whole batch at once (DLS seeded by the arms' current joints, which
-        keeps the closed chain to the sample short, then random restarts for the
-        rest), kept when collision-free, stable under both grips and under the
-        holder's grip alone. ``first`` (the current state: a direct release) is
+        keeps the closed chain to the sample short, then, with ``restarts``, random
+        restarts for the rest), kept when collision-free, stable under both grips and
+        under the holder's grip alone. ``first`` (the current state: a direct release) is
         tried before sampling and kept when it qualifies. Lazy: poses are sampled
         (in batches of 64) only when the depth-first search asks for another sample.
         """
@@ -884,7 +888,7 @@ class RegraspPlanner:
                 if miss.size and arm != holder:
                     # only poses the holder reaches need the free arm's restarts
                     miss = miss[sols[holder][1][miss]]
-                if miss.size:
+                if miss.size and restarts:
                     rs = self.kin[arm].solve(tg[miss], self.rng, ik)
                     for k, sol in zip(miss, rs, strict=True):
                         if sol:
@@ -943,7 +947,9 @@ class RegraspPlanner:
         any1 = False
         shared = _Memo(self._target_candidates(gn, h, target)) if is_target else None
         barren = 0  # release poses in a row from which no next-grasp state was found
-        for X1q, X1 in self.sample_intersection(g, h, first=[state]):
+        # the closed chain to a release pose is tracked from the current joints, so only
+        # seeded IK solutions are of use there (no random restarts)
+        for X1q, X1 in self.sample_intersection(g, h, first=[state], restarts=False):
             if barren >= self.options.max_barren_releases:
                 break
             any1 = True
@@ -1006,7 +1012,8 @@ class RegraspPlanner:
         sampled poses (unless ``sample`` is False)."""
         tq, tX = target
         if sample:
-            gen = self.sample_intersection(gn, h, first=[target, *via])
+            # tracked backwards from the target's joints: seeded IK only, as above
+            gen = self.sample_intersection(gn, h, first=[target, *via], restarts=False)
         else:
             gen = (
                 s for s in via if self.valid(s[0], s[1], gn) and self.stable(s[0], s[1], {h: gn[h]})

@@ -10,6 +10,18 @@ complete plan is found whenever one exists among the samples (within the time
 budget); regrasps already planned are reused. Configurations that collide
 at x (layer 1 does not check collisions) are removed the same way.
 
+Regrasp-aware search. Alg. 1 learns which regrasps fail only by trying them;
+here the layered search is also told, per arm state at x, what makes a regrasp
+cheap to plan, so that it prefers those sequences (``RegraspOptions.release_penalty``
+p, in gripper moves): a release held by a gripper that cannot hold the board
+alone at x costs p (p/2 when its arm can at least turn the board to a pose where
+it does, :func:`swing_ok_at_pose`), and a gripper whose straight retreat or
+approach at x is blocked (:func:`corridor_ok_at_pose`) costs p per such move.
+With p = 1.01 one extra gripper move is accepted to avoid one such regrasp, so
+the sequences planned with motion may have more gripper moves than layer 1's
+minimum (Table I is layer 1 alone). Every regrasp is still planned and checked
+in full; these are only preferences.
+
 Start q_0. The paper's q_0 is the robot already holding the object at x, so
 when the task gives no ``start`` the plan begins at q_1 (the first
 configuration) and has no approach trajectory. When the task gives a

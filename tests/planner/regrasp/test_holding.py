@@ -85,3 +85,30 @@ def test_moving_arm_check_equals_the_full_check() -> None:
         assert (full is None) == (fast is None), (full, fast)
         hits += full is not None
     assert 0 < hits < 150  # both kinds of states were drawn
+
+
+def test_batched_corridor_check_agrees_with_the_one_by_one_corridor() -> None:
+    from planner.layer1 import Layer1Problem
+    from planner.regrasp.common import joints_arrays
+    from planner.regrasp.outer import DEFAULT_START
+    from planner.task import task_from_dict
+
+    task = task_from_dict(
+        {"forces": [{"kind": "drill", "point": [0.0, 0.0, 0.01], "force": [0, 0, -10.0]}]}
+    )
+    problem = Layer1Problem(task)
+    rp = _planner(0.1)
+    side = joints_arrays(DEFAULT_START)
+    Xt = pose_to_se3(np.array(task.pose))
+    for arm, o in (("left", "right"), ("right", "left")):
+        st = problem.reach.states[arm][:40]
+        fast = rp.corridors_ok(arm, np.array([s.q for s in st]), Xt, [s.grasp for s in st], side[o])
+        for s, f in zip(st, fast, strict=True):
+            c = rp.corridor(arm, s.q, Xt, s.grasp)
+            ok = c is not None
+            if ok:
+                for x in (c[len(c) // 2], c[-1]):
+                    pair = (x, side[o]) if arm == "left" else (side[o], x)
+                    ok = ok and rp.checker.collision(*pair, Xt, frozenset({arm})) is None
+            assert f == ok
+        assert 0 < fast.sum() < len(st)  # both kinds among the states
