@@ -313,7 +313,7 @@ def plan_with_motion(
     time_limit: float = 60.0,
     samples: int | None = None,
     options: RegraspOptions = RegraspOptions(),
-    max_sequence_attempts: int = 25,
+    max_sequence_attempts: int = 40,
     verify_each: bool = True,
 ) -> MotionPlan:
     """Alg. 1: stable sequence, then regrasp motions, re-searching on failures.
