@@ -18,9 +18,8 @@ PY=${PYTHON:-python3}
 case "${1:-run}" in
   run)
     .venv/bin/python -m pip install -q -e .
-    # layer 1 (the stable sequence) on the default drilling & cutting task; in-the-air
-    # regrasp motions: `forceplan plan --time-limit 120` (see the README's status)
-    if [ $# -le 1 ]; then set -- run --no-motion; fi
+    # the default drilling & cutting task: stable sequence and in-the-air regrasp
+    # motions (extra arguments go to `forceplan plan`, e.g. --no-motion for layer 1 only)
     .venv/bin/forceplan plan "${@:2}"
     ;;
   test)
