@@ -226,7 +226,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument(
         "--no-motion", action="store_true", help="stop after the stable sequence (layer 1)"
     )
-    s.add_argument("--time-limit", type=float, default=120.0, help="planning budget [s]")
+    s.add_argument(
+        "--time-limit", type=float, default=300.0, help="planning budget [s] (default 300)"
+    )
     s.add_argument(
         "--out", default="out/plan.json", help="plan file (its picture goes beside it as .png)"
     )

@@ -71,7 +71,8 @@ class RegraspOptions:
         pose_tries: Object poses drawn at most per intersection.
         extra_grasps: Sampled unimanual grasps per arm added to the grasp graph.
         max_graph_attempts: Grasp-graph searches per regrasp (PlanRegrasp's bound).
-        rrt_time: Time limit of one OMPL solve [s].
+        rrt_checks: Validity checks one OMPL solve may spend (about 0.5-1 s here); counted in
+            checks rather than seconds so that plans do not depend on the machine's speed.
         rrt_retries: OMPL solves per joint-space query (each with a fresh tree).
         closed_chain_rrt: Plan closed chains with OMPL when the straight line fails (slow: IK
             in every validity check); off, a sample whose straight closed chain fails is dropped
@@ -89,15 +90,17 @@ class RegraspOptions:
             intermediate pose). 1.01: one more gripper move is worth one direct regrasp
             instead of an intermediate pose; a tiny value (below 1/(2m)) keeps the minimum
             number of moves and only breaks ties toward direct regrasps.
-        regrasp_time: Budget of one regrasp (PlanRegrasp) [s]; when it runs out the regrasp
-            fails and the outer loop searches another stable sequence.
+        regrasp_checks: Budget of one regrasp (PlanRegrasp) in state validity checks (about
+            10-20 s here; counted in checks so that plans do not depend on the machine's
+            speed); when it runs out the regrasp fails and the outer loop searches another
+            stable sequence.
     """
 
     intersection_samples: int = 8
     pose_tries: int = 256
     extra_grasps: int = 6
     max_graph_attempts: int = 4
-    rrt_time: float = 0.5
+    rrt_checks: int = 2000
     rrt_retries: int = 2
     closed_chain_rrt: bool = False
     approach_depth: float = 0.08
@@ -107,7 +110,7 @@ class RegraspOptions:
     max_barren_releases: int = 3
     limit_avoidance: float = 0.05
     release_penalty: float = 1.01
-    regrasp_time: float = 15.0
+    regrasp_checks: int = 12000
 
 
 @dataclass
@@ -154,7 +157,7 @@ class ConnectFailed(Exception):
 
 
 class RegraspTimeout(ConnectFailed):
-    """One regrasp used up its own budget (``RegraspOptions.regrasp_time``): the regrasp
+    """One regrasp used up its own budget (``RegraspOptions.regrasp_checks``): the regrasp
     fails as a whole (the outer loop then tries another stable sequence)."""
 
 
@@ -166,8 +169,15 @@ def _ompl_rrt_connect(
     valid,
     time_limit: float,
     resolution: float,
+    max_checks: int = 3000,
 ) -> list[np.ndarray] | None:
-    """OMPL RRTConnect + simplification in a box of R^d; None when no exact solution."""
+    """OMPL RRTConnect + simplification in a box of R^d; None when no exact solution.
+
+    Both the solve and the simplification stop after a number of validity checks
+    (``max_checks`` and half of it), so that with OMPL's seeded generator the result
+    does not depend on the machine's speed; ``time_limit`` [s] only caps them when the
+    caller's budget is nearly spent.
+    """
     from ompl import base as ob
     from ompl import geometric as og
     from ompl import util as ou
@@ -181,8 +191,10 @@ def _ompl_rrt_connect(
         b.setHigh(i, float(hi[i]))
     space.setBounds(b)
     ss = og.SimpleSetup(space)
+    count = [0]
 
     def check(s) -> bool:
+        count[0] += 1
         return bool(valid(np.array([s[i] for i in range(d)])))
 
     ss.setStateValidityChecker(check)
@@ -194,11 +206,19 @@ def _ompl_rrt_connect(
         g[i] = float(goal[i])
     ss.setStartAndGoalStates(a, g)
     ss.setPlanner(og.RRTConnect(si))
-    ss.solve(float(time_limit))
+    t_end = time.perf_counter() + float(time_limit)
+
+    def stop_after(n: int):
+        limit = count[0] + n
+        return ob.PlannerTerminationCondition(
+            lambda: count[0] >= limit or time.perf_counter() >= t_end
+        )
+
+    ss.solve(stop_after(max_checks))
     if not ss.haveExactSolutionPath():
         return None
-    ss.simplifySolution(min(0.5, float(time_limit)))
     p = ss.getSolutionPath()
+    ss.getPathSimplifier().simplify(p, stop_after(max_checks // 2))
     return [np.array([p.getState(k)[i] for i in range(d)]) for k in range(p.getStateCount())]
 
 
@@ -298,7 +318,9 @@ class RegraspPlanner:
         self.rng = rng
         self.options = options
         self.deadline = deadline
-        self._regrasp_deadline = deadline
+        #: State validity checks spent so far (the regrasps' budgets are counted in them).
+        self.checks = 0
+        self._regrasp_check_limit = 0
         self.stability = Stability(robot, board, box)
         self.kin = {arm: ArmKinematics(robot, arm) for arm in ARMS}
         self.lower = {arm: robot.arms[arm].lower for arm in ARMS}
@@ -326,17 +348,20 @@ class RegraspPlanner:
     # ------------------------------------------------------------ checks
     def _check_time(self) -> None:
         now = time.perf_counter()
-        if now > self._regrasp_deadline and now <= self.deadline:
+        if self.checks > self._regrasp_check_limit and now <= self.deadline:
             raise RegraspTimeout(
                 (("S",), ("T",)),
-                f"the regrasp's own budget of {self.options.regrasp_time:.0f} s ran out",
+                f"the regrasp's own budget of {self.options.regrasp_checks} state checks ran out",
             )
         if now > self.deadline:
             raise PlanningTimeout("regrasp planning ran out of its time budget")
 
     def _time_left(self) -> float:
-        """Seconds until the nearer of the call's and the current regrasp's deadlines."""
-        return min(self.deadline, self._regrasp_deadline) - time.perf_counter()
+        """Seconds until the call's deadline."""
+        return self.deadline - time.perf_counter()
+
+    def _start_regrasp_budget(self) -> None:
+        self._regrasp_check_limit = self.checks + self.options.regrasp_checks
 
     def grasp_se3(self, g: int) -> pin.SE3:
         """object_T_gripper of grasp g."""
@@ -356,6 +381,7 @@ class RegraspPlanner:
         object pose and holding arms, so only its collision pairs are checked and
         stability (which the free arm does not change) is not checked again.
         """
+        self.checks += 1
         for arm in ARMS:
             if np.any(q[arm] < self.lower[arm] - 1e-9) or np.any(q[arm] > self.upper[arm] + 1e-9):
                 return False
@@ -385,10 +411,17 @@ class RegraspPlanner:
         path = None
         for k in range(self.options.rrt_retries):
             self._check_time()
-            t = min(self.options.rrt_time, max(0.05, self._time_left()))
+            t = max(0.05, self._time_left())
             t0 = time.perf_counter()
             path = _ompl_rrt_connect(
-                self.lower[arm], self.upper[arm], start, goal, valid, t, WAYPOINT_STEP_RAD
+                self.lower[arm],
+                self.upper[arm],
+                start,
+                goal,
+                valid,
+                t,
+                WAYPOINT_STEP_RAD,
+                self.options.rrt_checks,
             )
             log.debug(
                 "rrt %s try %d: %s in %.2f s",
@@ -677,8 +710,8 @@ class RegraspPlanner:
         lo, hi = np.minimum(lo, np.minimum(v0, v1)), np.maximum(hi, np.maximum(v0, v1))
         if not ok(v0) or not ok(v1):
             return None
-        t = min(o.rrt_time, max(0.05, self._time_left()))
-        path = _ompl_rrt_connect(lo, hi, v0, v1, ok, t, 0.02)
+        t = max(0.05, self._time_left())
+        path = _ompl_rrt_connect(lo, hi, v0, v1, ok, t, 0.02, o.rrt_checks)
         if path is None:
             return None
         poses: list[pin.SE3] = [X0]
@@ -1119,7 +1152,7 @@ class RegraspPlanner:
             ConnectFailed: every grasp sequence tried failed (the last failure).
             PlanningTimeout: the time budget ran out.
         """
-        self._regrasp_deadline = time.perf_counter() + self.options.regrasp_time
+        self._start_regrasp_budget()
         if tuple(start_grasps) == tuple(target_grasps) and np.allclose(
             start[1].homogeneous, target[1].homogeneous
         ):
@@ -1193,7 +1226,7 @@ class RegraspPlanner:
         The board is held at x by someone else (handed over at the first grasp):
         segments with ``holding: none``; the left arm goes first.
         """
-        self._regrasp_deadline = time.perf_counter() + self.options.regrasp_time
+        self._start_regrasp_budget()
         q = {a: np.asarray(q0[a], dtype=float) for a in ARMS}
         segs = []
         done: frozenset[str] = frozenset()
