@@ -86,3 +86,26 @@ def test_bench_regrasps_jobs_do_not_change_results(tmp_path):
             "timing_s",
         } <= set(r)
     assert "Table I" in (tmp_path / "a" / "summary.md").read_text()
+
+
+def test_plan_with_motion_is_the_same_in_two_processes(tmp_path):
+    # two drills on the light board: regrasps in the air; OMPL and the regrasp budgets
+    # count state checks, not seconds, so the plan is a function of the task and seed
+    task = tmp_path / "task.yaml"
+    task.write_text(
+        "object: {mass: 0.1}\nforces:\n"
+        "  - {kind: drill, point: [0.2, 0.1, 0.01], force: [0, 0, -14]}\n"
+        "  - {kind: drill, point: [-0.2, -0.1, 0.01], force: [0, 0, -14]}\n"
+    )
+    plans = []
+    for k in range(2):
+        out = tmp_path / f"plan{k}.json"
+        r = run("plan", str(task), "--seed", "3", "--out", str(out))
+        assert r.returncode == 0, r.stderr
+        p = json.loads(out.read_text())
+        p.pop("timing_s")
+        plans.append(p)
+    assert plans[0] == plans[1]
+    assert plans[0]["trajectories"]  # it did plan motions
+    r = run("verify", str(tmp_path / "plan0.json"))
+    assert r.returncode == 0, r.stdout + r.stderr
