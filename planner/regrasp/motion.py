@@ -71,7 +71,7 @@ class RegraspOptions:
         pose_tries: Object poses drawn at most per intersection.
         extra_grasps: Sampled unimanual grasps per arm added to the grasp graph.
         max_graph_attempts: Grasp-graph searches per regrasp (PlanRegrasp's bound).
-        rrt_checks: Validity checks one OMPL solve may spend (about 0.5-1 s here); counted in
+        rrt_checks: Validity checks one OMPL solve may spend (about 0.3-1 s here); counted in
             checks rather than seconds so that plans do not depend on the machine's speed.
         rrt_retries: OMPL solves per joint-space query (each with a fresh tree).
         closed_chain_rrt: Plan closed chains with OMPL when the straight line fails (slow: IK
@@ -91,7 +91,7 @@ class RegraspOptions:
             instead of an intermediate pose; a tiny value (below 1/(2m)) keeps the minimum
             number of moves and only breaks ties toward direct regrasps.
         regrasp_checks: Budget of one regrasp (PlanRegrasp) in state validity checks (about
-            10-20 s here; counted in checks so that plans do not depend on the machine's
+            5-10 s here; counted in checks so that plans do not depend on the machine's
             speed); when it runs out the regrasp fails and the outer loop searches another
             stable sequence.
     """
@@ -100,7 +100,7 @@ class RegraspOptions:
     pose_tries: int = 256
     extra_grasps: int = 6
     max_graph_attempts: int = 4
-    rrt_checks: int = 2000
+    rrt_checks: int = 1000
     rrt_retries: int = 2
     closed_chain_rrt: bool = False
     approach_depth: float = 0.08
@@ -110,7 +110,7 @@ class RegraspOptions:
     max_barren_releases: int = 3
     limit_avoidance: float = 0.05
     release_penalty: float = 1.01
-    regrasp_checks: int = 12000
+    regrasp_checks: int = 8000
 
 
 @dataclass
