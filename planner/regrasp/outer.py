@@ -54,7 +54,7 @@ from planner.layer1 import (
     count_moves,
     raise_uncovered,
 )
-from planner.regrasp.common import joints_arrays, joints_dict
+from planner.regrasp.common import joints_arrays, joints_dict, other
 from planner.regrasp.motion import (
     ConnectFailed,
     RegraspOptions,
@@ -224,7 +224,7 @@ def corridor_ok_at_pose(
     side = joints_arrays(DEFAULT_START)
     out = {}
     for arm in ARMS:
-        o = "right" if arm == "left" else "left"
+        o = other(arm)
         st = problem.reach.states[arm]
         if not st:
             out[arm] = np.zeros(0, dtype=bool)

@@ -11,21 +11,7 @@ from planner.graph_search import move_cost, search_layers
 
 
 def dijkstra(stable, keys, weights):
-    N, m = stable.shape
-    dist = {}
-    pq = [(0.0, 0, c) for c in range(N) if stable[c, 0]]
-    heapq.heapify(pq)
-    while pq:
-        d, i, c = heapq.heappop(pq)
-        if (i, c) in dist:
-            continue
-        dist[(i, c)] = d
-        if i == m - 1:
-            return d
-        for b in range(N):
-            if stable[b, i + 1] and (i + 1, b) not in dist:
-                heapq.heappush(pq, (d + move_cost(keys, weights, c, b), i + 1, b))
-    return None
+    return dijkstra_cost(stable, lambda a, b: move_cost(keys, weights, a, b))
 
 
 def test_exact_costs_on_a_hand_made_graph():
