@@ -2,16 +2,17 @@
 
 Motions inside one grasp manifold (Sec. III-E):
 
-* **closed chain** (both grippers hold): planned over the object pose, a
-  6-vector (position, rotation vector relative to the start orientation). The
-  straight SE(3) line is tried first, then OMPL RRTConnect (+ simplification)
-  whose validity function solves IK for both grippers from the start joints.
-  The resulting pose path is densified (1 cm / 0.03 rad) and *tracked* by
-  continuation IK (each state seeded by the previous), every tracked state
-  checked again (joint limits, collisions, two-grip gravity stability) and
-  rejected if a joint jumps by more than 0.1 rad. The closed chain into the
-  target configuration q_t is planned backwards from q_t, so it ends exactly
-  at q_t's joints.
+* **closed chain** (both grippers hold): the straight line of object poses is
+  tried first, densified (1 cm / 0.03 rad) and *tracked* by continuation IK (each
+  state seeded by the previous, null-space joint-limit avoidance), every tracked
+  state checked again (joint limits, collisions, two-grip gravity stability) and
+  rejected if a joint jumps by more than 0.1 rad. When the line cannot be tracked,
+  CBiRRT plans in both arms' joint space on the grasp-closure manifold
+  (:mod:`planner.regrasp.closed_chain`), so the chain may change IK branch and reach
+  release poses whose IK came from random restarts. The closed chain into the
+  target configuration q_t is planned backwards from q_t, so it ends exactly at
+  q_t's joints. (OMPL RRTConnect over the object pose, IK in every validity check,
+  remains as the ``closed_chain_rrt`` option.)
 * **single-arm transfer** (one gripper holds, the other retreated): OMPL
   RRTConnect in the holding arm's 7-D joint space; the object follows the
   gripper; every state must be collision-free and stable against gravity under
@@ -74,6 +75,19 @@ class RegraspOptions:
         rrt_checks: Validity checks one OMPL solve may spend (about 0.3-1 s here); counted in
             checks rather than seconds so that plans do not depend on the machine's speed.
         rrt_retries: OMPL solves per joint-space query (each with a fresh tree).
+        cbirrt_checks: Budget, in validity checks, of the joint-space CBiRRT that plans a
+            closed chain whose straight object-pose line cannot be tracked (0: off). With it,
+            release poses also take IK solutions from random restarts (any branch).
+        release_filter_rounds: Layered searches at most whose sequence the outer loop
+            rejects, before planning motion, because :meth:`RegraspPlanner.release_ok` rules
+            out one of its regrasps (0: no filter).
+        release_filter_penalty: Cost, in gripper moves, the layered search then adds to
+            each ruled-out release or regrasp of that configuration.
+        release_filter_min_pass: The filter stops once 20 or more releases were tested and
+            fewer than this fraction passed: it then no longer tells releases apart (the heavy
+            board, which few states release by a straight closed chain, about 2%, against
+            about 55% for the light one) and the planner's own search, with random-restart IK
+            and CBiRRT, is the better judge.
         closed_chain_rrt: Plan closed chains with OMPL when the straight line fails (slow: IK
             in every validity check); off, a sample whose straight closed chain fails is dropped
             and the next one tried.
@@ -111,6 +125,10 @@ class RegraspOptions:
     limit_avoidance: float = 0.05
     release_penalty: float = 1.01
     regrasp_checks: int = 8000
+    cbirrt_checks: int = 600
+    release_filter_rounds: int = 60
+    release_filter_penalty: float = 2.0
+    release_filter_min_pass: float = 0.2
 
 
 @dataclass
@@ -553,6 +571,59 @@ class RegraspPlanner:
             ok[idx[good]] = True
         return ok
 
+    def release_ok(
+        self,
+        q: dict[str, np.ndarray],
+        X: pin.SE3,
+        g: dict[str, int],
+        holder: str,
+        n_poses: int = 16,
+        steps: int = 20,
+    ) -> bool:
+        """Cheap test of a release from the bimanual state (q, X) with grasps g: does the
+        holder hold the board alone at X, or is there a pose where it does that both arms
+        reach along the straight closed-chain line?
+
+        Candidate poses come from :meth:`_candidate_poses` (as for SampleIntersection); both
+        grippers' paths are tracked together by seeded DLS in ``steps`` steps (each joint
+        step within twice ``max_joint_jump``, as :meth:`swings_ok`); the end state must be
+        valid (limits, collisions, two-grip stability) and held by the holder alone.
+        Collisions along the line are not checked: this is the layered search's lazy
+        filter, and the planner checks every state it uses.
+
+        Returns:
+            True when some candidate passes.
+        """
+        if self.stable(q, X, {holder: g[holder]}):
+            return True
+        Gh = self.grasp_se3(g[holder])
+        Xs = [
+            Y
+            for Y in self._candidate_poses(n_poses, g[holder], X, (g[other(holder)],))
+            if self.stability.box_ok(Y, Gh)
+        ]
+        if not Xs:
+            return False
+        idx = np.arange(len(Xs))
+        cur = {a: np.repeat(np.asarray(q[a], dtype=float)[None], len(Xs), axis=0) for a in ARMS}
+        for k in range(1, steps + 1):
+            for a in ARMS:
+                G = self.grasp_se3(g[a])
+                tg = np.array([(interpolate_se3(X, Xs[i], k / steps) * G).homogeneous for i in idx])
+                qn, conv = dls_batch(self.kin[a], cur[a][idx], tg, iterations=20)
+                good = conv & (
+                    np.max(np.abs(qn - cur[a][idx]), axis=1) <= 2 * self.options.max_joint_jump
+                )
+                cur[a][idx] = qn
+                idx = idx[good]
+                if idx.size == 0:
+                    return False
+        for i in idx:
+            qe = {a: cur[a][i] for a in ARMS}
+            if self.stable(qe, Xs[i], {holder: g[holder]}) and self.valid(qe, Xs[i], g):
+                return True
+        return False
+
     def free_arm(
         self,
         arm: str,
@@ -680,6 +751,8 @@ class RegraspPlanner:
         if se3_steps(X0, X1) <= 1 and np.allclose(X0.homogeneous, X1.homogeneous):
             return [(q, X0)]
         res = track(line(X0, X1))
+        if res is None and q_goal is not None and o.cbirrt_checks > 0:
+            res = self._closed_chain_cbirrt(q, X0, q_goal, X1, g)
         if res is not None or not o.closed_chain_rrt:
             return res
         self._check_time()
@@ -719,6 +792,51 @@ class RegraspPlanner:
             A, B = to_pose(a), to_pose(b)
             poses.extend(line(A, B)[1:])
         return track(poses)
+
+    def _closed_chain_cbirrt(
+        self,
+        q: dict[str, np.ndarray],
+        X0: pin.SE3,
+        q_goal: dict[str, np.ndarray],
+        X1: pin.SE3,
+        g: dict[str, int],
+    ) -> list[State] | None:
+        """Closed chain from (q, X0) to the joints q_goal at X1 by CBiRRT in joint space
+        (:func:`planner.regrasp.closed_chain.cbirrt`); every waypoint re-checked."""
+        from planner.regrasp.closed_chain import CBiRRTOptions, cbirrt, follow_left
+
+        o = self.options
+        GL = self.grasp_se3(g["left"])
+        GLi = GL.inverse()
+        C = (GLi * self.grasp_se3(g["right"])).homogeneous
+        kl, kr = self.kin["left"], self.kin["right"]
+
+        def state(x: np.ndarray) -> State:
+            return {"left": x[:7], "right": x[7:]}, pin.SE3(kl.forward(x[None, :7])[0][0]) * GLi
+
+        def ok(x: np.ndarray) -> bool:
+            s, X = state(x)
+            return self.valid(s, X, g)
+
+        start = np.concatenate([q["left"], q["right"]])
+        goal = np.concatenate([q_goal["left"], q_goal["right"]])
+        path = cbirrt(
+            kl, kr, C, start, goal, ok, self.rng, CBiRRTOptions(max_checks=o.cbirrt_checks)
+        )
+        if path is None:
+            return None
+        dense = follow_left(kl, kr, C, path, WAYPOINT_STEP_RAD, o.max_joint_jump)
+        if dense is None:
+            return None
+        out: list[State] = [(q, X0)]
+        for x in dense[1:-1]:
+            s, X = state(x)
+            if not self.valid(s, X, g):
+                log.debug("closed chain (cbirrt): a densified waypoint is invalid")
+                return None
+            out.append((s, X))
+        out.append(({a: q_goal[a].copy() for a in ARMS}, X1))
+        return out
 
     # ------------------------------------------------------------ layer 3
     def holding_directions(self, holder_grasp: int) -> np.ndarray:
@@ -982,7 +1100,8 @@ class RegraspPlanner:
         barren = 0  # release poses in a row from which no next-grasp state was found
         # the closed chain to a release pose is tracked from the current joints, so only
         # seeded IK solutions are of use there (no random restarts)
-        for X1q, X1 in self.sample_intersection(g, h, first=[state], restarts=False):
+        cb = self.options.cbirrt_checks > 0
+        for X1q, X1 in self.sample_intersection(g, h, first=[state], restarts=cb):
             if barren >= self.options.max_barren_releases:
                 break
             any1 = True
@@ -1046,7 +1165,9 @@ class RegraspPlanner:
         tq, tX = target
         if sample:
             # tracked backwards from the target's joints: seeded IK only, as above
-            gen = self.sample_intersection(gn, h, first=[target, *via], restarts=False)
+            gen = self.sample_intersection(
+                gn, h, first=[target, *via], restarts=self.options.cbirrt_checks > 0
+            )
         else:
             gen = (
                 s for s in via if self.valid(s[0], s[1], gn) and self.stable(s[0], s[1], {h: gn[h]})

@@ -298,6 +298,63 @@ def _verify_regrasp(
     return errs[0] if errs else None
 
 
+def _release_filter(
+    problem: Layer1Problem,
+    rp: RegraspPlanner,
+    seq: StableSequence,
+    X: pin.SE3,
+    rel_ok: dict[tuple, bool],
+    nodes: np.ndarray,
+    pairs: np.ndarray,
+    row: dict[tuple[int, int], int],
+) -> list[tuple[int, int, str]]:
+    """The regrasps of ``seq`` that :meth:`RegraspPlanner.release_ok` rules out.
+
+    A regrasp moving gripper j is held by the other gripper k: its start configuration must
+    release with holder k and its target configuration be regrasped with holder k (the same
+    test, the closed chain run backwards). A regrasp moving both grippers passes when one of
+    the two orders does. Results are memoised in ``rel_ok`` by (arm states, holder).
+
+    Returns:
+        (sample row, moved gripper index, ``leave`` | ``enter``) for each end that fails.
+    """
+
+    def ok(c, holder: str) -> bool:
+        k = (c.left, c.right, holder)
+        if k not in rel_ok:
+            q, grasps = _state_of(problem, c)
+            g = dict(zip(ARMS, map(int, grasps), strict=True))
+            rel_ok[k] = rp.release_ok(q, X, g, holder)
+        return rel_ok[k]
+
+    def row_of(c) -> int:
+        k = (c.left, c.right)
+        if k in row:
+            return row[k]
+        return row[_replaced_sample(nodes, pairs, c.forces)]
+
+    out: list[tuple[int, int, str]] = []
+    confs = seq.configurations
+    for a, b in zip(confs[:-1], confs[1:], strict=True):
+        moved = [j for j, (x, y) in enumerate(((a.left, b.left), (a.right, b.right))) if x != y]
+        if len(moved) == 1:
+            j = moved[0]
+            h = ARMS[1 - j]
+            if not ok(a, h):
+                out.append((row_of(a), j, "leave"))
+            if not ok(b, h):
+                out.append((row_of(b), j, "enter"))
+        elif len(moved) == 2:
+            orders = [(ok(a, ARMS[0]), ok(b, ARMS[1])), (ok(a, ARMS[1]), ok(b, ARMS[0]))]
+            if not any(x and y for x, y in orders):
+                for j in (0, 1):
+                    if not ok(a, ARMS[1 - j]):
+                        out.append((row_of(a), j, "leave"))
+                    if not ok(b, ARMS[1 - j]):
+                        out.append((row_of(b), j, "enter"))
+    return out
+
+
 def _replaced_sample(
     nodes: np.ndarray, pairs: np.ndarray, forces: tuple[int, ...]
 ) -> tuple[int, int]:
@@ -390,6 +447,10 @@ def plan_with_motion(
     )
     t_layer1 += time.perf_counter() - t_direct  # part of the layered search's costs
     cache: dict[tuple, RegraspResult | list[Segment] | str] = {}
+    rel_ok: dict[tuple, bool] = {}
+    leave_extra = np.zeros((len(pairs), 2))
+    enter_extra = np.zeros((len(pairs), 2))
+    release_rounds = 0
     blame_from: set[tuple] = set()
     coll_ok: dict[tuple[int, int], bool] = {}
     last_fail = "no sequence"
@@ -405,8 +466,8 @@ def plan_with_motion(
                 np.array([1.0, 1.0]),
                 allowed=allowed,
                 hold_cost=hold_cost,
-                leave_cost=blocked,
-                enter_cost=blocked,
+                leave_cost=blocked + leave_extra,
+                enter_cost=blocked + enter_extra,
             )
             if path is None:
                 raise RegraspFailedError(
@@ -439,6 +500,46 @@ def plan_with_motion(
             allowed[row[bad[1]]] = False
             attempts -= 1  # a collision filter is not a regrasp attempt
             continue
+        # lazy release filter: each regrasp's holder must be able to hold alone at x or to
+        # turn the board with its partner to a pose where it does (RegraspPlanner.release_ok)
+        if (
+            S is not None
+            and release_rounds < options.release_filter_rounds
+            and len(rel_ok) >= 20
+            and sum(rel_ok.values()) < options.release_filter_min_pass * len(rel_ok)
+        ):
+            # the filter rules out nearly every release (the heavy board): it no longer tells
+            # them apart; drop it and what it added, and let the planner judge
+            log.info(
+                "release filter off: %d of %d releases tested pass",
+                sum(rel_ok.values()),
+                len(rel_ok),
+            )
+            release_rounds = options.release_filter_rounds
+            if leave_extra.any() or enter_extra.any():
+                leave_extra[:] = 0.0
+                enter_extra[:] = 0.0
+                attempts -= 1
+                continue
+        if S is not None and release_rounds < options.release_filter_rounds:
+            tr0 = time.perf_counter()
+            hit = _release_filter(problem, rp, seq, X, rel_ok, path.nodes, pairs, row)
+            t_layer1 += time.perf_counter() - tr0
+            log.info(
+                "release filter round %d: %d ends ruled out (%d of %d tested pass)",
+                release_rounds + 1,
+                len(hit),
+                sum(rel_ok.values()),
+                len(rel_ok),
+            )
+            if hit:
+                release_rounds += 1
+                for r_, j_, kind in hit:
+                    (leave_extra if kind == "leave" else enter_extra)[r_, j_] += (
+                        options.release_filter_penalty
+                    )
+                attempts -= 1  # a filter round is not a regrasp attempt
+                continue
         # regrasps
         trajectories: list[dict] = []
         regrasps: list[dict] = []

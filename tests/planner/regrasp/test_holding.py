@@ -112,3 +112,21 @@ def test_batched_corridor_check_agrees_with_the_one_by_one_corridor() -> None:
                     ok = ok and rp.checker.collision(*pair, Xt, frozenset({arm})) is None
             assert f == ok
         assert 0 < fast.sum() < len(st)  # both kinds among the states
+
+
+def test_release_is_ok_at_once_where_the_holder_holds_alone() -> None:
+    # the light board held by the right gripper alone at mid-edge, as above: releasing the
+    # other gripper needs no intermediate pose, so the filter passes without sampling
+    from planner.ik import IKOptions
+
+    rp = _planner(0.1)
+    g = _mid_long_edge(rp)
+    sols = rp.kin["right"].solve(
+        (X * rp.grasp_se3(g)).homogeneous[None], np.random.default_rng(0), IKOptions()
+    )[0]
+    held = [q for q in sols if rp.stable({"right": q}, X, {"right": g})]
+    assert held, "some IK solution of the mid-edge grasp holds the light board alone"
+    q = {"left": np.zeros(7), "right": held[0]}
+    checks = rp.checks
+    assert rp.release_ok(q, X, {"left": 0, "right": g}, "right")
+    assert rp.checks == checks  # decided by the closed form, no state sampled
