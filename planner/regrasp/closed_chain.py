@@ -130,11 +130,12 @@ def follow_left(
         Shape (14,) each; None when the right arm cannot follow within ``max_jump`` [rad].
     """
     out = [np.asarray(path[0], dtype=float)]
-    for a, b in zip(path[:-1], path[1:], strict=True):
+    last = len(path) - 1
+    for s, (a, b) in enumerate(zip(path[:-1], path[1:], strict=True), 1):
         n = max(1, int(np.ceil(np.max(np.abs(b - a)) / step)))
         for k in range(1, n + 1):
             x = a + (b - a) * (k / n)
-            if k < n or b is not path[-1]:
+            if not (s == last and k == n):  # the goal is kept exactly
                 TL = kin_left.forward(x[None, :7])[0][0]
                 qr = dls(kin_right, x[7:], TL @ C, 30)
                 if qr is None:

@@ -43,6 +43,7 @@ from planner.errors import PlanningTimeout
 from planner.geometry import se3_to_pose
 from planner.grasps import GraspSet
 from planner.ik import ArmKinematics, IKOptions
+from planner.regrasp.closed_chain import CBiRRTOptions, cbirrt, follow_left
 from planner.regrasp.common import (
     WAYPOINT_STEP_RAD,
     Stability,
@@ -803,8 +804,6 @@ class RegraspPlanner:
     ) -> list[State] | None:
         """Closed chain from (q, X0) to the joints q_goal at X1 by CBiRRT in joint space
         (:func:`planner.regrasp.closed_chain.cbirrt`); every waypoint re-checked."""
-        from planner.regrasp.closed_chain import CBiRRTOptions, cbirrt, follow_left
-
         o = self.options
         GL = self.grasp_se3(g["left"])
         GLi = GL.inverse()

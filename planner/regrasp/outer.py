@@ -502,44 +502,36 @@ def plan_with_motion(
             continue
         # lazy release filter: each regrasp's holder must be able to hold alone at x or to
         # turn the board with its partner to a pose where it does (RegraspPlanner.release_ok)
-        if (
-            S is not None
-            and release_rounds < options.release_filter_rounds
-            and len(rel_ok) >= 20
-            and sum(rel_ok.values()) < options.release_filter_min_pass * len(rel_ok)
-        ):
-            # the filter rules out nearly every release (the heavy board): it no longer tells
-            # them apart; drop it and what it added, and let the planner judge
-            log.info(
-                "release filter off: %d of %d releases tested pass",
-                sum(rel_ok.values()),
-                len(rel_ok),
-            )
-            release_rounds = options.release_filter_rounds
-            if leave_extra.any() or enter_extra.any():
-                leave_extra[:] = 0.0
-                enter_extra[:] = 0.0
-                attempts -= 1
-                continue
         if S is not None and release_rounds < options.release_filter_rounds:
-            tr0 = time.perf_counter()
-            hit = _release_filter(problem, rp, seq, X, rel_ok, path.nodes, pairs, row)
-            t_layer1 += time.perf_counter() - tr0
-            log.info(
-                "release filter round %d: %d ends ruled out (%d of %d tested pass)",
-                release_rounds + 1,
-                len(hit),
-                sum(rel_ok.values()),
-                len(rel_ok),
-            )
-            if hit:
-                release_rounds += 1
-                for r_, j_, kind in hit:
-                    (leave_extra if kind == "leave" else enter_extra)[r_, j_] += (
-                        options.release_filter_penalty
-                    )
-                attempts -= 1  # a filter round is not a regrasp attempt
-                continue
+            passed = sum(rel_ok.values())
+            if len(rel_ok) >= 20 and passed < options.release_filter_min_pass * len(rel_ok):
+                # the filter rules out nearly every release (the heavy board): it no longer
+                # tells them apart; drop it and what it added, and let the planner judge
+                log.info("release filter off: %d of %d releases tested pass", passed, len(rel_ok))
+                release_rounds = options.release_filter_rounds
+                if leave_extra.any() or enter_extra.any():
+                    leave_extra[:] = 0.0
+                    enter_extra[:] = 0.0
+                    attempts -= 1
+                    continue
+            else:
+                tr0 = time.perf_counter()
+                hit = _release_filter(problem, rp, seq, X, rel_ok, path.nodes, pairs, row)
+                t_layer1 += time.perf_counter() - tr0
+                log.info(
+                    "release filter round %d: %d ends ruled out (%d of %d tested pass)",
+                    release_rounds + 1,
+                    len(hit),
+                    sum(rel_ok.values()),
+                    len(rel_ok),
+                )
+                if hit:
+                    release_rounds += 1
+                    for r_, j_, kind in hit:
+                        extra = leave_extra if kind == "leave" else enter_extra
+                        extra[r_, j_] += options.release_filter_penalty
+                    attempts -= 1  # a filter round is not a regrasp attempt
+                    continue
         # regrasps
         trajectories: list[dict] = []
         regrasps: list[dict] = []

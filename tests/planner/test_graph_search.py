@@ -99,6 +99,20 @@ def dijkstra_cost(stable, cost):
     return None
 
 
+def _random_layers(rng, n, m, n_states, p_stable):
+    """Distinct two-gripper keys (arm states < n_states) and a stability matrix in which
+    every force has at least one stable configuration."""
+    keys = np.unique(rng.integers(0, n_states, size=(n, 2)), axis=0)
+    stable = rng.random((len(keys), m)) < p_stable
+    stable[rng.integers(len(keys), size=m), np.arange(m)] = True
+    return keys, stable
+
+
+def _per_state(keys, per_arm_state):
+    """A per-configuration (N, 2) table from a per-arm-state (2, n_states) one."""
+    return np.stack([per_arm_state[0][keys[:, 0]], per_arm_state[1][keys[:, 1]]], axis=1)
+
+
 def test_release_penalty_prefers_the_direct_regrasp():
     # f0 needs (0,0); f1 needs (1,0) or (0,1): one move either way. Only the right
     # gripper's state 0 holds alone, so releasing the left (right holds) is direct.
@@ -126,14 +140,10 @@ def test_release_penalty_prefers_the_direct_regrasp():
 @pytest.mark.parametrize("seed", range(8))
 def test_release_penalty_matches_dijkstra_on_random_graphs(seed):
     rng = np.random.default_rng(100 + seed)
-    N, m = 25, 7
-    keys = np.unique(rng.integers(0, 5, size=(N, 2)), axis=0)
-    N = len(keys)
-    stable = rng.random((N, m)) < 0.3
-    stable[rng.integers(N, size=m), np.arange(m)] = True
+    m = 7
+    keys, stable = _random_layers(rng, 25, m, 5, 0.3)
     # holdability belongs to an arm state (a key), not to a configuration
-    h_state = rng.random((2, 5)) < 0.4
-    holdable = np.stack([h_state[0][keys[:, 0]], h_state[1][keys[:, 1]]], axis=1)
+    holdable = _per_state(keys, rng.random((2, 5)) < 0.4)
     pen = 1.0 / (2 * m + 1)
     p = search_layers(stable, keys, np.array([1.0, 1.0]), holdable=holdable, release_penalty=pen)
     want = dijkstra_cost(stable, lambda a, b: release_cost(keys, holdable, pen, a, b))
@@ -151,17 +161,14 @@ def test_release_penalty_matches_dijkstra_on_random_graphs(seed):
 @pytest.mark.parametrize("seed", range(6))
 def test_leave_and_enter_costs_match_dijkstra(seed):
     rng = np.random.default_rng(200 + seed)
-    N, m = 20, 6
-    keys = np.unique(rng.integers(0, 4, size=(N, 2)), axis=0)
-    N = len(keys)
-    stable = rng.random((N, m)) < 0.35
-    stable[rng.integers(N, size=m), np.arange(m)] = True
+    m = 6
+    keys, stable = _random_layers(rng, 20, m, 4, 0.35)
     # per arm state, like holdability
     h_state = rng.random((2, 4)) < 0.5
     bad = rng.random((2, 4)) < 0.4
-    holdable = np.stack([h_state[0][keys[:, 0]], h_state[1][keys[:, 1]]], axis=1)
-    lc = 0.7 * np.stack([bad[0][keys[:, 0]], bad[1][keys[:, 1]]], axis=1)
-    ec = 0.3 * np.stack([bad[0][keys[:, 0]], bad[1][keys[:, 1]]], axis=1)
+    holdable = _per_state(keys, h_state)
+    lc = 0.7 * _per_state(keys, bad)
+    ec = 0.3 * _per_state(keys, bad)
     p = search_layers(
         stable,
         keys,
