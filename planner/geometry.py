@@ -23,6 +23,17 @@ def se3_to_pose(T: pin.SE3) -> list[float]:
     return [float(x) for x in (*T.translation, *v)]
 
 
+def cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a × b over the last axis (size 3), broadcasting like ``np.cross``.
+
+    ``np.cross`` spends tens of microseconds on axis handling per call; the planner's
+    inner loops call this hundreds of thousands of times on small arrays.
+    """
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
+
+
 def skew(v: np.ndarray) -> np.ndarray:
     """Cross-product matrix of v (3,). Shape (3, 3)."""
     return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
+from planner.geometry import cross3
 from planner.robot import Baxter
 
 log = logging.getLogger(__name__)
@@ -71,6 +72,26 @@ class ArmKinematics:
         fr = m.frames[a.gripper_frame_id]
         assert fr.parentJoint == m.njoints - 1
         self._F = fr.placement.homogeneous  # (4,4) gripper frame in the last joint frame
+        self._model = m
+        self._data = m.createData()
+        self._fid = a.gripper_frame_id
+
+    def pose_jacobian(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Gripper pose and Jacobian of one configuration (pinocchio, faster than
+        :meth:`forward` for a single one).
+
+        Args:
+            q: Shape (7,) [rad].
+
+        Returns:
+            (T, J): the gripper pose in ``base`` (4, 4) and the Jacobian (6, 7) mapping joint
+            velocities to [v; ω] of the gripper origin in ``base`` axes.
+        """
+        m, d = self._model, self._data
+        pin.computeJointJacobians(m, d, q)
+        pin.updateFramePlacement(m, d, self._fid)
+        J = pin.getFrameJacobian(m, d, self._fid, pin.LOCAL_WORLD_ALIGNED)
+        return d.oMf[self._fid].homogeneous, J
 
     def forward(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Gripper pose and joint axes for a batch of configurations.
@@ -153,7 +174,7 @@ class ArmKinematics:
                 break
             idx, qa, err = idx[keep], qa[keep], err[keep]
             axes, origins, pe = axes[keep], origins[keep], T[keep, :3, 3]
-            Jv = np.cross(axes, pe[:, None, :] - origins)  # (b,7,3)
+            Jv = cross3(axes, pe[:, None, :] - origins)  # (b,7,3)
             J = np.concatenate([Jv, axes], axis=2).transpose(0, 2, 1)  # (b,6,7)
             JJt = J @ J.transpose(0, 2, 1) + options.damping * eye
             dq = (J.transpose(0, 2, 1) @ np.linalg.solve(JJt, err[:, :, None]))[:, :, 0]

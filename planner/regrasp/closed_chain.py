@@ -30,6 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
+from planner.geometry import cross3
 from planner.ik import ArmKinematics
 from planner.regrasp.common import dls
 
@@ -76,9 +77,9 @@ def closure_jacobian(
     """
     TL, aL, oL = (a[0] for a in kin_left.forward(x[None, :7]))
     TR, aR, oR = (a[0] for a in kin_right.forward(x[None, 7:]))
-    JvL = np.cross(aL, TL[:3, 3][None] - oL).T
+    JvL = cross3(aL, TL[:3, 3][None] - oL).T
     JwL = aL.T
-    JvR = np.cross(aR, TR[:3, 3][None] - oR).T
+    JvR = cross3(aR, TR[:3, 3][None] - oR).T
     JwR = aR.T
     rc = TL[:3, :3] @ C[:3, 3]
     J = np.zeros((6, 14))

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from planner.board import Board
-from planner.geometry import pose_to_se3, se3_to_pose, wrench_adjoint
+from planner.board import GRAVITY, Board
+from planner.geometry import cross3, pose_to_se3, wrench_adjoint
 from planner.ik import ArmKinematics
 from planner.robot import ARM_JOINTS, Baxter
 from planner.stability import ConfigurationCheck, Grip, is_stable_linprog
@@ -82,13 +82,11 @@ def dls(
     mid = (kin.lower + kin.upper) / 2
     half = (kin.upper - kin.lower) / 2
     for it in range(iterations):
-        T, axes, origins = kin.forward(q[None])
-        ep = target[:3, 3] - T[0, :3, 3]
-        eo = pin.log3(target[:3, :3] @ T[0, :3, :3].T)
+        T, J = kin.pose_jacobian(q)
+        ep = target[:3, 3] - T[:3, 3]
+        eo = pin.log3(target[:3, :3] @ T[:3, :3].T)
         if np.linalg.norm(ep) < tol and np.linalg.norm(eo) < tol:
             return q
-        Jv = np.cross(axes[0], T[0, :3, 3][None] - origins[0])
-        J = np.concatenate([Jv, axes[0]], axis=1).T  # (6,7)
         err = np.concatenate([ep, eo])
         Jp = J.T @ np.linalg.inv(J @ J.T + 1e-6 * np.eye(6))
         dq = Jp @ err
@@ -147,7 +145,7 @@ def dls_batch(
         if idx.size == 0:
             break
         axes, origins, pe = axes[keep], origins[keep], T[keep, :3, 3]
-        Jv = np.cross(axes, pe[:, None, :] - origins)
+        Jv = cross3(axes, pe[:, None, :] - origins)
         J = np.concatenate([Jv, axes], axis=2).transpose(0, 2, 1)  # (b,6,7)
         err = np.concatenate([ep, eo], axis=1)
         dq = (
@@ -184,11 +182,37 @@ class Stability:
         self.reference = reference
         self._lo = box.lower
         self._hi = box.upper
+        self._com = np.asarray(board.com, dtype=float)
+        self._single_cache: dict[bytes, np.ndarray] = {}
+        self._pair_cache: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}
+
+    def _weight(self, object_pose: pin.SE3) -> np.ndarray:
+        """The weight as a wrench [F; M] in the object frame about its origin. Shape (6,)."""
+        f = object_pose.rotation[2] * (-self.board.mass * GRAVITY)  # R.T @ [0, 0, -m g]
+        return np.concatenate([f, cross3(self._com, f)])
+
+    def _single(self, grasp: pin.SE3) -> np.ndarray:
+        """Inverse wrench adjoint of one grasp (cached: the grasp set is fixed). Shape (6, 6)."""
+        key = grasp.homogeneous.tobytes()
+        m = self._single_cache.get(key)
+        if m is None:
+            m = self._single_cache[key] = np.linalg.inv(wrench_adjoint(grasp))
+        return m
+
+    def _pair(self, grasps: list[pin.SE3]) -> tuple[np.ndarray, np.ndarray]:
+        """(W, P) of a grasp pair, cached: the grasp map W (6, 12) and P = D Wᵀ (W D Wᵀ)⁻¹
+        (12, 6) of the box-weighted least-norm solution, D the squared box half-widths."""
+        key = b"".join(g.homogeneous.tobytes() for g in grasps)
+        m = self._pair_cache.get(key)
+        if m is None:
+            W = np.hstack([wrench_adjoint(g) for g in grasps])
+            D = np.diag(np.tile((self._hi - self._lo) / 2, len(grasps)) ** 2)
+            m = self._pair_cache[key] = (W, D @ W.T @ np.linalg.inv(W @ D @ W.T))
+        return m
 
     def box_ok(self, object_pose: pin.SE3, grasp: pin.SE3) -> bool:
         """One grip's wrench box alone against gravity (necessary for single-grip stability)."""
-        w = self.board.gravity_wrench(np.array(se3_to_pose(object_pose)))
-        f = -np.linalg.solve(wrench_adjoint(grasp), w)
+        f = -self._single(grasp) @ self._weight(object_pose)
         return bool(np.all(f >= self._lo - 1e-9) and np.all(f <= self._hi + 1e-9))
 
     def stable(self, object_pose: pin.SE3, grips: dict[str, tuple[pin.SE3, np.ndarray]]) -> bool:
@@ -198,37 +222,34 @@ class Stability:
             object_pose: Board pose in ``base``.
             grips: {arm: (object_T_gripper, arm joints (7,))} of each holding gripper.
         """
-        w = self.board.gravity_wrench(np.array(se3_to_pose(object_pose)))
+        w = self._weight(object_pose)
         arms = list(grips)
-        Ws = [wrench_adjoint(grips[a][0]) for a in arms]
         tol = 1e-9
         if len(arms) == 1:
-            f = -np.linalg.solve(Ws[0], w)
+            a = arms[0]
+            f = -self._single(grips[a][0]) @ w
             return bool(
                 np.all(f >= self._lo - tol)
                 and np.all(f <= self._hi + tol)
                 and np.all(
-                    np.abs(self.robot.gripper_jacobian(arms[0], grips[arms[0]][1]).T @ f)
-                    <= self.robot.arms[arms[0]].effort + tol
+                    np.abs(self.robot.gripper_jacobian(a, grips[a][1]).T @ f)
+                    <= self.robot.arms[a].effort + tol
                 )
             )
-        Js = [self.robot.gripper_jacobian(a, grips[a][1]) for a in arms]
-        eff = [self.robot.arms[a].effort for a in arms]
-        W = np.hstack(Ws)
-        half = np.tile((self._hi - self._lo) / 2, len(arms))
+        W, P = self._pair([grips[a][0] for a in arms])
         mid = np.tile((self._hi + self._lo) / 2, len(arms))
-        D = np.diag(half**2)
-        f = mid - D @ W.T @ np.linalg.solve(W @ D @ W.T, w + W @ mid)
+        f = mid - P @ (w + W @ mid)
         lo, hi = np.tile(self._lo, len(arms)), np.tile(self._hi, len(arms))
-        if (
-            np.all(f >= lo - tol)
-            and np.all(f <= hi + tol)
-            and all(
-                np.all(np.abs(J.T @ f[6 * i : 6 * i + 6]) <= e + tol)
-                for i, (J, e) in enumerate(zip(Js, eff, strict=True))
-            )
-        ):
-            return True
+        Js: list[np.ndarray] = []
+        if np.all(f >= lo - tol) and np.all(f <= hi + tol):
+            Js = [self.robot.gripper_jacobian(a, grips[a][1]) for a in arms]
+            if all(
+                np.all(np.abs(J.T @ f[6 * i : 6 * i + 6]) <= self.robot.arms[a].effort + tol)
+                for i, (J, a) in enumerate(zip(Js, arms, strict=True))
+            ):
+                return True
+        Js = Js or [self.robot.gripper_jacobian(a, grips[a][1]) for a in arms]
+        eff = [self.robot.arms[a].effort for a in arms]
         gl = [Grip(grips[a][0], J, e) for a, J, e in zip(arms, Js, eff, strict=True)]
         if self.reference:
             return is_stable_linprog(gl, w, self.box)

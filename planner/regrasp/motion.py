@@ -32,7 +32,7 @@ from __future__ import annotations
 
 import logging
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -402,7 +402,7 @@ class RegraspPlanner:
         """
         self.checks += 1
         for arm in ARMS:
-            if np.any(q[arm] < self.lower[arm] - 1e-9) or np.any(q[arm] > self.upper[arm] + 1e-9):
+            if (q[arm] < self.lower[arm] - 1e-9).any() or (q[arm] > self.upper[arm] + 1e-9).any():
                 return False
         if (
             self.checker.collision(q["left"], q["right"], X, frozenset(holding) | exempt, moving)
@@ -420,12 +420,15 @@ class RegraspPlanner:
         return self.stability.stable(X, {a: (self.grasp_se3(g), q[a]) for a, g in holding.items()})
 
     # ------------------------------------------------------------ primitives
-    def _rrt(self, arm: str, start: np.ndarray, goal: np.ndarray, valid) -> list[np.ndarray] | None:
-        """Joint-space path of one arm: the straight line if valid, else OMPL RRTConnect."""
+    def _rrt(
+        self, arm: str, start: np.ndarray, goal: np.ndarray, valid, try_line: bool = True
+    ) -> list[np.ndarray] | None:
+        """Joint-space path of one arm: the straight line if valid (when ``try_line``), else
+        OMPL RRTConnect."""
         if not valid(start) or not valid(goal):
             return None  # OMPL would spend its whole time limit on an invalid end
         line = densify([start, goal], WAYPOINT_STEP_RAD)
-        if all(valid(x) for x in line):
+        if try_line and all(valid(x) for x in line):
             return line
         path = None
         for k in range(self.options.rrt_retries):
@@ -665,9 +668,15 @@ class RegraspPlanner:
     def transfer(
         self, arm: str, q: dict[str, np.ndarray], g: int, q_goal: np.ndarray
     ) -> list[State] | None:
-        """The holding arm carries the object (single grasp g) from q[arm] to q_goal."""
+        """The holding arm carries the object (single grasp g) from q[arm] to q_goal.
+
+        Tried in turn: the straight joint line; the object's straight line tracked by the
+        holder's DLS, then the holder's self-motion (gripper fixed) to q_goal; OMPL
+        RRTConnect in the holder's joint space. Every state is checked (limits, collisions,
+        stability under g alone)."""
         o = other(arm)
-        Ginv = self.grasp_se3(g).inverse()
+        G = self.grasp_se3(g)
+        Ginv = G.inverse()
 
         def state(x: np.ndarray) -> State:
             return {arm: x, o: q[o]}, self.robot.gripper_pose(arm, x) * Ginv
@@ -676,8 +685,44 @@ class RegraspPlanner:
             s, X = state(x)
             return self.valid(s, X, {arm: g})
 
-        path = self._rrt(arm, q[arm], q_goal, ok)
+        line = densify([q[arm], q_goal], WAYPOINT_STEP_RAD)
+        if ok(q_goal) and all(ok(x) for x in line[1:]):
+            return [state(x) for x in line]
+        path = self._tracked_transfer(arm, q, g, q_goal, ok)
+        if path is None:
+            path = self._rrt(arm, q[arm], q_goal, ok, try_line=False)
         return None if path is None else [state(x) for x in path]
+
+    def _tracked_transfer(
+        self,
+        arm: str,
+        q: dict[str, np.ndarray],
+        g: int,
+        q_goal: np.ndarray,
+        ok: Callable[[np.ndarray], bool],
+    ) -> list[np.ndarray] | None:
+        """The object's straight line from the holder's pose at q[arm] to its pose at q_goal,
+        tracked by seeded DLS (steps within ``max_joint_jump``), then the self-motion to
+        q_goal; the holder's joints along the way, or None."""
+        G = self.grasp_se3(g)
+        Ginv = G.inverse()
+        X1 = self.robot.gripper_pose(arm, q[arm]) * Ginv
+        X2 = self.robot.gripper_pose(arm, q_goal) * Ginv
+        n = se3_steps(X1, X2)
+        out = [np.asarray(q[arm], dtype=float).copy()]
+        if not np.allclose(X1.homogeneous, X2.homogeneous, atol=1e-9):
+            for k in range(1, n + 1):
+                T = (interpolate_se3(X1, X2, k / n) * G).homogeneous
+                nq = dls(
+                    self.kin[arm], out[-1], T, 40, limit_avoidance=self.options.limit_avoidance
+                )
+                if nq is None or np.max(np.abs(nq - out[-1])) > self.options.max_joint_jump:
+                    return None
+                if not ok(nq):
+                    return None
+                out.append(nq)
+        rest = self._projected_line(arm, out[-1], q_goal, (X2 * G).homogeneous, ok)
+        return None if rest is None else out + rest[1:]
 
     def closed_chain(
         self,
@@ -1237,26 +1282,46 @@ class RegraspPlanner:
         q, X = {a: start[0][a].copy() for a in ARMS}, start[1]
         states: list[State] = [({a: q[a].copy() for a in ARMS}, X)]
         for arm in ARMS:
-            goal = target[0][arm]
-            d = float(np.max(np.abs(goal - q[arm])))
-            if d < 1e-9:
+            if float(np.max(np.abs(target[0][arm] - q[arm]))) < 1e-9:
                 continue
-            n = max(1, int(np.ceil(d / WAYPOINT_STEP_RAD)))
             T = (X * self.grasp_se3(grasps[arm])).homogeneous
-            q_from = q[arm].copy()
-            for k in range(1, n + 1):
-                if k == n:
-                    nq = goal.copy()
-                else:
-                    nq = dls(self.kin[arm], q_from + (goal - q_from) * (k / n), T, 40)
-                if nq is None or np.max(np.abs(nq - q[arm])) > self.options.max_joint_jump:
-                    return None
-                cand = {**q, arm: nq}
-                if not self.valid(cand, X, grasps):
-                    return None
-                q = cand
+
+            def ok(x: np.ndarray, arm: str = arm, q: dict = q) -> bool:
+                return self.valid({**q, arm: x}, X, grasps)
+
+            path = self._projected_line(arm, q[arm], target[0][arm], T, ok)
+            if path is None:
+                return None
+            for x in path[1:]:
+                q = {**q, arm: x}
                 states.append(({a: q[a].copy() for a in ARMS}, X))
         return states
+
+    def _projected_line(
+        self,
+        arm: str,
+        q_from: np.ndarray,
+        q_to: np.ndarray,
+        T: np.ndarray,
+        ok: Callable[[np.ndarray], bool],
+    ) -> list[np.ndarray] | None:
+        """Self-motion of one arm whose gripper stays at T (4, 4): the joint line from q_from to
+        q_to (both at T) projected onto the gripper pose by seeded DLS, step by step (each step
+        within ``max_joint_jump``), every state checked by ``ok``. None when a step fails."""
+        d = float(np.max(np.abs(q_to - q_from)))
+        n = max(1, int(np.ceil(d / WAYPOINT_STEP_RAD)))
+        out = [q_from.copy()]
+        for k in range(1, n + 1):
+            if k == n:
+                nq = q_to.copy()
+            else:
+                nq = dls(self.kin[arm], q_from + (q_to - q_from) * (k / n), T, 40)
+            if nq is None or np.max(np.abs(nq - out[-1])) > self.options.max_joint_jump:
+                return None
+            if not ok(nq):
+                return None
+            out.append(nq)
+        return out
 
     # ------------------------------------------------------------ layer 2
     def plan_regrasp(
