@@ -32,7 +32,7 @@ log = logging.getLogger(__name__)
 #: the shoulder and forearm cylinders and the gripper) plus the sampling gap.
 ARM_CLEARANCE = 0.30
 
-CACHE_VERSION = 2  # 2: arm states colliding at the pose are dropped
+CACHE_VERSION = 3  # 2: arm states colliding at the pose are dropped; 3: convex-hull meshes
 
 
 @dataclass(frozen=True)
@@ -123,7 +123,7 @@ class Reachability:
         arm parked straight out to its side): torso, head, table, the board itself."""
         park = np.zeros(7)
         ql, qr = (q, park) if arm == "left" else (park, q)
-        return self._checker().collision(ql, qr, T, frozenset({arm})) is None
+        return self._checker().collision(ql, qr, T, frozenset({arm}), explain=False) is None
 
     def _arm_points(self, arm: str) -> np.ndarray:
         """Points every <= 5 cm along each arm's kinematic chain, shoulder to gripper frame.
@@ -170,6 +170,7 @@ class Reachability:
                     self.states["right"][right].q,
                     T,
                     frozenset({"left", "right"}),
+                    explain=False,
                 )
                 is None
             )

@@ -188,8 +188,9 @@ class Stability:
 
     def _weight(self, object_pose: pin.SE3) -> np.ndarray:
         """The weight as a wrench [F; M] in the object frame about its origin. Shape (6,)."""
-        f = object_pose.rotation[2] * (-self.board.mass * GRAVITY)  # R.T @ [0, 0, -m g]
-        return np.concatenate([f, cross3(self._com, f)])
+        fx, fy, fz = object_pose.rotation[2] * (-self.board.mass * GRAVITY)  # R.T [0, 0, -m g]
+        cx, cy, cz = self._com
+        return np.array([fx, fy, fz, cy * fz - cz * fy, cz * fx - cx * fz, cx * fy - cy * fx])
 
     def _single(self, grasp: pin.SE3) -> np.ndarray:
         """Inverse wrench adjoint of one grasp (cached: the grasp set is fixed). Shape (6, 6)."""

@@ -405,7 +405,9 @@ class RegraspPlanner:
             if (q[arm] < self.lower[arm] - 1e-9).any() or (q[arm] > self.upper[arm] + 1e-9).any():
                 return False
         if (
-            self.checker.collision(q["left"], q["right"], X, frozenset(holding) | exempt, moving)
+            self.checker.collision(
+                q["left"], q["right"], X, frozenset(holding) | exempt, moving, explain=False
+            )
             is not None
         ):
             return False

@@ -1,0 +1,70 @@
+"""The collision checker: hand cases, and the broadphase against the exhaustive pair loop."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from planner.board import Board
+from planner.regrasp.scene import CollisionChecker
+from planner.robot import Baxter
+
+
+@pytest.fixture(scope="module")
+def checker() -> CollisionChecker:
+    return CollisionChecker(Baxter(), Board("box", (0.60, 0.40, 0.02), 1.0))
+
+
+def _mid(c: CollisionChecker, arm: str) -> np.ndarray:
+    a = c.robot.arms[arm]
+    return (a.lower + a.upper) / 2
+
+
+def _exhaustive(c: CollisionChecker, ql: np.ndarray, qr: np.ndarray, X: pin.SE3, exempt, moving):
+    """Every active pair, one by one (pinocchio's plain loop), in the checker's mode."""
+    c.collision(ql, qr, X, exempt, moving)  # sets the placements and the active pairs
+    return bool(pin.computeCollisions(c.gm, c.gd, False))
+
+
+def test_board_hand_cases(checker: CollisionChecker) -> None:
+    ql, qr = _mid(checker, "left"), _mid(checker, "right")
+    assert checker.collision(ql, qr, None) is None  # mid-range posture, no board: free
+    # the board inside the torso (base origin) collides with it
+    inside = checker.collision(ql, qr, pin.SE3(np.eye(3), np.zeros(3)))
+    assert inside is not None and "board" in inside
+    # the board sunk into the table (top at z = -0.10, from x = 0.45 m)
+    sunk = checker.collision(ql, qr, pin.SE3(np.eye(3), np.array([0.85, 0.0, -0.12])))
+    assert sunk is not None and "table" in sunk
+    # the board 2 m overhead touches nothing
+    assert checker.collision(ql, qr, pin.SE3(np.eye(3), np.array([0.6, 0.0, 2.0]))) is None
+
+
+def test_no_pair_of_two_fixed_geometries_is_checked(checker: CollisionChecker) -> None:
+    m, gm = checker.model, checker.gm
+
+    def fixed(i: int) -> bool:
+        if i == checker.board_id:
+            return False
+        go = gm.geometryObjects[i]
+        return go.parentJoint == 0 and m.frames[go.parentFrame].parentJoint == 0
+
+    for j, p in enumerate(gm.collisionPairs):
+        if fixed(p.first) and fixed(p.second):
+            assert not checker._base[j], (gm.geometryObjects[p.first].name, p.second)
+
+
+def test_broadphase_agrees_with_the_exhaustive_loop(checker: CollisionChecker) -> None:
+    rng = np.random.default_rng(7)
+    lo = {a: checker.robot.arms[a].lower for a in ("left", "right")}
+    hi = {a: checker.robot.arms[a].upper for a in ("left", "right")}
+    modes = [(frozenset(), None), (frozenset({"left"}), "left"), (frozenset({"right"}), None)]
+    hits = 0
+    for k in range(150):
+        ql, qr = rng.uniform(lo["left"], hi["left"]), rng.uniform(lo["right"], hi["right"])
+        X = pin.SE3(pin.exp3(rng.normal(0, 1, 3)), rng.uniform([0.2, -0.6, -0.2], [1.0, 0.6, 0.6]))
+        exempt, moving = modes[k % 3]
+        fast = checker.collision(ql, qr, X, exempt, moving)
+        assert (fast is not None) == _exhaustive(checker, ql, qr, X, exempt, moving)
+        hits += fast is not None
+    assert 20 < hits < 130  # both verdicts occur in the sample
