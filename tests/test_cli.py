@@ -109,3 +109,11 @@ def test_plan_with_motion_is_the_same_in_two_processes(tmp_path):
     assert plans[0]["trajectories"]  # it did plan motions
     r = run("verify", str(tmp_path / "plan0.json"))
     assert r.returncode == 0, r.stdout + r.stderr
+
+
+def test_bench_timing_bad_objects_clear_message_nothing_written(tmp_path):
+    out = tmp_path / "bench"
+    r = run("bench", "timing", "--tasks", "1", "--objects", "lead", "--out", str(out))
+    assert r.returncode != 0
+    assert "Traceback" not in r.stderr and "--objects" in r.stderr
+    assert not out.exists()

@@ -50,6 +50,7 @@ def _one(category: str, i: int, task, mass: str, seed: int, time_limit: float) -
     t0 = time.perf_counter()
     try:
         mp = plan_with_motion(task, "min-regrasp", seed, time_limit)
+        rec["plan_s"] = time.perf_counter() - t0
         plan = mp.to_plan("min-regrasp", seed)
         errs = verify_trajectories(plan)
         rec.update(
@@ -72,8 +73,9 @@ def bench_timing(
     jobs: int = 1,
     time_limit: float = 120.0,
     categories: tuple[str, ...] = tuple(PAPER_TABLE_II),
+    objects: tuple[str, ...] = ("light", "heavy"),
 ) -> list[dict]:
-    """Plan with motion on ``tasks`` tasks per category, light and heavy; write results.json, summary.md.
+    """Plan with motion on ``tasks`` tasks per category and object; write results.json, summary.md.
 
     Args:
         tasks: Tasks per category and object.
@@ -82,6 +84,7 @@ def bench_timing(
         jobs: Parallel processes (1: in this process).
         time_limit: Budget per task [s].
         categories: Categories to run.
+        objects: Board masses to run (``light``, ``heavy``).
 
     Returns:
         The records (see module doc of SPEC §4: category, task, planner, seed, object,
@@ -90,7 +93,7 @@ def bench_timing(
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     work = []
-    for mass in ("light", "heavy"):
+    for mass in objects:
         for cat in categories:
             for i, t in enumerate(generate_tasks(cat, tasks, seed, mass=mass)):
                 work.append((cat, i, t, mass, seed, time_limit))

@@ -27,9 +27,20 @@ def _cmd_bench_timing(args: argparse.Namespace) -> int:
     bad = [c for c in cats if c not in CATEGORIES]
     if bad:
         raise ForceplanError(f"unknown categories {bad}; one of {', '.join(CATEGORIES)}")
+    objs = tuple(args.objects.split(","))
+    if not objs or any(o not in ("light", "heavy") for o in objs):
+        raise ForceplanError(
+            f"--objects: light and/or heavy, comma-separated; got {args.objects!r}"
+        )
     out = Path(args.out)
     recs = bench_timing(
-        args.tasks, args.seed, out, jobs=args.jobs, time_limit=args.time_limit, categories=cats
+        args.tasks,
+        args.seed,
+        out,
+        jobs=args.jobs,
+        time_limit=args.time_limit,
+        categories=cats,
+        objects=objs,
     )
     ok = sum(r["success"] for r in recs)
     print(
@@ -64,6 +75,11 @@ def add_bench_timing(bench_subparsers: argparse._SubParsersAction) -> argparse.A
         "--categories",
         default=None,
         help="comma-separated categories (default: those of the paper's Table II)",
+    )
+    s.add_argument(
+        "--objects",
+        default="light,heavy",
+        help="comma-separated board masses: light, heavy (default both)",
     )
     s.add_argument("--out", required=True, help="output folder (results.json, summary.md)")
     s.set_defaults(func=_cmd_bench_timing)

@@ -107,4 +107,6 @@ def test_bench_timing_parser() -> None:
         ["timing", "--tasks", "2", "--seed", "3", "--jobs", "1", "--time-limit", "9", "--out", "x"]
     )
     assert (args.tasks, args.seed, args.jobs, args.time_limit, args.out) == (2, 3, 1, 9.0, "x")
+    assert args.objects == "light,heavy"
+    assert p.parse_args(["timing", "--objects", "heavy", "--out", "x"]).objects == "heavy"
     assert callable(args.func)
