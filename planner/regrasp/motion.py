@@ -73,7 +73,7 @@ class RegraspOptions:
         pose_tries: Object poses drawn at most per intersection.
         extra_grasps: Sampled unimanual grasps per arm added to the grasp graph.
         max_graph_attempts: Grasp-graph searches per regrasp (PlanRegrasp's bound).
-        rrt_checks: Validity checks one OMPL solve may spend (about 0.3-1 s here); counted in
+        rrt_checks: Validity checks one OMPL solve may spend (about 0.1-0.3 s here); counted in
             checks rather than seconds so that plans do not depend on the machine's speed.
         rrt_retries: OMPL solves per joint-space query (each with a fresh tree).
         cbirrt_checks: Budget, in validity checks, of the joint-space CBiRRT that plans a
@@ -106,7 +106,7 @@ class RegraspOptions:
             instead of an intermediate pose; a tiny value (below 1/(2m)) keeps the minimum
             number of moves and only breaks ties toward direct regrasps.
         regrasp_checks: Budget of one regrasp (PlanRegrasp) in state validity checks (about
-            5-10 s here; counted in checks so that plans do not depend on the machine's
+            2-5 s here; counted in checks so that plans do not depend on the machine's
             speed); when it runs out the regrasp fails and the outer loop searches another
             stable sequence.
     """
