@@ -76,6 +76,12 @@ class ArmKinematics:
         self._data = m.createData()
         self._fid = a.gripper_frame_id
 
+    def pose(self, q: np.ndarray) -> np.ndarray:
+        """Gripper pose in ``base`` of one configuration q (7,) [rad] (pinocchio). Shape (4, 4)."""
+        m, d = self._model, self._data
+        pin.forwardKinematics(m, d, q)
+        return pin.updateFramePlacement(m, d, self._fid).homogeneous
+
     def pose_jacobian(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Gripper pose and Jacobian of one configuration (pinocchio, faster than
         :meth:`forward` for a single one).

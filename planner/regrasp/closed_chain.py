@@ -30,11 +30,13 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from planner.geometry import cross3
 from planner.ik import ArmKinematics
 from planner.regrasp.common import dls
 
 log = logging.getLogger(__name__)
+
+
+_EPS6 = 1e-9 * np.eye(6)
 
 
 def _skew(v: np.ndarray) -> np.ndarray:
@@ -57,10 +59,26 @@ def closure_error(
         [p_R − p_R*, log3(R_R · R_R*ᵀ)] with T_R* = T_L · C, in ``base`` axes.
         Shape (6,) [m, rad].
     """
-    TL = kin_left.forward(x[None, :7])[0][0]
-    TR = kin_right.forward(x[None, 7:])[0][0]
+    TL = kin_left.pose(x[:7])
+    TR = kin_right.pose(x[7:])
     Ts = TL @ C
     return np.concatenate([TR[:3, 3] - Ts[:3, 3], pin.log3(TR[:3, :3] @ Ts[:3, :3].T)])
+
+
+def _error_and_jacobian(
+    kin_left: ArmKinematics, kin_right: ArmKinematics, C: np.ndarray, x: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`closure_error` and :func:`closure_jacobian` at x from one kinematics pass."""
+    TL, JL = kin_left.pose_jacobian(x[:7])
+    TR, JR = kin_right.pose_jacobian(x[7:])
+    Ts = TL @ C
+    e = np.concatenate([TR[:3, 3] - Ts[:3, 3], pin.log3(TR[:3, :3] @ Ts[:3, :3].T)])
+    rc = TL[:3, :3] @ C[:3, 3]
+    J = np.empty((6, 14))
+    J[:3, :7] = -(JL[:3] - _skew(rc) @ JL[3:])
+    J[3:, :7] = -JL[3:]
+    J[:, 7:] = JR
+    return e, J
 
 
 def closure_jacobian(
@@ -75,19 +93,7 @@ def closure_jacobian(
     Returns:
         Shape (6, 14).
     """
-    TL, aL, oL = (a[0] for a in kin_left.forward(x[None, :7]))
-    TR, aR, oR = (a[0] for a in kin_right.forward(x[None, 7:]))
-    JvL = cross3(aL, TL[:3, 3][None] - oL).T
-    JwL = aL.T
-    JvR = cross3(aR, TR[:3, 3][None] - oR).T
-    JwR = aR.T
-    rc = TL[:3, :3] @ C[:3, 3]
-    J = np.zeros((6, 14))
-    J[:3, :7] = -(JvL - _skew(rc) @ JwL)
-    J[3:, :7] = -JwL
-    J[:3, 7:] = JvR
-    J[3:, 7:] = JwR
-    return J
+    return _error_and_jacobian(kin_left, kin_right, C, x)[1]
 
 
 def newton_project(
@@ -105,11 +111,10 @@ def newton_project(
     """
     y = np.array(x, dtype=float)
     for _ in range(iterations):
-        e = closure_error(kin_left, kin_right, C, y)
+        e, J = _error_and_jacobian(kin_left, kin_right, C, y)
         if np.linalg.norm(e) < tol:
             return y
-        J = closure_jacobian(kin_left, kin_right, C, y)
-        y = y - J.T @ np.linalg.solve(J @ J.T + 1e-9 * np.eye(6), e)
+        y = y - J.T @ np.linalg.solve(J @ J.T + _EPS6, e)
     return None
 
 
@@ -137,7 +142,7 @@ def follow_left(
         for k in range(1, n + 1):
             x = a + (b - a) * (k / n)
             if not (s == last and k == n):  # the goal is kept exactly
-                TL = kin_left.forward(x[None, :7])[0][0]
+                TL = kin_left.pose(x[:7])
                 qr = dls(kin_right, x[7:], TL @ C, 30)
                 if qr is None:
                     return None

@@ -858,7 +858,7 @@ class RegraspPlanner:
         kl, kr = self.kin["left"], self.kin["right"]
 
         def state(x: np.ndarray) -> State:
-            return {"left": x[:7], "right": x[7:]}, pin.SE3(kl.forward(x[None, :7])[0][0]) * GLi
+            return {"left": x[:7], "right": x[7:]}, pin.SE3(kl.pose(x[:7])) * GLi
 
         def ok(x: np.ndarray) -> bool:
             s, X = state(x)
