@@ -1151,6 +1151,10 @@ class RegraspPlanner:
             if barren >= self.options.max_barren_releases:
                 break
             any1 = True
+            if self._retreat(h, g, X1q, X1) is None:
+                # the free gripper could not let go there: no closed chain is planned to it
+                log.debug("connect %s: the %s gripper cannot retreat at a release pose", path[j], f)
+                continue
             cc = self.closed_chain(q, X, X1, g, X1q)
             if cc is None or not self.stable(cc[-1][0], X1, {h: g[h]}):
                 log.debug("connect %s: no closed chain to a release pose", path[j])
@@ -1226,6 +1230,24 @@ class RegraspPlanner:
             if back is not None and self.stable(back[-1][0], s[1], {h: gn[h]}):
                 yield back[-1], back[::-1]
 
+    def _retreat(
+        self, h: str, g: dict[str, int], q1: dict[str, np.ndarray], X1: pin.SE3
+    ) -> list[State] | None:
+        """The free gripper's straight retreat from its grasp g[f] at (q1, X1) while h holds
+        the object alone: every state valid (the retreating fingers may touch the board).
+        None when IK cannot track it or a state is invalid."""
+        f = other(h)
+        ret = self.corridor(f, q1[f], X1, g[f])
+        if ret is None:
+            return None
+        states: list[State] = []
+        for x in ret:
+            s = {h: q1[h], f: x}
+            if not self.valid(s, X1, {h: g[h]}, frozenset({f})):
+                return None
+            states.append((s, X1))
+        return states
+
     def _unimanual(
         self,
         h: str,
@@ -1240,17 +1262,10 @@ class RegraspPlanner:
         f = other(h)
         hold = {h: g[h]}
         # 1. the free arm retreats from its grasp
-        ret = self.corridor(f, q1[f], X1, g[f])
-        if ret is None:
-            log.debug("unimanual %s: no straight retreat of the %s gripper", gn, f)
+        states = self._retreat(h, g, q1, X1)
+        if states is None:
+            log.debug("unimanual %s: no clear straight retreat of the %s gripper", gn, f)
             return None
-        states: list[State] = []
-        for x in ret:
-            s = {h: q1[h], f: x}
-            if not self.valid(s, X1, hold, frozenset({f})):
-                log.debug("unimanual %s: the %s gripper's retreat collides", gn, f)
-                return None
-            states.append((s, X1))
         cur = dict(states[-1][0])
         # 2. the holding arm carries the object
         if np.max(np.abs(q2[h] - cur[h])) > 1e-9:
