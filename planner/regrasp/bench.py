@@ -98,10 +98,17 @@ def bench_timing(
             for i, t in enumerate(generate_tasks(cat, tasks, seed, mass=mass)):
                 work.append((cat, i, t, mass, seed, time_limit))
     if jobs > 1:
-        from concurrent.futures import ProcessPoolExecutor
+        import multiprocessing
 
-        with ProcessPoolExecutor(jobs) as ex:
-            recs = list(ex.map(_one_star, work))
+        # a fixed share per fresh process, run in order: OMPL takes one seed per process
+        # and its stream carries over from task to task, so the same command (same
+        # --jobs) gives the same plans whatever the scheduling
+        shares = [work[k::jobs] for k in range(jobs)]
+        with multiprocessing.get_context("fork").Pool(jobs, maxtasksperchild=1) as pool:
+            done = pool.map(_share, shares, chunksize=1)
+        recs = [None] * len(work)
+        for k, rs in enumerate(done):
+            recs[k::jobs] = rs
     else:
         recs = []
         for k, w in enumerate(work):
@@ -112,8 +119,8 @@ def bench_timing(
     return recs
 
 
-def _one_star(w: tuple) -> dict:
-    return _one(*w)
+def _share(ws: list[tuple]) -> list[dict]:
+    return [_one(*w) for w in ws]
 
 
 def summary(recs: list[dict]) -> str:
