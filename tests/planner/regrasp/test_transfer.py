@@ -1,0 +1,61 @@
+"""Single-arm motions with the gripper pinned or carrying the board: the self-motion
+keeps the gripper where it is, the tracked transfer follows the board's straight line."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from planner.geometry import pose_to_se3
+from planner.regrasp.common import dls, interpolate_se3
+from tests.planner.regrasp.test_holding import _mid_long_edge, _planner
+
+X = pose_to_se3(np.array([0.62, 0.0, 0.15, 0.0, 0.0, 0.0, 1.0]))
+
+
+def _grasp_state(rp, arm: str = "right"):
+    """A grasp near the right long edge's middle and an IK solution for it at X."""
+    g = _mid_long_edge(rp)
+    T = (X * rp.grasp_se3(g)).homogeneous
+    mid = (rp.lower[arm] + rp.upper[arm]) / 2
+    q = dls(rp.kin[arm], mid, T, 200)
+    assert q is not None
+    return g, T, q
+
+
+def test_projected_line_keeps_the_gripper_pinned() -> None:
+    rp = _planner(0.1)
+    g, T, q = _grasp_state(rp)
+    # another posture at the same gripper pose: DLS from a seed nudged along the elbow
+    seed = q.copy()
+    seed[2] += 0.4
+    q2 = dls(rp.kin["right"], seed, T, 200)
+    assert q2 is not None and np.max(np.abs(q2 - q)) > 0.05
+    path = rp._projected_line("right", q, q2, T, lambda x: True)
+    assert path is not None
+    assert np.allclose(path[0], q) and np.allclose(path[-1], q2)
+    for a, b in zip(path[:-1], path[1:], strict=True):
+        assert np.max(np.abs(b - a)) <= rp.options.max_joint_jump + 1e-12
+    for x in path:
+        assert np.allclose(rp.kin["right"].pose(x), T, atol=1e-4)
+    # a check that refuses every state refuses the motion
+    assert rp._projected_line("right", q, q2, T, lambda x: False) is None
+
+
+def test_tracked_transfer_follows_the_straight_line_of_the_board() -> None:
+    rp = _planner(0.1)
+    g, T, q = _grasp_state(rp)
+    G = rp.grasp_se3(g)
+    X2 = pose_to_se3(np.array([0.62, -0.05, 0.25, 0.0, 0.0, 0.0, 1.0]))  # 10 cm up, 5 cm right
+    q_goal = dls(rp.kin["right"], q, (X2 * G).homogeneous, 200)
+    assert q_goal is not None
+    cur = {"left": (rp.lower["left"] + rp.upper["left"]) / 2, "right": q}
+    path = rp._tracked_transfer("right", cur, g, q_goal, lambda x: True)
+    assert path is not None and np.allclose(path[-1], q_goal)
+    for x in path:  # every board pose lies on the segment from X to X2, level
+        Xb = rp.robot.gripper_pose("right", x) * G.inverse()
+        assert np.allclose(Xb.rotation, np.eye(3), atol=1e-3)
+        t = (Xb.translation - X.translation) @ (X2.translation - X.translation)
+        t /= np.linalg.norm(X2.translation - X.translation) ** 2
+        assert -1e-3 <= t <= 1 + 1e-3
+        on = interpolate_se3(X, X2, float(np.clip(t, 0, 1))).translation
+        assert np.linalg.norm(Xb.translation - on) < 2e-3
