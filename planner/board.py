@@ -56,10 +56,21 @@ class Board:
         Returns:
             Shape (6,) [N, N·m].
         """
-        R = pose_to_se3(pose).rotation
-        f = R.T @ np.array([0.0, 0.0, -self.mass * GRAVITY])
-        c = np.asarray(self.com, dtype=float)
-        return np.concatenate([f, np.cross(c, f)])
+        return self.weight_wrench(pose_to_se3(pose).rotation)
+
+    def weight_wrench(self, rotation: np.ndarray) -> np.ndarray:
+        """:meth:`gravity_wrench` from the board's orientation alone (the position does not
+        matter), written out for the planner's inner loops.
+
+        Args:
+            rotation: Object orientation in ``base``. Shape (3, 3).
+
+        Returns:
+            Shape (6,) [N, N·m].
+        """
+        fx, fy, fz = rotation[2] * (-self.mass * GRAVITY)  # R.T @ [0, 0, -m g]
+        cx, cy, cz = self.com
+        return np.array([fx, fy, fz, cy * fz - cz * fy, cz * fx - cx * fz, cx * fy - cy * fx])
 
     def edge_points(self, spacing: float, corner_margin: float) -> tuple[np.ndarray, np.ndarray]:
         """Grasp points on the edge at mid-thickness with their inward normals.

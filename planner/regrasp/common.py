@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from planner.board import GRAVITY, Board
+from planner.board import Board
 from planner.geometry import cross3, pose_to_se3, wrench_adjoint
 from planner.ik import ArmKinematics
 from planner.robot import ARM_JOINTS, Baxter
@@ -182,15 +182,8 @@ class Stability:
         self.reference = reference
         self._lo = box.lower
         self._hi = box.upper
-        self._com = np.asarray(board.com, dtype=float)
         self._single_cache: dict[bytes, np.ndarray] = {}
         self._pair_cache: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}
-
-    def _weight(self, object_pose: pin.SE3) -> np.ndarray:
-        """The weight as a wrench [F; M] in the object frame about its origin. Shape (6,)."""
-        fx, fy, fz = object_pose.rotation[2] * (-self.board.mass * GRAVITY)  # R.T [0, 0, -m g]
-        cx, cy, cz = self._com
-        return np.array([fx, fy, fz, cy * fz - cz * fy, cz * fx - cx * fz, cx * fy - cy * fx])
 
     def _single(self, grasp: pin.SE3) -> np.ndarray:
         """Inverse wrench adjoint of one grasp (cached: the grasp set is fixed). Shape (6, 6)."""
@@ -213,7 +206,7 @@ class Stability:
 
     def box_ok(self, object_pose: pin.SE3, grasp: pin.SE3) -> bool:
         """One grip's wrench box alone against gravity (necessary for single-grip stability)."""
-        f = -self._single(grasp) @ self._weight(object_pose)
+        f = -self._single(grasp) @ self.board.weight_wrench(object_pose.rotation)
         return bool(np.all(f >= self._lo - 1e-9) and np.all(f <= self._hi + 1e-9))
 
     def stable(self, object_pose: pin.SE3, grips: dict[str, tuple[pin.SE3, np.ndarray]]) -> bool:
@@ -223,7 +216,7 @@ class Stability:
             object_pose: Board pose in ``base``.
             grips: {arm: (object_T_gripper, arm joints (7,))} of each holding gripper.
         """
-        w = self._weight(object_pose)
+        w = self.board.weight_wrench(object_pose.rotation)
         arms = list(grips)
         tol = 1e-9
         if len(arms) == 1:
