@@ -478,6 +478,19 @@ class RegraspPlanner:
             qs.append(q)
         return qs
 
+    def _track_step(
+        self, arm: str, cur: np.ndarray, targets: np.ndarray, iterations: int, jump: float
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """One step of batched seeded tracking for the planning heuristics: DLS from the
+        joints cur (B, 7) to the gripper poses targets (B, 4, 4).
+
+        Returns:
+            (q, ok): the new joints (B, 7) [rad] and where DLS converged with no joint
+            moving more than ``jump`` [rad] (B,).
+        """
+        q, conv = dls_batch(self.kin[arm], cur, targets, iterations=iterations)
+        return q, conv & (np.max(np.abs(q - cur), axis=1) <= jump)
+
     def corridors_ok(
         self, arm: str, qs: np.ndarray, X: pin.SE3, grasps: list[int], other_q: np.ndarray
     ) -> np.ndarray:
@@ -509,9 +522,8 @@ class RegraspPlanner:
                     for Gi in G
                 ]
             )
-            q, conv = dls_batch(self.kin[arm], cur, tg)
-            ok &= conv & (np.max(np.abs(q - cur), axis=1) <= self.options.max_joint_jump)
-            cur = q
+            cur, good = self._track_step(arm, cur, tg, 40, self.options.max_joint_jump)
+            ok &= good
             if k == n // 2:
                 mid = cur.copy()
         for i in np.flatnonzero(ok):
@@ -570,10 +582,9 @@ class RegraspPlanner:
                         for Y, G in zip(Yk, Gs, strict=True)
                     ]
                 )
-                q, conv = dls_batch(self.kin[arm], cur, tg, iterations=20)
                 # steps twice the planner's: twice its joint-jump bound
-                good &= conv & (np.max(np.abs(q - cur), axis=1) <= 2 * self.options.max_joint_jump)
-                cur = q
+                cur, step_ok = self._track_step(arm, cur, tg, 20, 2 * self.options.max_joint_jump)
+                good &= step_ok
             ok[idx[good]] = True
         return ok
 
@@ -616,10 +627,7 @@ class RegraspPlanner:
             for a in ARMS:
                 G = self.grasp_se3(g[a])
                 tg = np.array([(interpolate_se3(X, Xs[i], k / steps) * G).homogeneous for i in idx])
-                qn, conv = dls_batch(self.kin[a], cur[a][idx], tg, iterations=20)
-                good = conv & (
-                    np.max(np.abs(qn - cur[a][idx]), axis=1) <= 2 * self.options.max_joint_jump
-                )
+                qn, good = self._track_step(a, cur[a][idx], tg, 20, 2 * self.options.max_joint_jump)
                 cur[a][idx] = qn
                 idx = idx[good]
                 if idx.size == 0:
