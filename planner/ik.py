@@ -153,6 +153,9 @@ class ArmKinematics:
         done = np.zeros(P * R, dtype=bool)
         eye = np.eye(6)
         prev_err = np.full(P * R, np.inf)
+        one = options.max_solutions == 1
+        pose_of, restart_of = np.divmod(np.arange(P * R), R)
+        first = np.full(P, R)
         for it in range(options.max_iterations):
             idx = np.flatnonzero(active)
             if idx.size == 0:
@@ -169,6 +172,11 @@ class ArmKinematics:
             )
             done[idx[ok]] = True
             active[idx[ok]] = False
+            if one and ok.any():
+                # only the first converged restart of a pose is returned: the restarts after
+                # it cannot change the answer (the ones before it still can)
+                np.minimum.at(first, pose_of[idx[ok]], restart_of[idx[ok]])
+                active &= restart_of <= first[pose_of]
             if it % 25 == 24:
                 # drop restarts that stall far from the target (at a joint limit or out of reach)
                 en = np.linalg.norm(err, axis=1)

@@ -57,3 +57,21 @@ def test_ik_reaches_a_reachable_pose_with_distinct_solutions():
             assert np.max(np.abs(sols[i] - sols[j])) > 0.3
     far = pin.SE3(np.eye(3), np.array([2.5, 0.0, 0.0]))
     assert k.solve(far.homogeneous[None], rng)[0] == []
+
+
+def test_single_solution_ik_returns_the_first_converged_restart():
+    """With max_solutions=1 the restarts after a pose's first converged one are dropped
+    early; the answer is still the one the full run returns first (same random restarts)."""
+    b = load_baxter()
+    k = ArmKinematics(b, "left")
+    rng = np.random.default_rng(3)
+    q = rng.uniform(k.lower, k.upper, size=(40, 7))
+    T = np.array([b.gripper_pose("left", qi).homogeneous for qi in q])
+    T[20:, :3, 3] += rng.normal(0.0, 0.3, (20, 3))  # some out of reach
+    one = k.solve(T, np.random.default_rng(7), IKOptions(restarts=6, max_solutions=1))
+    full = k.solve(T, np.random.default_rng(7), IKOptions(restarts=6, max_solutions=6))
+    assert sum(bool(s) for s in one) >= 15
+    for a, f in zip(one, full, strict=True):
+        assert len(a) == min(1, len(f))
+        if a:
+            np.testing.assert_array_equal(a[0], f[0])
