@@ -23,7 +23,7 @@ from pathlib import Path
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
-from planner.regrasp.bench import _one, _share  # noqa: E402
+from planner.regrasp.bench import run_tasks  # noqa: E402
 from planner.taskgen import generate_tasks  # noqa: E402
 
 
@@ -52,17 +52,7 @@ def main() -> int:
         for cat in cats
         for i, t in enumerate(generate_tasks(cat, a.tasks, a.seed, mass=m))
     ]
-    if a.jobs > 1:
-        import multiprocessing
-
-        shares = [work[k :: a.jobs] for k in range(a.jobs)]
-        with multiprocessing.get_context("fork").Pool(a.jobs, maxtasksperchild=1) as pool:
-            done = pool.map(_share, shares, chunksize=1)
-        recs: list = [None] * len(work)
-        for k, rs in enumerate(done):
-            recs[k :: a.jobs] = rs
-    else:
-        recs = [_one(*w) for w in work]
+    recs = run_tasks(work, a.jobs)
     print(
         "| mass [kg] | category | planned and verified | median total [s] | "
         "regrasps with intermediate pose |"

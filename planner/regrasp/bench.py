@@ -97,26 +97,40 @@ def bench_timing(
         for cat in categories:
             for i, t in enumerate(generate_tasks(cat, tasks, seed, mass=mass)):
                 work.append((cat, i, t, mass, seed, time_limit))
-    if jobs > 1:
-        import multiprocessing
+    recs = run_tasks(work, jobs)
+    write_json(out_dir / "results.json", recs)
+    write_atomic(out_dir / "summary.md", summary(recs))
+    return recs
 
-        # a fixed share per fresh process, run in order: OMPL takes one seed per process
-        # and its stream carries over from task to task, so the same command (same
-        # --jobs) gives the same plans whatever the scheduling
-        shares = [work[k::jobs] for k in range(jobs)]
-        with multiprocessing.get_context("fork").Pool(jobs, maxtasksperchild=1) as pool:
-            done = pool.map(_share, shares, chunksize=1)
-        recs = [None] * len(work)
-        for k, rs in enumerate(done):
-            recs[k::jobs] = rs
-    else:
+
+def run_tasks(work: list[tuple], jobs: int = 1) -> list[dict]:
+    """Plan with motion and verify each task of ``work``, in order or in ``jobs`` processes.
+
+    Args:
+        work: One tuple per task: (category, index, task, object label, seed, time limit [s]).
+        jobs: Parallel processes (1: in this process).
+
+    Returns:
+        One record per task, in the order of ``work``.
+    """
+    if jobs <= 1:
         recs = []
         for k, w in enumerate(work):
             log.info("bench timing %d/%d: %s %s", k + 1, len(work), w[0], w[3])
             recs.append(_one(*w))
-    write_json(out_dir / "results.json", recs)
-    write_atomic(out_dir / "summary.md", summary(recs))
-    return recs
+        return recs
+    import multiprocessing
+
+    # a fixed share per fresh process, run in order: OMPL takes one seed per process
+    # and its stream carries over from task to task, so the same command (same
+    # --jobs) gives the same plans whatever the scheduling
+    shares = [work[k::jobs] for k in range(jobs)]
+    with multiprocessing.get_context("fork").Pool(jobs, maxtasksperchild=1) as pool:
+        done = pool.map(_share, shares, chunksize=1)
+    out: list = [None] * len(work)
+    for k, rs in enumerate(done):
+        out[k::jobs] = rs
+    return out
 
 
 def _share(ws: list[tuple]) -> list[dict]:
