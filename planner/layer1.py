@@ -235,6 +235,21 @@ class Layer1Problem:
         S = t.check(self.wrenches)
         return S, S.size
 
+    def gravity_stability(self, pairs: np.ndarray) -> np.ndarray:
+        """Whether each configuration holds the board against its weight alone at x (no task
+        force: before, between and after the forces, and while the robot regrasps).
+
+        A configuration stable against weight + force need not be stable against the weight
+        alone: a drill pushing down beside the grip line can cancel the weight's moment about
+        it. For the light board nearly every configuration passes; for the heavy one about
+        half of those that resist some force do not.
+
+        Returns:
+            Shape (n,) bool.
+        """
+        w = self.task.board.gravity_wrench(np.array(self.task.pose))
+        return self.table(pairs).check(np.asarray(w, dtype=float).reshape(1, 6))[:, 0]
+
 
 def first_uncovered(S: np.ndarray) -> int | None:
     """Index of the first force no configuration resists, or None."""
@@ -244,14 +259,17 @@ def first_uncovered(S: np.ndarray) -> int | None:
     return int(np.flatnonzero(~cov)[0])
 
 
-def raise_uncovered(task: Task, S: np.ndarray, n: int) -> None:
-    """Raise :class:`InfeasibleTaskError` if some force is resisted by no sample."""
+def raise_uncovered(task: Task, S: np.ndarray, n: int, which: str = "") -> None:
+    """Raise :class:`InfeasibleTaskError` if some force is resisted by no sample.
+
+    ``which`` qualifies the samples in the message (e.g. "that hold the board ...")."""
     i = first_uncovered(S)
     if i is not None:
         f = task.forces[i]
         raise InfeasibleTaskError(
             f"force {i} ({f.kind} {list(f.force)} N at {list(f.point)} m) is resisted by none of "
-            f"the {n} sampled configurations (weight {task.board.mass} kg included)",
+            f"the {n} sampled configurations{' ' + which if which else ''} "
+            f"(weight {task.board.mass} kg included)",
             force_index=i,
         )
 

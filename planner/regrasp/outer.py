@@ -265,6 +265,9 @@ def swing_ok_at_pose(
 #: Per-process tables that depend only on the pose, the board and the arm states:
 #: the direct-regrasp heuristics of :func:`corridor_ok_at_pose` and :func:`swing_ok_at_pose`.
 _POSE_TABLES: dict[tuple, dict[str, np.ndarray]] = {}
+#: Pairs drawn per configuration kept: the heavy board is held against its weight alone at
+#: x by about a third of the pairs (the grip line must pass within 9 cm of the centre of mass).
+GRAVITY_OVERSAMPLE = 4
 #: Seed of the swing table's own draws (the table is a function of pose and board only).
 _TABLE_SEED = 2018
 
@@ -404,9 +407,23 @@ def plan_with_motion(
     problem = Layer1Problem(task)
     n = samples or problem.defaults.samples
     if planner == "min-regrasp":
-        pairs = problem.sample_pairs(n, rng)
+        # n configurations that hold the board against its weight alone at x: drawn from
+        # one uniform stream of pairs (the first n of them that do), so for the light board,
+        # which nearly every pair holds, these are nearly the first n pairs drawn
+        cand = problem.sample_pairs(GRAVITY_OVERSAMPLE * n, rng)
+        pairs = cand[problem.gravity_stability(cand)][:n]
+        if len(pairs) == 0:
+            raise InfeasibleTaskError(
+                f"none of the {len(cand)} sampled configurations holds the board against its "
+                f"weight alone at x ({task.board.mass} kg)"
+            )
+        log.info(
+            "%d configurations hold the board against its weight alone (of %d drawn)",
+            len(pairs),
+            len(cand),
+        )
         S, checks = problem.stability(pairs)
-        raise_uncovered(task, S, len(pairs))
+        raise_uncovered(task, S, len(pairs), "that hold the board against its weight alone")
         row = {(int(a), int(b)): i for i, (a, b) in enumerate(pairs)}
     elif planner in ("greedy", "random"):
         from planner.planners import plan_stable_sequence
@@ -429,7 +446,17 @@ def plan_with_motion(
         raise RegraspFailedError(
             f"the start q_0 collides: {checker.collision(q0['left'], q0['right'], X)}", 0, 1
         )
-    allowed = np.ones(len(pairs), dtype=bool)
+    # Every configuration must hold the board against its weight alone at x: the forces come
+    # and go, and each regrasp starts and ends there with no force acting.
+    allowed = problem.gravity_stability(pairs)
+    if S is None and not allowed.all():
+        i_c = int(np.flatnonzero(~allowed)[0])
+        raise RegraspFailedError(
+            f"configuration {i_c + 1} of the {planner} sequence cannot hold the board against its "
+            f"weight alone at x ({task.board.mass} kg)",
+            i_c,
+            i_c + 1,
+        )
     # Which arm states hold the board alone at x (a release there is a direct regrasp):
     # among the minimum-move sequences the search prefers those whose regrasps are direct.
     t_direct = time.perf_counter()
