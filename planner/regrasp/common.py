@@ -14,6 +14,12 @@ from planner.wrench import WrenchBox
 
 #: Largest joint change [rad] (max over joints) between two emitted waypoints.
 WAYPOINT_STEP_RAD = 0.03
+#: Length [m] of a free gripper's straight retreat from / approach to its grasp, along the
+#: gripper's -z; the only place its fingers may touch the board. Measured: a Baxter gripper
+#: at a grasp of the board clears it after 1.0-2.5 cm of retreat (median 1.5 cm); 5 cm keeps
+#: a margin. (8 cm, used before, made the retreat fail often at release poses where the arm
+#: is stretched.)
+APPROACH_DEPTH_M = 0.05
 #: Largest object translation [m] between two emitted waypoints.
 WAYPOINT_STEP_M = 0.01
 #: Largest object rotation [rad] between two emitted waypoints.

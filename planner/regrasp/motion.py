@@ -45,6 +45,7 @@ from planner.grasps import GraspSet
 from planner.ik import ArmKinematics, IKOptions
 from planner.regrasp.closed_chain import CBiRRTOptions, cbirrt, follow_left
 from planner.regrasp.common import (
+    APPROACH_DEPTH_M,
     WAYPOINT_STEP_RAD,
     Stability,
     dls,
@@ -118,7 +119,7 @@ class RegraspOptions:
     rrt_checks: int = 1000
     rrt_retries: int = 2
     closed_chain_rrt: bool = False
-    approach_depth: float = 0.08
+    approach_depth: float = APPROACH_DEPTH_M
     workspace_lo: tuple[float, float, float] = (0.25, -0.75, -0.05)
     workspace_hi: tuple[float, float, float] = (1.05, 0.75, 0.75)
     max_joint_jump: float = 0.1

@@ -30,7 +30,7 @@ import numpy as np
 import pinocchio as pin
 
 from planner.geometry import pose_to_se3
-from planner.regrasp.common import Stability, interpolate_se3, joints_arrays
+from planner.regrasp.common import APPROACH_DEPTH_M, Stability, interpolate_se3, joints_arrays
 from planner.regrasp.scene import collision_checker, in_approach_corridor
 from planner.robot import ARMS, load_baxter
 from planner.task import task_from_dict
@@ -46,7 +46,7 @@ def verify_trajectories(
     resolution: float = RESOLUTION_RAD,
     grasp_tol_m: float = 0.005,
     grasp_tol_rad: float = 0.05,
-    approach_depth: float = 0.08,
+    approach_depth: float = APPROACH_DEPTH_M,
     max_messages: int = 50,
 ) -> list[str]:
     """Check every trajectory of a plan dict; an empty list means all checks hold.
