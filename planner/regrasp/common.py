@@ -14,6 +14,10 @@ from planner.wrench import WrenchBox
 
 #: Largest joint change [rad] (max over joints) between two emitted waypoints.
 WAYPOINT_STEP_RAD = 0.03
+#: Resolution [rad] at which the planner checks a free arm's joint-space path before it emits
+#: it (at :data:`WAYPOINT_STEP_RAD`): the verifier's default resolution, so that a path that
+#: grazes the board between two emitted waypoints is caught by the planner, not the verifier.
+FINE_STEP_RAD = 0.01
 #: Length [m] of a free gripper's straight retreat from / approach to its grasp, along the
 #: gripper's -z; the only place its fingers may touch the board. Measured: a Baxter gripper
 #: at a grasp of the board clears it after 1.0-2.5 cm of retreat (median 1.5 cm); 5 cm keeps

@@ -46,6 +46,7 @@ from planner.ik import ArmKinematics, IKOptions
 from planner.regrasp.closed_chain import CBiRRTOptions, cbirrt, follow_left
 from planner.regrasp.common import (
     APPROACH_DEPTH_M,
+    FINE_STEP_RAD,
     WAYPOINT_STEP_RAD,
     Stability,
     dls,
@@ -430,9 +431,8 @@ class RegraspPlanner:
         OMPL RRTConnect."""
         if not valid(start) or not valid(goal):
             return None  # OMPL would spend its whole time limit on an invalid end
-        line = densify([start, goal], WAYPOINT_STEP_RAD)
-        if try_line and all(valid(x) for x in line):
-            return line
+        if try_line and all(valid(x) for x in densify([start, goal], FINE_STEP_RAD)):
+            return densify([start, goal], WAYPOINT_STEP_RAD)
         path = None
         for k in range(self.options.rrt_retries):
             self._check_time()
@@ -459,10 +459,9 @@ class RegraspPlanner:
                 break
         if path is None:
             return None
-        dense = densify(path, WAYPOINT_STEP_RAD)
-        if not all(valid(x) for x in dense):
+        if not all(valid(x) for x in densify(path, FINE_STEP_RAD)):
             return None
-        return dense
+        return densify(path, WAYPOINT_STEP_RAD)
 
     def corridor(
         self, arm: str, q_grasp: np.ndarray, X: pin.SE3, g: int
@@ -696,10 +695,13 @@ class RegraspPlanner:
             s, X = state(x)
             return self.valid(s, X, {arm: g})
 
-        line = densify([q[arm], q_goal], WAYPOINT_STEP_RAD)
-        if ok(q_goal) and all(ok(x) for x in line[1:]):
-            return [state(x) for x in line]
+        if ok(q_goal) and all(ok(x) for x in densify([q[arm], q_goal], FINE_STEP_RAD)[1:]):
+            return [state(x) for x in densify([q[arm], q_goal], WAYPOINT_STEP_RAD)]
         path = self._tracked_transfer(arm, q, g, q_goal, ok)
+        if path is not None and not all(ok(x) for x in densify(path, FINE_STEP_RAD)):
+            # tracked states are up to max_joint_jump apart: what lies between them must
+            # hold too (the free gripper waits a few cm from the moving board)
+            path = None
         if path is None:
             path = self._rrt(arm, q[arm], q_goal, ok, try_line=False)
         return None if path is None else [state(x) for x in path]

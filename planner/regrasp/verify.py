@@ -30,7 +30,13 @@ import numpy as np
 import pinocchio as pin
 
 from planner.geometry import pose_to_se3
-from planner.regrasp.common import APPROACH_DEPTH_M, Stability, interpolate_se3, joints_arrays
+from planner.regrasp.common import (
+    APPROACH_DEPTH_M,
+    FINE_STEP_RAD,
+    Stability,
+    interpolate_se3,
+    joints_arrays,
+)
 from planner.regrasp.scene import collision_checker, in_approach_corridor
 from planner.robot import ARMS, load_baxter
 from planner.task import task_from_dict
@@ -38,7 +44,7 @@ from planner.task import task_from_dict
 log = logging.getLogger(__name__)
 
 #: Default interpolation resolution of :func:`verify_trajectories` [rad].
-RESOLUTION_RAD = 0.01
+RESOLUTION_RAD = FINE_STEP_RAD
 
 
 def verify_trajectories(
