@@ -259,6 +259,30 @@ def first_uncovered(S: np.ndarray) -> int | None:
     return int(np.flatnonzero(~cov)[0])
 
 
+def force_no_pair_holds(problem: Layer1Problem, chunk: int = 4000) -> int | None:
+    """The first force that no configuration of the robot resists while also holding the
+    board against its weight alone at x, checked over *every* compatible pair of reachable
+    arm states (not samples; collisions ignored, so a pair that collides counts as able).
+
+    A force returned here makes the task infeasible for planning with motion, whatever the
+    samples (within the grasp candidates and the IK solutions of
+    :func:`planner.reachability.reachability`).
+
+    Returns:
+        The force index, or None when every force has such a pair.
+    """
+    allp = np.argwhere(problem.reach.compatible)
+    covered = np.zeros(len(problem.wrenches), dtype=bool)
+    for k in range(0, len(allp), chunk):
+        p = allp[k : k + chunk]
+        p = p[problem.gravity_stability(p)]
+        if len(p):
+            covered |= problem.table(p).check(problem.wrenches).any(axis=0)
+        if covered.all():
+            return None
+    return int(np.flatnonzero(~covered)[0])
+
+
 def raise_uncovered(task: Task, S: np.ndarray, n: int, which: str = "") -> None:
     """Raise :class:`InfeasibleTaskError` if some force is resisted by no sample.
 

@@ -8,8 +8,9 @@ from pathlib import Path
 
 import numpy as np
 
-from planner.errors import ForceplanError
+from planner.errors import ForceplanError, InfeasibleTaskError
 from planner.io import write_atomic, write_json
+from planner.layer1 import Layer1Problem, force_no_pair_holds
 from planner.regrasp.outer import plan_with_motion
 from planner.regrasp.verify import verify_trajectories
 from planner.taskgen import generate_tasks
@@ -46,6 +47,7 @@ def _one(category: str, i: int, task, mass: str, seed: int, time_limit: float) -
         "timing_s": dict.fromkeys(KEYS, 0.0),
         "intermediate_poses": [],
         "error": None,
+        "infeasible": False,
     }
     t0 = time.perf_counter()
     try:
@@ -60,10 +62,26 @@ def _one(category: str, i: int, task, mass: str, seed: int, time_limit: float) -
             intermediate_poses=[r["intermediate_pose"] for r in mp.regrasps if r["from"] >= 1],
             verify_errors=errs[:5],
         )
+    except InfeasibleTaskError as e:
+        rec["error"] = f"{type(e).__name__}: {e}"
+        rec["total_s"] = time.perf_counter() - t0
+        # the samples resisted some force at no configuration: is the task infeasible
+        # outright? (checked over every reachable pair, after the timing)
+        rec["infeasible"] = _proved_infeasible(task)
+        return rec
     except ForceplanError as e:
         rec["error"] = f"{type(e).__name__}: {e}"
     rec["total_s"] = time.perf_counter() - t0
     return rec
+
+
+def _proved_infeasible(task) -> bool:
+    """Whether some force of the task is resisted by no reachable pair that also holds the
+    board against its weight alone (:func:`planner.layer1.force_no_pair_holds`)."""
+    try:
+        return force_no_pair_holds(Layer1Problem(task)) is not None
+    except InfeasibleTaskError:  # no reachable pair at all
+        return True
 
 
 def bench_timing(
@@ -142,9 +160,10 @@ def summary(recs: list[dict]) -> str:
     lines = [
         "# Table II: planning time per layer [s], mean (std) over successful tasks",
         "",
-        "| category | object | tasks | success | StabSeq | SampInt | Connect | median total | "
-        "regrasps with intermediate pose | paper StabSeq | paper SampInt | paper Connect |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "| category | object | tasks | success | feasible | success of feasible | StabSeq | "
+        "SampInt | Connect | median total | regrasps with intermediate pose | paper StabSeq | "
+        "paper SampInt | paper Connect |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     cats = sorted({r["category"] for r in recs})
     for cat in cats:
@@ -153,6 +172,8 @@ def summary(recs: list[dict]) -> str:
             if not rs:
                 continue
             ok = [r for r in rs if r["success"]]
+            feas = [r for r in rs if not r.get("infeasible", False)]
+            of_feas = f"{len(ok) / len(feas):.2f}" if feas else "-"
             cells = []
             for k in KEYS:
                 v = np.array([r["timing_s"][k] for r in ok])
@@ -162,12 +183,16 @@ def summary(recs: list[dict]) -> str:
             frac = f"{np.mean(ip):.2f} of {len(ip)}" if ip else "-"
             paper = PAPER_TABLE_II.get(cat, {}).get(mass, ("-", "-", "-"))
             lines.append(
-                f"| {cat} | {mass} | {len(rs)} | {len(ok) / len(rs):.2f} | {' | '.join(cells)} | "
+                f"| {cat} | {mass} | {len(rs)} | {len(ok) / len(rs):.2f} | {len(feas)} | {of_feas} | "
+                f"{' | '.join(cells)} | "
                 f"{tot:.1f} | {frac} | {' | '.join(paper)} |"
             )
     lines += [
         "",
         "Our times: this machine, 2 shared CPU cores; the paper: OpenRAVE on its own hardware.",
+        "*feasible*: tasks not proved infeasible. A task is proved infeasible when some force is",
+        "resisted by no pair of reachable arm states (all of them, not samples) that also holds",
+        "the board against its weight alone at x: no plan with motion exists for it.",
         "",
         "## Gripper moves and failures",
         "",
@@ -185,6 +210,8 @@ def summary(recs: list[dict]) -> str:
                 if r["success"]:
                     continue
                 why = (r.get("error") or "failed verification").split(":")[0]
+                if r.get("infeasible"):
+                    why += " (proved)"
                 causes[why] = causes.get(why, 0) + 1
             cell = ", ".join(f"{k} {v}" for k, v in sorted(causes.items())) or "-"
             lines.append(

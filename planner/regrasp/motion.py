@@ -107,6 +107,12 @@ class RegraspOptions:
             intermediate pose). 1.01: one more gripper move is worth one direct regrasp
             instead of an intermediate pose; a tiny value (below 1/(2m)) keeps the minimum
             number of moves and only breaks ties toward direct regrasps.
+        failure_penalty: Cost, in gripper moves, the outer loop adds to the blamed end of a
+            regrasp that failed (leaving the start configuration, or entering the target, by
+            the moved gripper), so that the search tries that configuration with other
+            neighbours before it gives it up (Alg. 1 removes the failing edge, not the node).
+        max_config_failures: Failed regrasps blamed on one configuration before the outer
+            loop removes it from the layered graph.
         regrasp_checks: Budget of one regrasp (PlanRegrasp) in state validity checks (about
             2-5 s here; counted in checks so that plans do not depend on the machine's
             speed); when it runs out the regrasp fails and the outer loop searches another
@@ -131,6 +137,8 @@ class RegraspOptions:
     cbirrt_checks: int = 600
     release_filter_rounds: int = 60
     release_filter_penalty: float = 2.0
+    failure_penalty: float = 2.0
+    max_config_failures: int = 3
     release_filter_min_pass: float = 0.2
 
 

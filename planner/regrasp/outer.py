@@ -477,6 +477,10 @@ def plan_with_motion(
     rel_ok: dict[tuple, bool] = {}
     leave_extra = np.zeros((len(pairs), 2))
     enter_extra = np.zeros((len(pairs), 2))
+    # failed regrasps: penalties on the blamed ends, and failures per configuration
+    fail_leave = np.zeros((len(pairs), 2))
+    fail_enter = np.zeros((len(pairs), 2))
+    failures = np.zeros(len(pairs), dtype=int)
     release_rounds = 0
     blame_from: set[tuple] = set()
     coll_ok: dict[tuple[int, int], bool] = {}
@@ -493,8 +497,8 @@ def plan_with_motion(
                 np.array([1.0, 1.0]),
                 allowed=allowed,
                 hold_cost=hold_cost,
-                leave_cost=blocked + leave_extra,
-                enter_cost=blocked + enter_extra,
+                leave_cost=blocked + leave_extra + fail_leave,
+                enter_cost=blocked + enter_extra + fail_enter,
             )
             if path is None:
                 raise RegraspFailedError(
@@ -652,12 +656,27 @@ def plan_with_motion(
         last_fail = (
             f"regrasp {r} -> {r + 1}: {why} (blamed: the configuration for forces {list(forces)})"
         )
-        log.info("%s; removing that configuration and searching again", last_fail)
         if S is None:
             raise RegraspFailedError(why, r, r + 1)
-        if k not in row:  # a posture reused by reuse_postures: drop the sample it replaced
+        if k not in row:  # a posture reused by reuse_postures: blame the sample it replaced
             k = _replaced_sample(path.nodes, pairs, forces)
-        allowed[row[k]] = False
+        rk = row[k]
+        failures[rk] += 1
+        confs_ = seq.configurations
+        moved = (
+            [j for j, a in enumerate(ARMS) if getattr(confs_[r - 1], a) != getattr(confs_[r], a)]
+            if r >= 1
+            else []
+        )
+        if failures[rk] >= options.max_config_failures or not moved:
+            log.info("%s; removing that configuration and searching again", last_fail)
+            allowed[rk] = False
+        else:
+            # the edge failed, not necessarily the configuration: make the blamed end dearer
+            # so that the search tries it with other neighbours first
+            log.info("%s; penalising that end of the regrasp and searching again", last_fail)
+            pen = fail_leave if i == r - 1 else fail_enter
+            pen[rk, moved] += options.failure_penalty
     raise RegraspFailedError(
         f"gave up after {attempts} sequence searches; last failure: {last_fail}", -1, -1
     )

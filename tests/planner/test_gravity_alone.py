@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from planner.board import GRAVITY
-from planner.layer1 import Layer1Problem
+from planner.layer1 import Layer1Problem, force_no_pair_holds
 from planner.task import Force
 from planner.taskgen import generate_tasks
 
@@ -67,3 +67,16 @@ def test_the_light_board_is_held_by_nearly_every_configuration() -> None:
     pb = Layer1Problem(replace(task, forces=task.forces[:2]))
     pairs = pb.sample_pairs(300, np.random.default_rng(3))
     assert pb.gravity_stability(pairs).mean() > 0.95
+
+
+def test_infeasibility_is_proved_over_every_reachable_pair(heavy) -> None:
+    # force 0 cancels the weight (any pair that holds the board alone resists it); force 1,
+    # 500 N, is beyond every wrench box: it alone makes the task infeasible
+    w = heavy.task.board.mass * GRAVITY
+    forces = (
+        Force("drill", (0.0, 0.0, -0.01), (0.0, 0.0, w)),
+        Force("drill", (0.0, 0.0, 0.01), (0.0, 0.0, -500.0)),
+    )
+    pb = Layer1Problem(replace(heavy.task, forces=forces))
+    assert force_no_pair_holds(pb) == 1
+    assert force_no_pair_holds(Layer1Problem(replace(heavy.task, forces=forces[:1]))) is None
