@@ -7,7 +7,9 @@ Runs what ``forceplan bench timing`` runs (min-regrasp with motion, the final pl
 by the independent verifier) on the same generated tasks, only with the board's mass [kg]
 set to each value, and prints per mass and category: tasks planned and verified, median
 time per task (planning plus verification, failures count at what they used) and the
-regrasps that needed an intermediate pose. The configs' light board is 0.1 kg, the heavy
+regrasps that needed an intermediate pose, and the tasks proved infeasible (some force is
+resisted by no reachable pair that also holds the board against its weight alone; see
+``forceplan bench timing``). The configs' light board is 0.1 kg, the heavy
 one 1.0 kg.
 """
 
@@ -54,10 +56,10 @@ def main() -> int:
     ]
     recs = run_tasks(work, a.jobs)
     print(
-        "| mass [kg] | category | planned and verified | median total [s] | "
-        "regrasps with intermediate pose |"
+        "| mass [kg] | category | planned and verified | proved infeasible | "
+        "planned of the feasible | median total [s] | regrasps with intermediate pose |"
     )
-    print("|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|")
     for m in masses:
         for cat in cats + ["all"]:
             rs = [
@@ -68,7 +70,11 @@ def main() -> int:
             ok = sum(r["success"] for r in rs)
             inter = [p for r in rs if r["success"] for p in r["intermediate_poses"]]
             med = statistics.median(r["total_s"] for r in rs)
-            print(f"| {m:g} | {cat} | {ok}/{len(rs)} | {med:.1f} | {sum(inter)}/{len(inter)} |")
+            bad = sum(bool(r.get("infeasible")) for r in rs)
+            print(
+                f"| {m:g} | {cat} | {ok}/{len(rs)} | {bad} | {ok}/{len(rs) - bad} | {med:.1f} | "
+                f"{sum(inter)}/{len(inter)} |"
+            )
     if a.out is not None:
         a.out.write_text(json.dumps(recs, indent=1, default=str))
     return 0
