@@ -45,7 +45,10 @@ class RegraspFailedError(ForceplanError):
         self.from_index = from_index
         self.to_index = to_index
         self.reason = reason
-        super().__init__(f"regrasp {from_index} -> {to_index}: {reason}")
+        # from_index < 0: no single regrasp is to blame (the outer loop gave up)
+        super().__init__(
+            reason if from_index < 0 else f"regrasp {from_index} -> {to_index}: {reason}"
+        )
 
 
 class PlanningTimeout(ForceplanError):
