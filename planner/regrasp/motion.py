@@ -113,10 +113,11 @@ class RegraspOptions:
             neighbours before it gives it up (Alg. 1 removes the failing edge, not the node).
         max_config_failures: Failed regrasps blamed on one configuration before the outer
             loop removes it from the layered graph.
-        regrasp_checks: Budget of one regrasp (PlanRegrasp) in state validity checks (about
-            2-5 s here; counted in checks so that plans do not depend on the machine's
-            speed); when it runs out the regrasp fails and the outer loop searches another
-            stable sequence.
+        regrasp_checks: Budget of one regrasp (PlanRegrasp) in state validity checks
+            (counted in checks so that plans do not depend on the machine's speed); when it
+            runs out the regrasp fails and the outer loop searches another stable sequence.
+            16,000 (8,000 took 2-5 s here): Table II's heavy board plans 15 of 30 tasks
+            instead of 13, the light board's median rises from 2.3 s to 3.2 s.
     """
 
     intersection_samples: int = 8
@@ -133,7 +134,7 @@ class RegraspOptions:
     max_barren_releases: int = 3
     limit_avoidance: float = 0.05
     release_penalty: float = 1.01
-    regrasp_checks: int = 8000
+    regrasp_checks: int = 16000
     cbirrt_checks: int = 600
     release_filter_rounds: int = 60
     release_filter_penalty: float = 2.0
