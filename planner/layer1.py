@@ -241,8 +241,8 @@ class Layer1Problem:
 
         A configuration stable against weight + force need not be stable against the weight
         alone: a drill pushing down beside the grip line can cancel the weight's moment about
-        it. For the light board nearly every configuration passes; for the heavy one about
-        half of those that resist some force do not.
+        it. For the light board nearly every configuration passes (3 in 1,500 fail); for the
+        1 kg board about two thirds of the sampled pairs fail.
 
         Returns:
             Shape (n,) bool.

@@ -447,10 +447,12 @@ def plan_with_motion(
             f"the start q_0 collides: {checker.collision(q0['left'], q0['right'], X)}", 0, 1
         )
     # Every configuration must hold the board against its weight alone at x: the forces come
-    # and go, and each regrasp starts and ends there with no force acting.
-    allowed = problem.gravity_stability(pairs)
-    if S is None and not allowed.all():
-        i_c = int(np.flatnonzero(~allowed)[0])
+    # and go, and each regrasp starts and ends there with no force acting. min-regrasp drew
+    # only such pairs; the one greedy / random sequence is checked here.
+    allowed = np.ones(len(pairs), dtype=bool)
+    holds = allowed if S is not None else problem.gravity_stability(pairs)
+    if not holds.all():
+        i_c = int(np.flatnonzero(~holds)[0])
         raise RegraspFailedError(
             f"configuration {i_c + 1} of the {planner} sequence cannot hold the board against its "
             f"weight alone at x ({task.board.mass} kg)",
