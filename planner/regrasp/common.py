@@ -85,6 +85,9 @@ def dls(
             (I - J⁺J)·k·(mid - q)/half_range, which leaves the gripper pose unchanged to first
             order and keeps a tracked chain away from its joint limits. 0: plain DLS.
 
+    A joint at its limit that a step would push further is held there and the step is
+    solved with the other joints (an active set), so the iteration does not stall at a limit.
+
     Returns:
         The solution (7,) within the joint limits, or None.
     """
@@ -98,15 +101,27 @@ def dls(
         if np.linalg.norm(ep) < tol and np.linalg.norm(eo) < tol:
             return q
         err = np.concatenate([ep, eo])
-        Jp = J.T @ np.linalg.inv(J @ J.T + 1e-6 * np.eye(6))
-        dq = Jp @ err
-        if limit_avoidance and it < 3:  # a few null-space steps, then plain DLS converges
-            z = limit_avoidance * (mid - q) / half
-            z = z - Jp @ (J @ z)
-            nz = np.max(np.abs(z))
-            if nz > 0.01:  # at most 0.01 rad of self-motion per iteration
-                z *= 0.01 / nz
-            dq = dq + z
+        # active set: a joint at its limit that the step would push further is frozen and
+        # the step solved again with the other joints (the arm's redundancy), instead of
+        # being clipped, which stalls the iteration at the limit
+        free = np.ones(q.size, dtype=bool)
+        for _ in range(q.size):
+            Jf = J * free
+            Jp = Jf.T @ np.linalg.inv(Jf @ Jf.T + 1e-6 * np.eye(6))
+            dq = Jp @ err
+            if limit_avoidance and it < 3:  # a few null-space steps, then plain DLS converges
+                z = limit_avoidance * (mid - q) / half * free
+                z = z - Jp @ (Jf @ z)
+                nz = np.max(np.abs(z))
+                if nz > 0.01:  # at most 0.01 rad of self-motion per iteration
+                    z *= 0.01 / nz
+                dq = dq + z
+            blocked = free & (
+                ((q <= kin.lower + 1e-12) & (dq < 0)) | ((q >= kin.upper - 1e-12) & (dq > 0))
+            )
+            if not blocked.any():
+                break
+            free &= ~blocked
         n = np.max(np.abs(dq))
         if n > 0.2:
             dq *= 0.2 / n
@@ -122,7 +137,8 @@ def dls_batch(
     tol: float = 1e-5,
     max_step: float = 0.2,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Seeded damped least squares for many gripper poses at once (vectorised :func:`dls`).
+    """Seeded damped least squares for many gripper poses at once (vectorised :func:`dls`,
+    with its active set at the joint limits).
 
     Args:
         kin: The arm.
@@ -158,10 +174,20 @@ def dls_batch(
         Jv = cross3(axes, pe[:, None, :] - origins)
         J = np.concatenate([Jv, axes], axis=2).transpose(0, 2, 1)  # (b,6,7)
         err = np.concatenate([ep, eo], axis=1)
-        dq = (
-            J.transpose(0, 2, 1)
-            @ np.linalg.solve(J @ J.transpose(0, 2, 1) + 1e-6 * np.eye(6), err[:, :, None])
-        )[:, :, 0]
+        qi = q[idx]
+        free = np.ones(qi.shape, dtype=bool)
+        for _ in range(qi.shape[1]):  # the active set of :func:`dls`, per pose
+            Jf = J * free[:, None, :]
+            dq = (
+                Jf.transpose(0, 2, 1)
+                @ np.linalg.solve(Jf @ Jf.transpose(0, 2, 1) + 1e-6 * np.eye(6), err[:, :, None])
+            )[:, :, 0]
+            blocked = free & (
+                ((qi <= kin.lower + 1e-12) & (dq < 0)) | ((qi >= kin.upper - 1e-12) & (dq > 0))
+            )
+            if not blocked.any():
+                break
+            free &= ~blocked
         n = np.max(np.abs(dq), axis=1, keepdims=True)
         dq *= np.minimum(1.0, max_step / np.maximum(n, 1e-12))
         q[idx] = np.clip(q[idx] + dq, kin.lower, kin.upper)

@@ -1063,7 +1063,10 @@ class RegraspPlanner:
         for the whole batch at once (DLS seeded by the arms' current joints, which
         keeps the closed chain to the sample short, then, with ``restarts``, random
         restarts for the rest), kept when collision-free, stable under both grips and
-        under the holder's grip alone. ``first`` (the current state: a direct release) is
+        under the holder's grip alone, and when the free gripper's straight corridor out of
+        (or into) its grasp is clear there (:meth:`_retreat`; measured on a 0.3 kg board,
+        two in five release poses failed it, the free gripper pointing down at the edge of
+        its arm's workspace, with no IK solution 5 cm back on any branch). ``first`` (the current state: a direct release) is
         tried before sampling and kept when it qualifies. Lazy: poses are sampled
         (in batches of 64) only when the depth-first search asks for another sample.
         """
@@ -1071,7 +1074,11 @@ class RegraspPlanner:
         o = self.options
         out: list[State] = []
         for s in first or []:
-            if self.valid(s[0], s[1], g) and self.stable(s[0], s[1], {holder: g[holder]}):
+            if (
+                self.valid(s[0], s[1], g)
+                and self.stable(s[0], s[1], {holder: g[holder]})
+                and self._retreat(holder, g, s[0], s[1]) is not None
+            ):
                 out.append(s)
                 self.time_intersections += time.perf_counter() - t0
                 yield s
@@ -1084,7 +1091,8 @@ class RegraspPlanner:
             seed_q = {a: (self.lower[a] + self.upper[a]) / 2 for a in ARMS}
         Gh = self.grasp_se3(g[holder])
         ik = IKOptions(max_iterations=100, restarts=4, max_solutions=1)
-        cnt = np.zeros(5, dtype=int)  # box ok, holder IK, both IK, holder alone stable, valid
+        # box ok, holder IK, both IK, holder alone stable, valid, free gripper's corridor clear
+        cnt = np.zeros(6, dtype=int)
         while len(out) < o.intersection_samples and tries < o.pose_tries:
             self._check_time()
             n = 64
@@ -1120,8 +1128,13 @@ class RegraspPlanner:
                 if not self.stable(q, X, {holder: g[holder]}):
                     continue
                 cnt[3] += 1
-                if self.valid(q, X, g):
-                    cnt[4] += 1
+                if not self.valid(q, X, g):
+                    continue
+                cnt[4] += 1
+                # the free gripper leaves (or arrives at) its grasp here along its approach
+                # axis: release poses at the edge of its arm's workspace are dropped now
+                if self._retreat(holder, g, q, X) is not None:
+                    cnt[5] += 1
                     out.append((q, X))
                     self.time_intersections += time.perf_counter() - t0
                     yield (q, X)
@@ -1131,7 +1144,8 @@ class RegraspPlanner:
         self.time_intersections += time.perf_counter() - t0
         log.debug(
             "intersection %s / %s: %d samples from %d poses (box ok %d, holder IK %d, both IK %d, "
-            "holder alone stable %d, collision-free and two-grip stable %d)",
+            "holder alone stable %d, collision-free and two-grip stable %d, free gripper's corridor "
+            "clear %d)",
             g,
             holder,
             len(out),
@@ -1171,10 +1185,6 @@ class RegraspPlanner:
             if barren >= self.options.max_barren_releases:
                 break
             any1 = True
-            if self._retreat(h, g, X1q, X1) is None:
-                # the free gripper could not let go there: no closed chain is planned to it
-                log.debug("connect %s: the %s gripper cannot retreat at a release pose", path[j], f)
-                continue
             cc = self.closed_chain(q, X, X1, g, X1q)
             if cc is None or not self.stable(cc[-1][0], X1, {h: g[h]}):
                 log.debug("connect %s: no closed chain to a release pose", path[j])
