@@ -2,7 +2,7 @@
 
 Usage: python benchmarks/gripper_reach.py [RESTARTS]
 
-A single grip holds the heavy board (1.0 kg) only with the board vertical and its centre
+A single grip holds a 1.0 kg board only with the board vertical and its centre
 of mass on the vertical through the grip point (README, Table II). The board's two grips
 at x lie on opposite sides of the centre of mass (they must, to hold it level), so in such
 a pose one gripper holds the top edge, pointing down (within the grasps' ±45° approach

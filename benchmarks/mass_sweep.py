@@ -10,7 +10,7 @@ time per task (planning plus verification, failures count at what they used) and
 regrasps that needed an intermediate pose, and the tasks proved infeasible (some force is
 resisted by no reachable pair that also holds the board against its weight alone; see
 ``forceplan bench timing``). The configs' light board is 0.1 kg, the heavy
-one 1.0 kg.
+one 0.4 kg (1.0 kg before; see ``benchmarks/feasible_mass.py``).
 """
 
 from __future__ import annotations

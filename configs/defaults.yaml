@@ -8,10 +8,14 @@ board:
   disc: {size: [0.25, 0.02]}          # radius, thickness [m]
   # Masses [kg]. light: rigid foam board, 0.6*0.4*0.02 m at ~21 kg/m^3, light
   # enough that one gripper holds it against gravity at many poses (Sec. IV-B).
-  # heavy: ~1.0 kg (a thin MDF/plywood sheet of the same size is 1.5-3 kg; 1.0 kg
-  # is the most one gripper can hang by friction, 13 N / 9.81), so a single grip
-  # holds it only at special poses (vertical board, Fig. 9).
-  masses: {light: 0.1, heavy: 1.0}
+  # heavy: 0.4 kg. From 0.2 kg up no single grip holds the board at x (none of
+  # the ~200 arm states per arm), so every regrasp needs an intermediate pose
+  # (vertical board, Fig. 9), as the paper's heavy object does. 0.4 kg is the
+  # heaviest, in 0.1 kg steps, at which every generated Table II task (10 per
+  # category, seed 0) has a plan at all: at 0.5 kg 2 of 30 and at 1.0 kg 10 of 30
+  # are proved infeasible (a drill near a short edge: two grippers cannot hold both
+  # the weight alone and weight + drill). `python benchmarks/feasible_mass.py`.
+  masses: {light: 0.1, heavy: 0.4}
   default_mass: light
 
 # The desired object pose x in `base` [x y z qx qy qz qw]: board horizontal in

@@ -19,7 +19,8 @@ MAX_PAIR_MOMENT = 2 * (0.3 + 0.05 + 0.1)
 
 @pytest.fixture(scope="module")
 def heavy() -> Layer1Problem:
-    task = generate_tasks("tick-drilling", 1, 3, mass="heavy")[0]
+    # a 1 kg board: the weight alone then needs the grip line within 9 cm of the centre
+    task = generate_tasks("tick-drilling", 1, 3, mass=1.0)[0]
     return Layer1Problem(replace(task, forces=task.forces[:2]))
 
 

@@ -130,3 +130,32 @@ def test_release_is_ok_at_once_where_the_holder_holds_alone() -> None:
     checks = rp.checks
     assert rp.release_ok(q, X, {"left": 0, "right": g}, "right")
     assert rp.checks == checks  # decided by the closed form, no state sampled
+
+
+def test_intersection_samples_leave_the_free_gripper_a_clear_corridor() -> None:
+    # every sample of SampleIntersection lets the free gripper retreat straight out of its
+    # grasp (and so approach it): release poses where it cannot were the heavy board's most
+    # common failure (two in five, its arm at the edge of its workspace)
+    import itertools
+
+    from planner.layer1 import Layer1Problem
+    from planner.task import task_from_dict
+
+    task = task_from_dict(
+        {"forces": [{"kind": "drill", "point": [0.0, 0.0, 0.01], "force": [0, 0, -10.0]}]}
+    )
+    problem = Layer1Problem(task)
+    rp = _planner(0.3)
+    rp._start_regrasp_budget()
+    pair = problem.sample_pairs(40, np.random.default_rng(0))
+    L, R = problem.reach.states["left"], problem.reach.states["right"]
+    seen = 0
+    for a, b in pair[:3]:
+        q = {"left": L[a].q, "right": R[b].q}
+        g = {"left": L[a].grasp, "right": R[b].grasp}
+        for first in ([(q, X)], None):
+            for qs, Xs in itertools.islice(rp.sample_intersection(g, "left", first=first), 2):
+                assert rp.stable(qs, Xs, {"left": g["left"]})
+                assert rp._retreat("left", g, qs, Xs) is not None
+                seen += 1
+    assert seen > 0

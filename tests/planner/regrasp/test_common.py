@@ -1,0 +1,78 @@
+"""Seeded DLS (continuation IK) at the joint limits: the active set of planner.regrasp.common."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from planner.ik import ArmKinematics
+from planner.regrasp.common import dls, dls_batch
+from planner.robot import Baxter
+
+
+@pytest.fixture(scope="module")
+def kin() -> ArmKinematics:
+    return ArmKinematics(Baxter(), "right")
+
+
+def _clipped_dls(kin: ArmKinematics, q: np.ndarray, target: np.ndarray, iterations: int) -> bool:
+    """Plain DLS whose step is clipped at the limits (what dls did before the active set)."""
+    q = q.copy()
+    for _ in range(iterations):
+        T, J = kin.pose_jacobian(q)
+        err = np.concatenate([target[:3, 3] - T[:3, 3], pin.log3(target[:3, :3] @ T[:3, :3].T)])
+        if np.linalg.norm(err[:3]) < 1e-5 and np.linalg.norm(err[3:]) < 1e-5:
+            return True
+        dq = J.T @ np.linalg.solve(J @ J.T + 1e-6 * np.eye(6), err)
+        dq *= min(1.0, 0.2 / max(np.max(np.abs(dq)), 1e-12))
+        q = np.clip(q + dq, kin.lower, kin.upper)
+    return False
+
+
+def _cases(kin: ArmKinematics, n: int) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Targets reached with the wrist joint w1 exactly at its upper limit, and seeds 5 mm /
+    a few mrad of joint motion away, also at that limit (a tracked retreat at the limit)."""
+    rng = np.random.default_rng(7)
+    out = []
+    mid = (kin.lower + kin.upper) / 2
+    half = (kin.upper - kin.lower) / 2
+    while len(out) < n:
+        q_true = mid + rng.uniform(-0.6, 0.6, 7) * half
+        q_true[5] = kin.upper[5]
+        seed = np.clip(q_true + rng.normal(0.0, 0.03, 7), kin.lower, kin.upper)
+        seed[5] = kin.upper[5]
+        T, _ = kin.pose_jacobian(q_true)
+        out.append((seed, T))
+    return out
+
+
+def test_dls_solves_with_a_joint_held_at_its_limit(kin: ArmKinematics) -> None:
+    cases = _cases(kin, 40)
+    solved = 0
+    clipped = 0
+    for seed, T in cases:
+        q = dls(kin, seed, T, 40)
+        clipped += _clipped_dls(kin, seed, T, 40)
+        if q is None:
+            continue
+        solved += 1
+        assert np.all(q >= kin.lower - 1e-12) and np.all(q <= kin.upper + 1e-12)
+        Tq, _ = kin.pose_jacobian(q)
+        assert np.linalg.norm(Tq[:3, 3] - T[:3, 3]) < 1e-4
+        assert np.linalg.norm(pin.log3(T[:3, :3] @ Tq[:3, :3].T)) < 1e-4
+    # every target has a solution within the limits (q_true); the active set finds nearly all
+    assert solved >= 36, solved
+    assert solved > clipped, (solved, clipped)
+
+
+def test_batched_dls_agrees_with_dls_at_the_limits(kin: ArmKinematics) -> None:
+    cases = _cases(kin, 20)
+    seeds = np.array([s for s, _ in cases])
+    targets = np.array([T for _, T in cases])
+    qb, ok = dls_batch(kin, seeds, targets, iterations=40)
+    for (seed, T), q, good in zip(cases, qb, ok, strict=True):
+        q1 = dls(kin, seed, T, 40)
+        assert good == (q1 is not None)
+        if good:
+            assert np.allclose(q, q1, atol=1e-4)
