@@ -49,6 +49,15 @@ def joints_arrays(d: dict[str, float]) -> dict[str, np.ndarray]:
     return {arm: np.array([float(d[n]) for n in ARM_JOINTS[arm]]) for arm in ("left", "right")}
 
 
+#: Arms out to the sides, grippers about 0.85 m left / right of the base, clear of the board
+#: at the default pose and of the table [rad]: the default start q_0, and where a free arm
+#: waits while the other carries the board.
+SIDE_POSTURE: dict[str, tuple[float, ...]] = {
+    "left": (0.6, -0.9, 0.0, 1.8, 0.0, 0.6, 0.0),
+    "right": (-0.6, -0.9, 0.0, 1.8, 0.0, 0.6, 0.0),
+}
+
+
 def interpolate_se3(a: pin.SE3, b: pin.SE3, t: float) -> pin.SE3:
     """Straight line in position, geodesic in rotation, t in [0, 1]."""
     R = a.rotation @ pin.exp3(t * pin.log3(a.rotation.T @ b.rotation))

@@ -47,6 +47,7 @@ from planner.regrasp.closed_chain import CBiRRTOptions, cbirrt, follow_left
 from planner.regrasp.common import (
     APPROACH_DEPTH_M,
     FINE_STEP_RAD,
+    SIDE_POSTURE,
     WAYPOINT_STEP_RAD,
     Stability,
     dls,
@@ -997,11 +998,23 @@ class RegraspPlanner:
         o = self.options
         Gh = self.grasp_se3(holder_grasp)
         Gw = centre * Gh
+        out: list[pin.SE3] = []
+        if self.stability.box_ok(centre, Gh):
+            # turned about the vertical through the grip point and shifted: gravity stays
+            # where it is in the holder's frame, on the way too
+            for _ in range(n // 4):
+                Rz = pin.exp3(np.array([0.0, 0.0, self.rng.uniform(-np.pi / 2, np.pi / 2)]))
+                p = Gw.translation + Rz @ (centre.translation - Gw.translation)
+                X = pin.SE3(Rz @ centre.rotation, p + self.rng.normal(0.0, 0.06, 3))
+                if np.all(X.translation >= np.array(o.workspace_lo) - 1e-9) and np.all(
+                    X.translation <= np.array(o.workspace_hi) + 1e-9
+                ):
+                    out.append(X)
+            n -= n // 4
         r = Gh.rotation.T @ (
             np.asarray(self.board.com, dtype=float) - Gh.translation
         )  # gripper frame
         rn = float(np.linalg.norm(r))
-        out: list[pin.SE3] = []
         lo_ws, hi_ws = np.array(o.workspace_lo) - 1e-9, np.array(o.workspace_hi) + 1e-9
         X0 = centre
         pts = [(X0 * self.grasp_se3(gi)).translation for gi in (others or ())]
@@ -1055,6 +1068,7 @@ class RegraspPlanner:
         holder: str,
         first: list[State] | None = None,
         restarts: bool = True,
+        around: State | None = None,
     ) -> Iterator[State]:
         """SampleIntersection(g bimanual, holder's unimanual grasp): up to m stable samples.
 
@@ -1067,7 +1081,13 @@ class RegraspPlanner:
         (or into) its grasp is clear there (:meth:`_retreat`; measured on a 0.3 kg board,
         two in five release poses failed it, the free gripper pointing down at the edge of
         its arm's workspace, with no IK solution 5 cm back on any branch). ``first`` (the current state: a direct release) is
-        tried before sampling and kept when it qualifies. Lazy: poses are sampled
+        tried before sampling and kept when it qualifies. Poses are sampled around
+        ``around`` (the holder's current state; default the first of ``first``); where
+        the holder already holds the board alone there, a quarter of them are that pose
+        turned about the vertical through the holder's grip and shifted, which leaves
+        gravity where it is in the holder's frame, so the holder alone holds the board at
+        every pose of the straight transfer to them (a heavy board held by one grip
+        cannot be tilted on the way). Lazy: poses are sampled
         (in batches of 64) only when the depth-first search asks for another sample.
         """
         t0 = time.perf_counter()
@@ -1084,7 +1104,9 @@ class RegraspPlanner:
                 yield s
                 t0 = time.perf_counter()
         tries = 0
-        if first:
+        if around is not None:
+            centre, seed_q = around[1], around[0]
+        elif first:
             centre, seed_q = first[0][1], first[0][0]
         else:
             centre = pin.SE3(np.eye(3), (np.array(o.workspace_lo) + o.workspace_hi) / 2)
@@ -1198,7 +1220,10 @@ class RegraspPlanner:
                 cand2 = _chain(self._target_candidates(gn, h, target, via, sample=False), shared)
             else:
                 first = self._regrasp_here(f, h, q1, X1, gn[f], q1[f])
-                cand2 = ((s, [s]) for s in self.sample_intersection(gn, h, first=first))
+                # sampled around the release state: the holder carries the board there
+                cand2 = (
+                    (s, [s]) for s in self.sample_intersection(gn, h, first=first, around=(q1, X1))
+                )
             barren += 1
             for (q2, X2), tail in cand2:
                 barren = 0
@@ -1300,6 +1325,14 @@ class RegraspPlanner:
         # 2. the holding arm carries the object
         if np.max(np.abs(q2[h] - cur[h])) > 1e-9:
             tr = self.transfer(h, cur, g[h], q2[h])
+            if tr is None:
+                # the free arm waits a few cm from the board, in the way of a board that
+                # turns: it first moves out to its side posture, then the holder carries
+                park = self.free_arm(f, cur, X1, hold, None, np.array(SIDE_POSTURE[f]), None)
+                if park is not None:
+                    tr = self.transfer(h, dict(park[-1][0]), g[h], q2[h])
+                    if tr is not None:
+                        states.extend(park[1:])
             if tr is None:
                 log.debug("unimanual %s: no transfer by the %s arm", gn, h)
                 return None

@@ -54,7 +54,7 @@ from planner.layer1 import (
     count_moves,
     raise_uncovered,
 )
-from planner.regrasp.common import joints_arrays, joints_dict, other
+from planner.regrasp.common import SIDE_POSTURE, joints_arrays, joints_dict, other
 from planner.regrasp.motion import (
     ConnectFailed,
     RegraspOptions,
@@ -73,8 +73,8 @@ log = logging.getLogger(__name__)
 #: Default start q_0: arms out to the sides, grippers about 0.85 m left / right of the
 #: base, clear of the board at the default pose and of the table [rad].
 DEFAULT_START: dict[str, float] = {
-    **dict(zip(ARM_JOINTS["left"], (0.6, -0.9, 0.0, 1.8, 0.0, 0.6, 0.0), strict=True)),
-    **dict(zip(ARM_JOINTS["right"], (-0.6, -0.9, 0.0, 1.8, 0.0, 0.6, 0.0), strict=True)),
+    **dict(zip(ARM_JOINTS["left"], SIDE_POSTURE["left"], strict=True)),
+    **dict(zip(ARM_JOINTS["right"], SIDE_POSTURE["right"], strict=True)),
 }
 
 

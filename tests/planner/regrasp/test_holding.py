@@ -159,3 +159,22 @@ def test_intersection_samples_leave_the_free_gripper_a_clear_corridor() -> None:
                 assert rp._retreat("left", g, qs, Xs) is not None
                 seen += 1
     assert seen > 0
+
+
+def test_turning_about_the_vertical_keeps_a_heavy_board_held_on_the_way() -> None:
+    # a rotation about the world's vertical leaves gravity where it is in the gripper's
+    # frame: from a pose where one grip holds the 0.4 kg board alone, the first quarter of
+    # the candidate poses (turned about the vertical through the grip, shifted) hold it
+    # too, and so does every pose of the straight line to them
+    from planner.regrasp.common import interpolate_se3
+
+    rp = _planner(0.4)
+    g = _mid_long_edge(rp)
+    G = rp.grasp_se3(g)
+    Y = rp._nearest_holding_pose(g, X)
+    assert Y is not None and rp.stability.box_ok(Y, G)
+    poses = rp._candidate_poses(64, g, Y)
+    for Z in poses[:16]:  # n // 4 of them (none leaves the workspace box from here)
+        assert np.allclose((Z.rotation @ Y.rotation.T)[2], [0.0, 0.0, 1.0], atol=1e-9)
+        for t in np.linspace(0.0, 1.0, 9):
+            assert rp.stability.box_ok(interpolate_se3(Y, Z, t), G)
