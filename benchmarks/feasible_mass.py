@@ -27,19 +27,15 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
 
-from planner.errors import InfeasibleTaskError  # noqa: E402
 from planner.geometry import pose_to_se3  # noqa: E402
-from planner.layer1 import Layer1Problem, force_no_pair_holds  # noqa: E402
+from planner.layer1 import Layer1Problem  # noqa: E402
+from planner.regrasp.bench import proved_infeasible  # noqa: E402
 from planner.taskgen import generate_tasks  # noqa: E402
 
 
 def _infeasible(args: tuple[str, int, int, float]) -> bool:
     cat, i, seed, mass = args
-    task = generate_tasks(cat, i + 1, seed, mass=mass)[i]
-    try:
-        return force_no_pair_holds(Layer1Problem(task)) is not None
-    except InfeasibleTaskError:  # no reachable pair at all
-        return True
+    return proved_infeasible(generate_tasks(cat, i + 1, seed, mass=mass)[i])
 
 
 def _single_grip_share(mass: float, seed: int) -> float:

@@ -67,7 +67,7 @@ def _one(category: str, i: int, task, mass: str, seed: int, time_limit: float) -
         rec["total_s"] = time.perf_counter() - t0
         # the samples resisted some force at no configuration: is the task infeasible
         # outright? (checked over every reachable pair, after the timing)
-        rec["infeasible"] = _proved_infeasible(task)
+        rec["infeasible"] = proved_infeasible(task)
         return rec
     except ForceplanError as e:
         rec["error"] = f"{type(e).__name__}: {e}"
@@ -75,7 +75,7 @@ def _one(category: str, i: int, task, mass: str, seed: int, time_limit: float) -
     return rec
 
 
-def _proved_infeasible(task) -> bool:
+def proved_infeasible(task) -> bool:
     """Whether some force of the task is resisted by no reachable pair that also holds the
     board against its weight alone (:func:`planner.layer1.force_no_pair_holds`)."""
     try:

@@ -998,6 +998,11 @@ class RegraspPlanner:
         o = self.options
         Gh = self.grasp_se3(holder_grasp)
         Gw = centre * Gh
+        lo_ws, hi_ws = np.array(o.workspace_lo) - 1e-9, np.array(o.workspace_hi) + 1e-9
+
+        def inside(X: pin.SE3) -> bool:
+            return bool(np.all(X.translation >= lo_ws) and np.all(X.translation <= hi_ws))
+
         out: list[pin.SE3] = []
         if self.stability.box_ok(centre, Gh):
             # turned about the vertical through the grip point and shifted: gravity stays
@@ -1006,16 +1011,13 @@ class RegraspPlanner:
                 Rz = pin.exp3(np.array([0.0, 0.0, self.rng.uniform(-np.pi / 2, np.pi / 2)]))
                 p = Gw.translation + Rz @ (centre.translation - Gw.translation)
                 X = pin.SE3(Rz @ centre.rotation, p + self.rng.normal(0.0, 0.06, 3))
-                if np.all(X.translation >= np.array(o.workspace_lo) - 1e-9) and np.all(
-                    X.translation <= np.array(o.workspace_hi) + 1e-9
-                ):
+                if inside(X):
                     out.append(X)
             n -= n // 4
         r = Gh.rotation.T @ (
             np.asarray(self.board.com, dtype=float) - Gh.translation
         )  # gripper frame
         rn = float(np.linalg.norm(r))
-        lo_ws, hi_ws = np.array(o.workspace_lo) - 1e-9, np.array(o.workspace_hi) + 1e-9
         X0 = centre
         pts = [(X0 * self.grasp_se3(gi)).translation for gi in (others or ())]
         for _ in range(n // 2):
@@ -1024,7 +1026,7 @@ class RegraspPlanner:
                 w = self.rng.uniform(0.0, 1.0)
                 pivot = (1 - w) * Gw.translation + w * pts[0]
             X = self._nearest_holding_pose(holder_grasp, X0, pivot)
-            if X is not None and np.all(X.translation >= lo_ws) and np.all(X.translation <= hi_ws):
+            if X is not None and inside(X):
                 out.append(X)
         for i in range(n - n // 2):
             kind = i % 4
@@ -1056,9 +1058,7 @@ class RegraspPlanner:
                 qv /= np.linalg.norm(qv)
                 R = pin.Quaternion(qv[3], qv[0], qv[1], qv[2]).matrix()
             X = pin.SE3(R, p) * Gh.inverse()
-            if np.all(X.translation >= np.array(o.workspace_lo) - 1e-9) and np.all(
-                X.translation <= np.array(o.workspace_hi) + 1e-9
-            ):
+            if inside(X):
                 out.append(X)
         return out
 

@@ -65,17 +65,14 @@ from planner.regrasp.motion import (
     segment_to_dict,
 )
 from planner.regrasp.scene import collision_checker
-from planner.robot import ARM_JOINTS, ARMS
+from planner.robot import ARMS
 from planner.task import Task
 
 log = logging.getLogger(__name__)
 
 #: Default start q_0: arms out to the sides, grippers about 0.85 m left / right of the
 #: base, clear of the board at the default pose and of the table [rad].
-DEFAULT_START: dict[str, float] = {
-    **dict(zip(ARM_JOINTS["left"], SIDE_POSTURE["left"], strict=True)),
-    **dict(zip(ARM_JOINTS["right"], SIDE_POSTURE["right"], strict=True)),
-}
+DEFAULT_START: dict[str, float] = joints_dict({a: np.array(v) for a, v in SIDE_POSTURE.items()})
 
 
 @dataclass(frozen=True)
