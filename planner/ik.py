@@ -99,6 +99,27 @@ class ArmKinematics:
         J = pin.getFrameJacobian(m, d, self._fid, pin.LOCAL_WORLD_ALIGNED)
         return d.oMf[self._fid].homogeneous, J
 
+    def pose_jacobian_points(
+        self, q: np.ndarray, joints: tuple[int, ...]
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`pose_jacobian` and the origins of some joints with their Jacobians.
+
+        Args:
+            q: Shape (7,) [rad].
+            joints: Joint indices, 1 (s0) to 7 (w2).
+
+        Returns:
+            (T, J, P, JP): gripper pose (4, 4) and Jacobian (6, 7) as :meth:`pose_jacobian`;
+            the joint origins in ``base`` (k, 3) [m] and their linear Jacobians (k, 3, 7).
+        """
+        m, d = self._model, self._data
+        pin.computeJointJacobians(m, d, q)
+        pin.updateFramePlacement(m, d, self._fid)
+        J = pin.getFrameJacobian(m, d, self._fid, pin.LOCAL_WORLD_ALIGNED)
+        P = np.array([d.oMi[j].translation for j in joints])
+        JP = np.array([pin.getJointJacobian(m, d, j, pin.LOCAL_WORLD_ALIGNED)[:3] for j in joints])
+        return d.oMf[self._fid].homogeneous, J, P, JP
+
     def forward(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Gripper pose and joint axes for a batch of configurations.
 

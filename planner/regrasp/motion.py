@@ -57,6 +57,7 @@ from planner.regrasp.common import (
     se3_steps,
 )
 from planner.regrasp.graph import GraspGraph, Node
+from planner.regrasp.holding_projection import ArmClearance, project_to_holding
 from planner.regrasp.scene import CollisionChecker
 from planner.robot import ARMS, Baxter
 from planner.wrench import WrenchBox
@@ -87,6 +88,9 @@ class RegraspOptions:
             out one of its regrasps (0: no filter).
         release_filter_penalty: Cost, in gripper moves, the layered search then adds to
             each ruled-out release or regrasp of that configuration.
+        release_projections: Release states Connect projects from the current bimanual state
+            onto the holder's holding manifold (:meth:`RegraspPlanner.projected_releases`),
+            tried after the direct release and before sampled poses (0: none).
         release_filter_min_pass: The filter stops once 20 or more releases were tested and
             fewer than this fraction passed: it then no longer tells releases apart (the heavy
             board, which few states release by a straight closed chain, about 2%, against
@@ -142,6 +146,7 @@ class RegraspOptions:
     failure_penalty: float = 2.0
     max_config_failures: int = 3
     release_filter_min_pass: float = 0.2
+    release_projections: int = 6
 
 
 @dataclass
@@ -317,6 +322,30 @@ def _board_corners(board: Board) -> np.ndarray:
     return np.concatenate([np.c_[ring, np.full(8, -t)], np.c_[ring, np.full(8, t)]])
 
 
+#: Radius [m] added to a keep-out sphere for the arm link around a joint origin (Baxter's
+#: elbow and forearm links are about 7 cm in radius), with a centimetre to spare.
+_LINK_RADIUS_M = 0.08
+#: Height [m] above the table top that the wrist joints and the gripper keep in projection.
+_TABLE_CLEARANCE_M = 0.08
+
+
+def _arm_clearance(checker: CollisionChecker) -> ArmClearance:
+    """The head spheres of the robot model and the table of the scene (when it has one named
+    ``table``) as the release projection's clearance inequalities."""
+    spheres = tuple(
+        (tuple(float(v) for v in c), r + _LINK_RADIUS_M)
+        for c, r in checker.fixed_spheres("collision_head_link")
+    )
+    for o in checker.scene.obstacles:
+        if o.name == "table":
+            return ArmClearance(
+                spheres,
+                table_x_min=float(o.center[0] - o.size[0] / 2 - _LINK_RADIUS_M),
+                table_z_min=float(o.center[2] + o.size[2] / 2 + _TABLE_CLEARANCE_M),
+            )
+    return ArmClearance(spheres)
+
+
 class RegraspPlanner:
     """PlanRegrasp for one task (board, grasp set) with one time budget.
 
@@ -359,6 +388,7 @@ class RegraspPlanner:
         self.time_intersections = 0.0
         self._good_dirs: dict[int, np.ndarray] = {}
         self._board_corners = _board_corners(board)
+        self.clearance = _arm_clearance(checker)
         self._seed_ompl()
 
     def _seed_ompl(self) -> None:
@@ -973,6 +1003,88 @@ class RegraspPlanner:
             X = pin.SE3(X.rotation, X.translation + np.array([0.0, 0.0, floor - low]))
         return X
 
+    def projected_releases(
+        self,
+        state: State,
+        g: dict[str, int],
+        holder: str,
+        next_grasp: int | None = None,
+        next_seed: np.ndarray | None = None,
+        n: int = 6,
+    ) -> Iterator[tuple[State, np.ndarray | None]]:
+        """Release states near ``state`` in joint space where the holder's grip alone holds
+        the board (:func:`planner.regrasp.holding_projection.project_to_holding`).
+
+        Each is the bimanual state (q, X) projected onto the set where gravity points
+        along one of the holder's :meth:`holding_directions` (the first: the one needing
+        the least rotation; then drawn favouring small rotations) and the lowest board
+        corner stays above the floor; from the second on, the start joints are perturbed
+        (N(0, 0.15) rad). With ``next_grasp``, the free arm's next grasp must be reached at
+        the same pose too (a second copy of the free arm, started at ``next_seed``, else at
+        its IK at X): the free gripper then regrasps where it let go.
+
+        Yields:
+            ((joints, object pose), the free arm's joints at ``next_grasp`` or None). The
+            caller checks each (collisions, stability, corridors).
+        """
+        q, X = state
+        f = other(holder)
+        good = self.holding_directions(g[holder])
+        if len(good) == 0:
+            return
+        Gh = self.grasp_se3(g[holder])
+        Ghi = Gh.inverse()
+        Th = (X * Gh).homogeneous
+        d0 = Th[:3, :3].T @ np.array([0.0, 0.0, -1.0])
+        ang = np.arccos(np.clip(good @ d0, -1.0, 1.0))
+        w = np.exp(-(ang - ang.min()) / 0.3)
+        C_free = (Ghi * self.grasp_se3(g[f])).homogeneous
+        C_next = None if next_grasp is None else (Ghi * self.grasp_se3(next_grasp)).homogeneous
+        if next_grasp is not None and next_seed is None:
+            tg = (X * self.grasp_se3(next_grasp)).homogeneous[None]
+            qn, ok = dls_batch(self.kin[f], q[f], tg, iterations=60)
+            if ok[0]:
+                next_seed = qn[0]
+            else:
+                sol = self.kin[f].solve(tg, self.rng, IKOptions(restarts=4, max_solutions=1))[0]
+                next_seed = sol[0] if sol else np.asarray(q[f], dtype=float)
+        corners = (Ghi.rotation @ self._board_corners.T).T + Ghi.translation
+        floor = self.options.workspace_lo[2] + 0.03
+        # the board standing on the grip (centre of mass above it, the weight pushing into
+        # the palm) needs no lift; hanging below it, the board must be raised by its size
+        r = Ghi.act(np.asarray(self.board.com, dtype=float))
+        above = good @ r < 0
+        firsts = [int(np.flatnonzero(k)[np.argmin(ang[k])]) for k in (above, ~above) if k.any()]
+        back = np.eye(4)
+        back[2, 3] = -self.options.approach_depth
+        for i in range(n):
+            self._check_time()
+            if i < len(firsts):
+                u = good[firsts[i]]
+            else:
+                u = good[self.rng.choice(len(good), p=w / w.sum())]
+            noise = 0.0 if i < len(firsts) else 0.15
+            seeds = [
+                np.asarray(q[a], dtype=float) + self.rng.normal(0.0, noise, 7) for a in (holder, f)
+            ]
+            qn0 = None
+            if C_next is not None:
+                qn0 = np.asarray(next_seed, dtype=float) + self.rng.normal(0.0, noise, 7)
+            # the free arm at its grasp and at the end of its straight retreat
+            fol = [(seeds[1], C_free), (seeds[1], C_free @ back)]
+            rest = (u, corners, floor, self.clearance)
+            p = None
+            if C_next is not None:  # its next grasp reached at the same pose too
+                fol_n = [*fol, (qn0, C_next), (qn0, C_next @ back)]
+                p = project_to_holding(self.kin[holder], self.kin[f], seeds[0], fol_n, *rest)
+            if p is None:
+                p = project_to_holding(self.kin[holder], self.kin[f], seeds[0], fol, *rest)
+            if p is None:
+                continue
+            X1 = pin.SE3(p.holder_pose) * Ghi
+            qn = p.q_followers[2] if len(p.q_followers) > 2 else None
+            yield ({holder: p.q_holder, f: p.q_followers[0]}, X1), qn
+
     def _candidate_poses(
         self, n: int, holder_grasp: int, centre: pin.SE3, others: tuple[int, ...] = ()
     ) -> list[pin.SE3]:
@@ -1203,7 +1315,21 @@ class RegraspPlanner:
         # the closed chain to a release pose is tracked from the current joints, so only
         # seeded IK solutions are of use there (no random restarts)
         cb = self.options.cbirrt_checks > 0
-        for X1q, X1 in self.sample_intersection(g, h, first=[state], restarts=cb):
+        # after the direct release: release states projected from this one onto the
+        # holder's holding manifold, where the free arm also reaches its next grasp
+        hints: dict[int, np.ndarray] = {}
+
+        def projected() -> Iterator[State]:
+            seed = target[0][f] if is_target else None
+            n = self.options.release_projections
+            for s, qn in self.projected_releases(state, g, h, gn[f], seed, n):
+                if qn is not None:
+                    hints[id(s[1])] = qn
+                yield s
+
+        for X1q, X1 in self.sample_intersection(
+            g, h, first=_chain([state], projected()), restarts=cb, around=state
+        ):
             if barren >= self.options.max_barren_releases:
                 break
             any1 = True
@@ -1216,10 +1342,14 @@ class RegraspPlanner:
             if is_target:
                 tq, tX = target
                 # regrasp where the free arm let go (X1), else at x, else sampled poses
-                via = [] if X1 is tX else self._regrasp_here(f, h, q1, X1, gn[f], tq[f])
+                via = (
+                    []
+                    if X1 is tX
+                    else self._regrasp_here(f, h, q1, X1, gn[f], hints.get(id(X1), tq[f]))
+                )
                 cand2 = _chain(self._target_candidates(gn, h, target, via, sample=False), shared)
             else:
-                first = self._regrasp_here(f, h, q1, X1, gn[f], q1[f])
+                first = self._regrasp_here(f, h, q1, X1, gn[f], hints.get(id(X1), q1[f]))
                 # sampled around the release state: the holder carries the board there
                 cand2 = (
                     (s, [s]) for s in self.sample_intersection(gn, h, first=first, around=(q1, X1))

@@ -238,6 +238,20 @@ class CollisionChecker:
         )
         log.debug("collision model: %d self pairs, %d in all", n_self, npairs)
 
+    def fixed_spheres(self, prefix: str) -> list[tuple[np.ndarray, float]]:
+        """The robot's sphere geometries fixed in ``base`` whose names start with ``prefix``
+        (Baxter's head: ``collision_head_link``).
+
+        Returns:
+            (centre (3,) in ``base`` [m], radius [m]) of each.
+        """
+        out = []
+        for i, go in enumerate(self.gm.geometryObjects):
+            if go.name.startswith(prefix) and isinstance(go.geometry, coal.Sphere):
+                if go.geometry.radius > 0.01:
+                    out.append((self.gd.oMg[i].translation.copy(), float(go.geometry.radius)))
+        return out
+
     def _set_mode(self, exempt: frozenset[str], moving: str | None) -> None:
         """Activate the pairs to check: all but the exempt arms' finger-board pairs, and, when
         only ``moving`` moves (the rest already checked in this placement), only the pairs

@@ -1,0 +1,257 @@
+"""Release poses by projection onto the single-grip holding manifold.
+
+A heavy board held by one gripper stays up only when its weight puts (almost) no
+moment on the grip: gravity must point along one of the holder's
+:meth:`~planner.regrasp.motion.RegraspPlanner.holding_directions` u (gripper frame).
+Sampling object poses with that property and then solving IK for both arms fails
+often: at most such poses the free arm cannot reach its grasp at all. Instead we
+solve for the arms' joints directly, starting from the current bimanual state,
+and project onto the set where
+
+* the free gripper keeps its grasp on the board the holder holds (the closure
+  ``T_f = T_h · C``, 6 equations),
+* further copies of the free arm reach other poses fixed to the board (6 equations
+  each): the end of its straight retreat (measured: at most release poses of the heavy
+  board the free gripper, pointing up at the lower edge, could not retreat at all), and
+  optionally its next grasp, so that it can regrasp where it let go and the holder
+  need not carry the board anywhere in between,
+* gravity lies along u in the holder's frame: ``R_h u = (0, 0, -1)`` (3 equations
+  of rank 2),
+* the board's lowest corner stays above a floor height (1 inequality, active when
+  violated).
+
+Minimum-norm Newton steps (damped, each at most 0.2 rad) with an active set at the
+joint limits, as :func:`planner.regrasp.common.dls`, so the result is close to the
+start in joint space: the closed chain to it is short and stays on the arms' current
+IK branches. This is our own because it is the point of the in-the-air regrasp: no
+library projects onto this manifold (the closure Jacobian is
+:func:`planner.regrasp.closed_chain.closure_jacobian`'s).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from planner.ik import ArmKinematics
+
+_DOWN = np.array([0.0, 0.0, -1.0])
+
+
+def _skew(v: np.ndarray) -> np.ndarray:
+    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+
+
+@dataclass(frozen=True)
+class ArmClearance:
+    """Where the arms must stay: inequalities of :func:`project_to_holding`, added as rows of
+    the Newton step while violated (so the result is clear of the head and the table that
+    most sampled release poses hit: measured on heavy random drilling, 300 of 530 sampled
+    bimanual release states put an elbow into Baxter's head spheres, 140 a wrist into the
+    table).
+
+    Attributes:
+        spheres: Keep-out balls ((centre (3,) in ``base`` [m], radius [m]), ...) that the
+            origins of ``sphere_joints``, the midpoints between consecutive ones and the
+            gripper stay out of (link radius included in the radius).
+        sphere_joints: Joint indices (1 = s0 ... 7 = w2) kept out of the spheres.
+        table_x_min: In front of this x [m] the ``table_joints`` and the gripper stay ...
+        table_z_min: ... above this height [m].
+        table_joints: Joint indices kept above the table.
+    """
+
+    spheres: tuple[tuple[tuple[float, float, float], float], ...] = ()
+    sphere_joints: tuple[int, ...] = (3, 4, 5, 6)
+    table_x_min: float = float("inf")
+    table_z_min: float = float("-inf")
+    table_joints: tuple[int, ...] = (6, 7)
+
+
+@dataclass(frozen=True)
+class HoldingProjection:
+    """A projected release state.
+
+    Attributes:
+        q_holder: Holder joints. Shape (7,) [rad].
+        q_followers: The free arm's joints at each follower pose, in the order given.
+            Shape (7,) each [rad].
+        holder_pose: Holder gripper pose in ``base``. Shape (4, 4).
+    """
+
+    q_holder: np.ndarray
+    q_followers: tuple[np.ndarray, ...]
+    holder_pose: np.ndarray
+
+
+def _closure(
+    Th: np.ndarray, Jh: np.ndarray, Tf: np.ndarray, Jf: np.ndarray, C: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Residual (6,) of T_f = T_h · C and its Jacobians (6, 7) in the holder's and the
+    follower's joints (as :func:`planner.regrasp.closed_chain.closure_jacobian`)."""
+    Ts = Th @ C
+    e = np.concatenate([Tf[:3, 3] - Ts[:3, 3], pin.log3(Tf[:3, :3] @ Ts[:3, :3].T)])
+    rc = Th[:3, :3] @ C[:3, 3]
+    Jh_ = np.empty((6, 7))
+    Jh_[:3] = -(Jh[:3] - _skew(rc) @ Jh[3:])
+    Jh_[3:] = -Jh[3:]
+    return e, Jh_, Jf
+
+
+def _clearance_rows(
+    P: np.ndarray,
+    JP: np.ndarray,
+    T: np.ndarray,
+    J: np.ndarray,
+    joints: tuple[int, ...],
+    clearance: ArmClearance,
+    margin: float,
+) -> tuple[list[float], list[np.ndarray]]:
+    """Violated clearance inequalities of one arm: residuals (negative) and Jacobian rows (7,)."""
+    es: list[float] = []
+    rows: list[np.ndarray] = []
+    at = {j: k for k, j in enumerate(joints)}
+    for c, r in clearance.spheres:
+        sj = clearance.sphere_joints
+        pts = [(P[at[j]], JP[at[j]]) for j in sj] + [(T[:3, 3], J[:3])]
+        # and the links between them (midpoints)
+        pts += [
+            ((P[at[a]] + P[at[b]]) / 2, (JP[at[a]] + JP[at[b]]) / 2)
+            for a, b in zip(sj[:-1], sj[1:], strict=True)
+        ]
+        for p, Jp in pts:
+            v = p - np.asarray(c)
+            d = float(np.linalg.norm(v))
+            if d < r + margin:
+                es.append(d - r - margin)
+                rows.append((v / max(d, 1e-9)) @ Jp)
+    pts = [(P[at[j]], JP[at[j]]) for j in clearance.table_joints] + [(T[:3, 3], J[:3])]
+    for p, Jp in pts:
+        if p[0] > clearance.table_x_min and p[2] < clearance.table_z_min + margin:
+            es.append(p[2] - clearance.table_z_min - margin)
+            rows.append(Jp[2])
+    return es, rows
+
+
+def project_to_holding(
+    kin_holder: ArmKinematics,
+    kin_free: ArmKinematics,
+    q_holder: np.ndarray,
+    followers: list[tuple[np.ndarray, np.ndarray]],
+    gravity_dir: np.ndarray,
+    corners: np.ndarray,
+    floor: float,
+    clearance: ArmClearance = ArmClearance(),
+    iterations: int = 60,
+    tol: float = 1e-5,
+    max_step: float = 0.2,
+    trace: list | None = None,
+) -> HoldingProjection | None:
+    """Project a bimanual state onto the holder's single-grip holding manifold.
+
+    Args:
+        kin_holder: The holding arm.
+        kin_free: The free arm.
+        q_holder: Holder joints to start from. Shape (7,) [rad].
+        followers: Copies of the free arm that must reach gripper poses fixed in the
+            holder's gripper frame: (start joints (7,) [rad], pose (4, 4)) each; the first is
+            its current grasp, others e.g. the end of its retreat or its next grasp.
+        gravity_dir: Unit direction u, holder's gripper frame, that must point down.
+            Shape (3,).
+        corners: Board corners in the holder's gripper frame. Shape (k, 3) [m].
+        floor: Height in ``base`` the lowest corner must stay above [m].
+        clearance: Head and table clearance of the arms.
+        iterations: Newton iterations at most.
+        tol: Residual norm to reach (closures [m, rad], alignment [unit vector]).
+        max_step: Largest joint change per iteration [rad].
+        trace: When given, one (equality residual norm, violated inequalities) pair is
+            appended per iteration (for debugging and tests).
+
+    Returns:
+        The projected state, or None when the iteration does not converge within the
+        joint limits and clearances.
+    """
+    arms = [kin_holder] + [kin_free] * len(followers)
+    x = np.concatenate([q_holder] + [q for q, _ in followers], dtype=float).copy()
+    n = x.size
+    lo = np.concatenate([k.lower for k in arms])
+    hi = np.concatenate([k.upper for k in arms])
+    x = np.clip(x, lo, hi)
+    u = np.asarray(gravity_dir, dtype=float)
+    joints = tuple(sorted(set(clearance.sphere_joints) | set(clearance.table_joints)))
+    margin = 0.01
+    for _ in range(iterations):
+        Ts, Js = [], []
+        ineq_e: list[float] = []
+        ineq_J: list[np.ndarray] = []
+        for b, kin in enumerate(arms):
+            T, J, P, JP = kin.pose_jacobian_points(x[7 * b : 7 * b + 7], joints)
+            Ts.append(T)
+            Js.append(J)
+            es, rows = _clearance_rows(P, JP, T, J, joints, clearance, margin)
+            for e_, r_ in zip(es, rows, strict=True):
+                row = np.zeros(n)
+                row[7 * b : 7 * b + 7] = r_
+                ineq_e.append(e_)
+                ineq_J.append(row)
+        Th, Jh = Ts[0], Js[0]
+        rows_e, rows_J = [], []
+        for b, (_, C) in enumerate(followers, 1):
+            e, A, B = _closure(Th, Jh, Ts[b], Js[b], C)
+            J = np.zeros((6, n))
+            J[:, :7], J[:, 7 * b : 7 * b + 7] = A, B
+            rows_e.append(e)
+            rows_J.append(J)
+        v = Th[:3, :3] @ u  # d v = ω × v
+        J = np.zeros((3, n))
+        J[:, :7] = -_skew(v) @ Jh[3:]
+        rows_e.append(v - _DOWN)
+        rows_J.append(J)
+        z = Th[2, 3] + (Th[:3, :3] @ corners.T)[2]
+        k = int(np.argmin(z))
+        if z[k] < floor:
+            rc = Th[:3, :3] @ corners[k]
+            J = np.zeros((1, n))
+            J[0, :7] = (Jh[:3] - _skew(rc) @ Jh[3:])[2]
+            rows_e.append(np.array([z[k] - floor]))
+            rows_J.append(J)
+        if ineq_e:
+            rows_e.append(np.array(ineq_e))
+            rows_J.append(np.array(ineq_J))
+        e = np.concatenate(rows_e)
+        J = np.vstack(rows_J)
+        m = J.shape[0]
+        if trace is not None:
+            trace.append(
+                (
+                    float(np.linalg.norm(e[: len(e) - len(ineq_e)])),
+                    len(ineq_e),
+                )
+            )
+        # converged: equalities met, no inequality violated beyond its margin
+        if (
+            np.linalg.norm(e[: len(e) - len(ineq_e)]) < tol
+            and all(r >= -margin - 1e-9 for r in ineq_e)
+            and z[k] >= floor - 1e-6
+        ):
+            return HoldingProjection(
+                x[:7].copy(),
+                tuple(x[7 * b : 7 * b + 7].copy() for b in range(1, len(arms))),
+                Th,
+            )
+        J = np.vstack(rows_J)
+        m = J.shape[0]
+        free = np.ones(n, dtype=bool)
+        for _ in range(n):
+            Jf_ = J * free
+            dx = -Jf_.T @ np.linalg.solve(Jf_ @ Jf_.T + 1e-6 * np.eye(m), e)
+            blocked = free & (((x <= lo + 1e-12) & (dx < 0)) | ((x >= hi - 1e-12) & (dx > 0)))
+            if not blocked.any():
+                break
+            free &= ~blocked
+        s_ = float(np.max(np.abs(dx)))
+        if s_ > max_step:
+            dx *= max_step / s_
+        x = np.clip(x + dx, lo, hi)
+    return None
