@@ -107,31 +107,35 @@ def _clearance_rows(
     joints: tuple[int, ...],
     clearance: ArmClearance,
     margin: float,
-) -> tuple[list[float], list[np.ndarray]]:
-    """Violated clearance inequalities of one arm: residuals (negative) and Jacobian rows (7,)."""
-    es: list[float] = []
-    rows: list[np.ndarray] = []
+) -> tuple[np.ndarray, np.ndarray]:
+    """Violated clearance inequalities of one arm: residuals (k,) (negative) and Jacobian
+    rows (k, 7)."""
     at = {j: k for k, j in enumerate(joints)}
-    for c, r in clearance.spheres:
-        sj = clearance.sphere_joints
-        pts = [(P[at[j]], JP[at[j]]) for j in sj] + [(T[:3, 3], J[:3])]
-        # and the links between them (midpoints)
-        pts += [
-            ((P[at[a]] + P[at[b]]) / 2, (JP[at[a]] + JP[at[b]]) / 2)
-            for a, b in zip(sj[:-1], sj[1:], strict=True)
-        ]
-        for p, Jp in pts:
-            v = p - np.asarray(c)
-            d = float(np.linalg.norm(v))
-            if d < r + margin:
-                es.append(d - r - margin)
-                rows.append((v / max(d, 1e-9)) @ Jp)
-    pts = [(P[at[j]], JP[at[j]]) for j in clearance.table_joints] + [(T[:3, 3], J[:3])]
-    for p, Jp in pts:
-        if p[0] > clearance.table_x_min and p[2] < clearance.table_z_min + margin:
-            es.append(p[2] - clearance.table_z_min - margin)
-            rows.append(Jp[2])
-    return es, rows
+    es: list[np.ndarray] = []
+    rows: list[np.ndarray] = []
+    if clearance.spheres:
+        sj = [at[j] for j in clearance.sphere_joints]
+        # the joint origins, the gripper and the links between consecutive joints (midpoints)
+        pts = np.vstack([P[sj], T[:3, 3][None], (P[sj[:-1]] + P[sj[1:]]) / 2])
+        Jps = np.concatenate([JP[sj], J[:3][None], (JP[sj[:-1]] + JP[sj[1:]]) / 2])
+        for c, r in clearance.spheres:
+            v = pts - np.asarray(c)
+            d = np.linalg.norm(v, axis=1)
+            hit = d < r + margin
+            if hit.any():
+                es.append(d[hit] - r - margin)
+                n = v[hit] / np.maximum(d[hit], 1e-9)[:, None]
+                rows.append(np.einsum("ki,kij->kj", n, Jps[hit]))
+    tj = [at[j] for j in clearance.table_joints]
+    pts = np.vstack([P[tj], T[:3, 3][None]])
+    Jps = np.concatenate([JP[tj], J[:3][None]])
+    hit = (pts[:, 0] > clearance.table_x_min) & (pts[:, 2] < clearance.table_z_min + margin)
+    if hit.any():
+        es.append(pts[hit, 2] - clearance.table_z_min - margin)
+        rows.append(Jps[hit, 2])
+    if not es:
+        return np.zeros(0), np.zeros((0, 7))
+    return np.concatenate(es), np.vstack(rows)
 
 
 def project_to_holding(
@@ -143,10 +147,11 @@ def project_to_holding(
     corners: np.ndarray,
     floor: float,
     clearance: ArmClearance = ArmClearance(),
-    iterations: int = 60,
+    iterations: int = 150,
     tol: float = 1e-5,
-    max_step: float = 0.2,
+    max_step: float = 0.05,
     trace: list | None = None,
+    path: list | None = None,
 ) -> HoldingProjection | None:
     """Project a bimanual state onto the holder's single-grip holding manifold.
 
@@ -167,6 +172,10 @@ def project_to_holding(
         max_step: Largest joint change per iteration [rad].
         trace: When given, one (equality residual norm, violated inequalities) pair is
             appended per iteration (for debugging and tests).
+        path: When given, the joints [holder (7), first follower (7)] of every iterate are
+            appended (the start first): a joint path from the start to the result, near the
+            grasp closure (the closure is one of the constraints), that the caller can make
+            exact and check as a closed chain.
 
     Returns:
         The projected state, or None when the iteration does not converge within the
@@ -181,20 +190,24 @@ def project_to_holding(
     u = np.asarray(gravity_dir, dtype=float)
     joints = tuple(sorted(set(clearance.sphere_joints) | set(clearance.table_joints)))
     margin = 0.01
+    hist: list[float] = []
     for _ in range(iterations):
+        if path is not None:
+            path.append(x[:14].copy())
         Ts, Js = [], []
-        ineq_e: list[float] = []
-        ineq_J: list[np.ndarray] = []
+        ineq_es: list[np.ndarray] = []
+        ineq_Js: list[np.ndarray] = []
         for b, kin in enumerate(arms):
             T, J, P, JP = kin.pose_jacobian_points(x[7 * b : 7 * b + 7], joints)
             Ts.append(T)
             Js.append(J)
             es, rows = _clearance_rows(P, JP, T, J, joints, clearance, margin)
-            for e_, r_ in zip(es, rows, strict=True):
-                row = np.zeros(n)
-                row[7 * b : 7 * b + 7] = r_
-                ineq_e.append(e_)
-                ineq_J.append(row)
+            if es.size:
+                full = np.zeros((es.size, n))
+                full[:, 7 * b : 7 * b + 7] = rows
+                ineq_es.append(es)
+                ineq_Js.append(full)
+        ineq_e = np.concatenate(ineq_es) if ineq_es else np.zeros(0)
         Th, Jh = Ts[0], Js[0]
         rows_e, rows_J = [], []
         for b, (_, C) in enumerate(followers, 1):
@@ -216,30 +229,37 @@ def project_to_holding(
             J[0, :7] = (Jh[:3] - _skew(rc) @ Jh[3:])[2]
             rows_e.append(np.array([z[k] - floor]))
             rows_J.append(J)
-        if ineq_e:
-            rows_e.append(np.array(ineq_e))
-            rows_J.append(np.array(ineq_J))
+        if ineq_es:
+            rows_e.append(ineq_e)
+            rows_J.append(np.vstack(ineq_Js))
         e = np.concatenate(rows_e)
+        eq = float(np.linalg.norm(e[: e.size - ineq_e.size]))
+        # under 10% progress over the last 20 iterations: give up (most failures stall)
+        total = float(np.linalg.norm(e))
+        hist.append(total)
+        if len(hist) > 20 and total > 0.9 * hist[-21]:
+            return None
         J = np.vstack(rows_J)
         m = J.shape[0]
         if trace is not None:
             trace.append(
                 (
-                    float(np.linalg.norm(e[: len(e) - len(ineq_e)])),
-                    len(ineq_e),
+                    eq,
+                    int(ineq_e.size),
                 )
             )
         # converged: equalities met, no inequality violated beyond its margin
-        if (
-            np.linalg.norm(e[: len(e) - len(ineq_e)]) < tol
-            and all(r >= -margin - 1e-9 for r in ineq_e)
-            and z[k] >= floor - 1e-6
-        ):
+        if eq < tol and bool(np.all(ineq_e >= -margin - 1e-9)) and z[k] >= floor - 1e-6:
             return HoldingProjection(
                 x[:7].copy(),
                 tuple(x[7 * b : 7 * b + 7].copy() for b in range(1, len(arms))),
                 Th,
             )
+        # under 10% progress over the last 20 iterations: give up (most failures stall)
+        total = float(np.linalg.norm(e))
+        hist.append(total)
+        if len(hist) > 20 and total > 0.9 * hist[-21]:
+            return None
         J = np.vstack(rows_J)
         m = J.shape[0]
         free = np.ones(n, dtype=bool)

@@ -922,14 +922,34 @@ class RegraspPlanner:
         )
         if path is None:
             return None
-        dense = follow_left(kl, kr, C, path, WAYPOINT_STEP_RAD, o.max_joint_jump)
+        return self._dense_closed_chain(q, X0, path, q_goal, X1, g, "cbirrt")
+
+    def _dense_closed_chain(
+        self,
+        q: dict[str, np.ndarray],
+        X0: pin.SE3,
+        path: list[np.ndarray],
+        q_goal: dict[str, np.ndarray],
+        X1: pin.SE3,
+        g: dict[str, int],
+        label: str,
+    ) -> list[State] | None:
+        """A joint path [left (7), right (7)] near the closure manifold from q to q_goal,
+        densified and made exact with the left arm leading
+        (:func:`planner.regrasp.closed_chain.follow_left`), every waypoint checked."""
+        GLi = self.grasp_se3(g["left"]).inverse()
+        C = (GLi * self.grasp_se3(g["right"])).homogeneous
+        kl, kr = self.kin["left"], self.kin["right"]
+        dense = follow_left(kl, kr, C, path, WAYPOINT_STEP_RAD, self.options.max_joint_jump)
         if dense is None:
+            log.debug("closed chain (%s): the right arm cannot follow", label)
             return None
         out: list[State] = [(q, X0)]
         for x in dense[1:-1]:
-            s, X = state(x)
+            s = {"left": x[:7], "right": x[7:]}
+            X = pin.SE3(kl.pose(x[:7])) * GLi
             if not self.valid(s, X, g):
-                log.debug("closed chain (cbirrt): a densified waypoint is invalid")
+                log.debug("closed chain (%s): a densified waypoint is invalid", label)
                 return None
             out.append((s, X))
         out.append(({a: q_goal[a].copy() for a in ARMS}, X1))
@@ -1011,7 +1031,7 @@ class RegraspPlanner:
         next_grasp: int | None = None,
         next_seed: np.ndarray | None = None,
         n: int = 6,
-    ) -> Iterator[tuple[State, np.ndarray | None]]:
+    ) -> Iterator[tuple[State, np.ndarray | None, list[np.ndarray]]]:
         """Release states near ``state`` in joint space where the holder's grip alone holds
         the board (:func:`planner.regrasp.holding_projection.project_to_holding`).
 
@@ -1024,8 +1044,10 @@ class RegraspPlanner:
         its IK at X): the free gripper then regrasps where it let go.
 
         Yields:
-            ((joints, object pose), the free arm's joints at ``next_grasp`` or None). The
-            caller checks each (collisions, stability, corridors).
+            ((joints, object pose), the free arm's joints at ``next_grasp`` or None, a joint
+            path [left (7), right (7)] from ``state``'s joints to it near the grasp closure:
+            the projection's iterates). The caller checks each (collisions, stability,
+            corridors).
         """
         q, X = state
         f = other(holder)
@@ -1074,16 +1096,27 @@ class RegraspPlanner:
             fol = [(seeds[1], C_free), (seeds[1], C_free @ back)]
             rest = (u, corners, floor, self.clearance)
             p = None
+            path: list[np.ndarray] = []
             if C_next is not None:  # its next grasp reached at the same pose too
                 fol_n = [*fol, (qn0, C_next), (qn0, C_next @ back)]
-                p = project_to_holding(self.kin[holder], self.kin[f], seeds[0], fol_n, *rest)
+                p = project_to_holding(
+                    self.kin[holder], self.kin[f], seeds[0], fol_n, *rest, path=path
+                )
             if p is None:
-                p = project_to_holding(self.kin[holder], self.kin[f], seeds[0], fol, *rest)
+                path = []
+                p = project_to_holding(
+                    self.kin[holder], self.kin[f], seeds[0], fol, *rest, path=path
+                )
             if p is None:
                 continue
             X1 = pin.SE3(p.holder_pose) * Ghi
             qn = p.q_followers[2] if len(p.q_followers) > 2 else None
-            yield ({holder: p.q_holder, f: p.q_followers[0]}, X1), qn
+            # the closed chain there: from the current joints along the iterates
+            start = np.concatenate([q[holder], q[f]])
+            jp = [start, *path]
+            if holder == "right":
+                jp = [np.concatenate([x[7:], x[:7]]) for x in jp]
+            yield ({holder: p.q_holder, f: p.q_followers[0]}, X1), qn, jp
 
     def _candidate_poses(
         self, n: int, holder_grasp: int, centre: pin.SE3, others: tuple[int, ...] = ()
@@ -1318,13 +1351,15 @@ class RegraspPlanner:
         # after the direct release: release states projected from this one onto the
         # holder's holding manifold, where the free arm also reaches its next grasp
         hints: dict[int, np.ndarray] = {}
+        paths: dict[int, list[np.ndarray]] = {}
 
         def projected() -> Iterator[State]:
             seed = target[0][f] if is_target else None
             n = self.options.release_projections
-            for s, qn in self.projected_releases(state, g, h, gn[f], seed, n):
+            for s, qn, jp in self.projected_releases(state, g, h, gn[f], seed, n):
                 if qn is not None:
                     hints[id(s[1])] = qn
+                paths[id(s[1])] = jp
                 yield s
 
         for X1q, X1 in self.sample_intersection(
@@ -1333,7 +1368,11 @@ class RegraspPlanner:
             if barren >= self.options.max_barren_releases:
                 break
             any1 = True
-            cc = self.closed_chain(q, X, X1, g, X1q)
+            cc = None
+            if id(X1) in paths:  # a projected release: along the projection's iterates
+                cc = self._dense_closed_chain(q, X, paths[id(X1)], X1q, X1, g, "projection")
+            if cc is None:
+                cc = self.closed_chain(q, X, X1, g, X1q)
             if cc is None or not self.stable(cc[-1][0], X1, {h: g[h]}):
                 log.debug("connect %s: no closed chain to a release pose", path[j])
                 continue

@@ -472,6 +472,13 @@ def plan_with_motion(
         [~cor["left"][pairs[:, 0]], ~cor["right"][pairs[:, 1]]], axis=1
     )
     t_layer1 += time.perf_counter() - t_direct  # part of the layered search's costs
+    release_rounds = 0
+    if not (h["left"].any() or h["right"].any()):
+        # no grip holds the board alone at x (the heavy board): every release needs an
+        # intermediate pose, and the filter's straight closed chains pass about 2% of them
+        # (it switched itself off after two rounds, ~6 s, on every heavy task): off at once
+        log.info("release filter off: no arm state holds the board alone at x")
+        release_rounds = options.release_filter_rounds
     cache: dict[tuple, RegraspResult | list[Segment] | str] = {}
     rel_ok: dict[tuple, bool] = {}
     leave_extra = np.zeros((len(pairs), 2))
@@ -480,7 +487,6 @@ def plan_with_motion(
     fail_leave = np.zeros((len(pairs), 2))
     fail_enter = np.zeros((len(pairs), 2))
     failures = np.zeros(len(pairs), dtype=int)
-    release_rounds = 0
     blame_from: set[tuple] = set()
     coll_ok: dict[tuple[int, int], bool] = {}
     last_fail = "no sequence"
