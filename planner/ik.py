@@ -100,24 +100,32 @@ class ArmKinematics:
         return d.oMf[self._fid].homogeneous, J
 
     def pose_jacobian_points(
-        self, q: np.ndarray, joints: tuple[int, ...]
+        self, q: np.ndarray, points: tuple[tuple[int, tuple[float, float, float]], ...]
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """:meth:`pose_jacobian` and the origins of some joints with their Jacobians.
+        """:meth:`pose_jacobian` and points fixed to some joints' frames with their Jacobians.
 
         Args:
             q: Shape (7,) [rad].
-            joints: Joint indices, 1 (s0) to 7 (w2).
+            points: (joint index, 1 (s0) to 7 (w2); offset (3,) in that joint's frame [m]).
 
         Returns:
             (T, J, P, JP): gripper pose (4, 4) and Jacobian (6, 7) as :meth:`pose_jacobian`;
-            the joint origins in ``base`` (k, 3) [m] and their linear Jacobians (k, 3, 7).
+            the points in ``base`` (k, 3) [m] and their linear Jacobians (k, 3, 7).
         """
         m, d = self._model, self._data
         pin.computeJointJacobians(m, d, q)
         pin.updateFramePlacement(m, d, self._fid)
         J = pin.getFrameJacobian(m, d, self._fid, pin.LOCAL_WORLD_ALIGNED)
-        P = np.array([d.oMi[j].translation for j in joints])
-        JP = np.array([pin.getJointJacobian(m, d, j, pin.LOCAL_WORLD_ALIGNED)[:3] for j in joints])
+        P = np.empty((len(points), 3))
+        JP = np.empty((len(points), 3, 7))
+        Jj: dict[int, np.ndarray] = {}
+        for k, (j, off) in enumerate(points):
+            if j not in Jj:
+                Jj[j] = pin.getJointJacobian(m, d, j, pin.LOCAL_WORLD_ALIGNED)
+            o = d.oMi[j].rotation @ np.asarray(off, dtype=float)
+            P[k] = d.oMi[j].translation + o
+            Jv, Jw = Jj[j][:3], Jj[j][3:]
+            JP[k] = Jv - np.array([[0.0, -o[2], o[1]], [o[2], 0.0, -o[0]], [-o[1], o[0], 0.0]]) @ Jw
         return d.oMf[self._fid].homogeneous, J, P, JP
 
     def forward(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

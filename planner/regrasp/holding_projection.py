@@ -44,6 +44,22 @@ def _skew(v: np.ndarray) -> np.ndarray:
     return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
 
 
+_O = (0.0, 0.0, 0.0)
+#: Points on a Baxter arm's upper arm and forearm: the joint origins from e0 to w1 and
+#: points along the e0 and w0 axes, which the upper-elbow and lower-forearm collision
+#: cylinders (27 cm long) follow.
+BAXTER_ARM_POINTS: tuple[tuple[int, tuple[float, float, float]], ...] = (
+    (3, _O),
+    (3, (0.0, 0.0, 0.137)),
+    (3, (0.0, 0.0, 0.273)),
+    (4, _O),
+    (5, _O),
+    (5, (0.0, 0.0, 0.137)),
+    (5, (0.0, 0.0, 0.273)),
+    (6, _O),
+)
+
+
 @dataclass(frozen=True)
 class ArmClearance:
     """Where the arms must stay: inequalities of :func:`project_to_holding`, added as rows of
@@ -54,19 +70,20 @@ class ArmClearance:
 
     Attributes:
         spheres: Keep-out balls ((centre (3,) in ``base`` [m], radius [m]), ...) that the
-            origins of ``sphere_joints``, the midpoints between consecutive ones and the
-            gripper stay out of (link radius included in the radius).
-        sphere_joints: Joint indices (1 = s0 ... 7 = w2) kept out of the spheres.
-        table_x_min: In front of this x [m] the ``table_joints`` and the gripper stay ...
+            ``sphere_points`` and the gripper stay out of (link radius included in the
+            radius).
+        sphere_points: Points on the arm links: (joint index, 1 = s0 ... 7 = w2; offset in
+            that joint's frame [m]).
+        table_x_min: In front of this x [m] the ``table_points`` and the gripper stay ...
         table_z_min: ... above this height [m].
-        table_joints: Joint indices kept above the table.
+        table_points: Points kept above the table, as ``sphere_points``.
     """
 
     spheres: tuple[tuple[tuple[float, float, float], float], ...] = ()
-    sphere_joints: tuple[int, ...] = (3, 4, 5, 6)
+    sphere_points: tuple[tuple[int, tuple[float, float, float]], ...] = BAXTER_ARM_POINTS
     table_x_min: float = float("inf")
     table_z_min: float = float("-inf")
-    table_joints: tuple[int, ...] = (6, 7)
+    table_points: tuple[tuple[int, tuple[float, float, float]], ...] = ((6, _O), (7, _O))
 
 
 @dataclass(frozen=True)
@@ -104,20 +121,17 @@ def _clearance_rows(
     JP: np.ndarray,
     T: np.ndarray,
     J: np.ndarray,
-    joints: tuple[int, ...],
     clearance: ArmClearance,
     margin: float,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Violated clearance inequalities of one arm: residuals (k,) (negative) and Jacobian
-    rows (k, 7)."""
-    at = {j: k for k, j in enumerate(joints)}
+    rows (k, 7). P (n, 3), JP (n, 3, 7): the sphere points, then the table points."""
+    ns = len(clearance.sphere_points)
     es: list[np.ndarray] = []
     rows: list[np.ndarray] = []
     if clearance.spheres:
-        sj = [at[j] for j in clearance.sphere_joints]
-        # the joint origins, the gripper and the links between consecutive joints (midpoints)
-        pts = np.vstack([P[sj], T[:3, 3][None], (P[sj[:-1]] + P[sj[1:]]) / 2])
-        Jps = np.concatenate([JP[sj], J[:3][None], (JP[sj[:-1]] + JP[sj[1:]]) / 2])
+        pts = np.vstack([P[:ns], T[:3, 3][None]])
+        Jps = np.concatenate([JP[:ns], J[:3][None]])
         for c, r in clearance.spheres:
             v = pts - np.asarray(c)
             d = np.linalg.norm(v, axis=1)
@@ -126,9 +140,8 @@ def _clearance_rows(
                 es.append(d[hit] - r - margin)
                 n = v[hit] / np.maximum(d[hit], 1e-9)[:, None]
                 rows.append(np.einsum("ki,kij->kj", n, Jps[hit]))
-    tj = [at[j] for j in clearance.table_joints]
-    pts = np.vstack([P[tj], T[:3, 3][None]])
-    Jps = np.concatenate([JP[tj], J[:3][None]])
+    pts = np.vstack([P[ns:], T[:3, 3][None]])
+    Jps = np.concatenate([JP[ns:], J[:3][None]])
     hit = (pts[:, 0] > clearance.table_x_min) & (pts[:, 2] < clearance.table_z_min + margin)
     if hit.any():
         es.append(pts[hit, 2] - clearance.table_z_min - margin)
@@ -152,6 +165,8 @@ def project_to_holding(
     max_step: float = 0.05,
     trace: list | None = None,
     path: list | None = None,
+    drift: np.ndarray | None = None,
+    drift_iterations: int = 10,
 ) -> HoldingProjection | None:
     """Project a bimanual state onto the holder's single-grip holding manifold.
 
@@ -164,7 +179,8 @@ def project_to_holding(
             its current grasp, others e.g. the end of its retreat or its next grasp.
         gravity_dir: Unit direction u, holder's gripper frame, that must point down.
             Shape (3,).
-        corners: Board corners in the holder's gripper frame. Shape (k, 3) [m].
+        corners: Board corners in the holder's gripper frame: the lowest stays above the
+            floor, all stay out of the clearance's spheres. Shape (k, 3) [m].
         floor: Height in ``base`` the lowest corner must stay above [m].
         clearance: Head and table clearance of the arms.
         iterations: Newton iterations at most.
@@ -176,6 +192,11 @@ def project_to_holding(
             appended (the start first): a joint path from the start to the result, near the
             grasp closure (the closure is one of the constraints), that the caller can make
             exact and check as a closed chain.
+        drift: A joint velocity per iteration [rad] (shape like the joints: holder, then
+            each follower), added in the constraints' null space during the first
+            ``drift_iterations`` iterations: different drifts give different results from
+            the same start, and the path stays on the constraints to first order.
+        drift_iterations: Iterations with the drift.
 
     Returns:
         The projected state, or None when the iteration does not converge within the
@@ -188,20 +209,20 @@ def project_to_holding(
     hi = np.concatenate([k.upper for k in arms])
     x = np.clip(x, lo, hi)
     u = np.asarray(gravity_dir, dtype=float)
-    joints = tuple(sorted(set(clearance.sphere_joints) | set(clearance.table_joints)))
+    points = clearance.sphere_points + clearance.table_points
     margin = 0.01
     hist: list[float] = []
-    for _ in range(iterations):
+    for it in range(iterations):
         if path is not None:
             path.append(x[:14].copy())
         Ts, Js = [], []
         ineq_es: list[np.ndarray] = []
         ineq_Js: list[np.ndarray] = []
         for b, kin in enumerate(arms):
-            T, J, P, JP = kin.pose_jacobian_points(x[7 * b : 7 * b + 7], joints)
+            T, J, P, JP = kin.pose_jacobian_points(x[7 * b : 7 * b + 7], points)
             Ts.append(T)
             Js.append(J)
-            es, rows = _clearance_rows(P, JP, T, J, joints, clearance, margin)
+            es, rows = _clearance_rows(P, JP, T, J, clearance, margin)
             if es.size:
                 full = np.zeros((es.size, n))
                 full[:, 7 * b : 7 * b + 7] = rows
@@ -229,6 +250,19 @@ def project_to_holding(
             J[0, :7] = (Jh[:3] - _skew(rc) @ Jh[3:])[2]
             rows_e.append(np.array([z[k] - floor]))
             rows_J.append(J)
+        # the board's corners stay out of the keep-out spheres too (its top edge, raised,
+        # otherwise meets the head)
+        pc = Th[:3, 3] + (Th[:3, :3] @ corners.T).T
+        for c, r in clearance.spheres:
+            vv = pc - np.asarray(c)
+            dd = np.linalg.norm(vv, axis=1)
+            for i in np.flatnonzero(dd < r + margin):
+                rc = pc[i] - Th[:3, 3]
+                row = np.zeros(n)
+                row[:7] = (vv[i] / max(dd[i], 1e-9)) @ (Jh[:3] - _skew(rc) @ Jh[3:])
+                ineq_es.append(np.array([dd[i] - r - margin]))
+                ineq_Js.append(row[None])
+        ineq_e = np.concatenate(ineq_es) if ineq_es else np.zeros(0)
         if ineq_es:
             rows_e.append(ineq_e)
             rows_J.append(np.vstack(ineq_Js))
@@ -266,6 +300,10 @@ def project_to_holding(
         for _ in range(n):
             Jf_ = J * free
             dx = -Jf_.T @ np.linalg.solve(Jf_ @ Jf_.T + 1e-6 * np.eye(m), e)
+            if drift is not None and it < drift_iterations:
+                # self-motion: the drift projected into the constraints' null space
+                d = drift * free
+                dx = dx + d - Jf_.T @ np.linalg.solve(Jf_ @ Jf_.T + 1e-6 * np.eye(m), Jf_ @ d)
             blocked = free & (((x <= lo + 1e-12) & (dx < 0)) | ((x >= hi - 1e-12) & (dx > 0)))
             if not blocked.any():
                 break

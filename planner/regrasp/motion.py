@@ -1038,8 +1038,9 @@ class RegraspPlanner:
         Each is the bimanual state (q, X) projected onto the set where gravity points
         along one of the holder's :meth:`holding_directions` (the first: the one needing
         the least rotation; then drawn favouring small rotations) and the lowest board
-        corner stays above the floor; from the second on, the start joints are perturbed
-        (N(0, 0.15) rad). With ``next_grasp``, the free arm's next grasp must be reached at
+        corner stays above the floor; later ones start with a random self-motion (a drift in
+        the constraints' null space, 0.03 rad per step for 10 steps), so that each starts
+        from the current joints and its iterates stay a closed chain. With ``next_grasp``, the free arm's next grasp must be reached at
         the same pose too (a second copy of the free arm, started at ``next_seed``, else at
         its IK at X): the free gripper then regrasps where it let go.
 
@@ -1085,27 +1086,33 @@ class RegraspPlanner:
                 u = good[firsts[i]]
             else:
                 u = good[self.rng.choice(len(good), p=w / w.sum())]
-            noise = 0.0 if i < len(firsts) else 0.15
-            seeds = [
-                np.asarray(q[a], dtype=float) + self.rng.normal(0.0, noise, 7) for a in (holder, f)
-            ]
-            qn0 = None
-            if C_next is not None:
-                qn0 = np.asarray(next_seed, dtype=float) + self.rng.normal(0.0, noise, 7)
+            seeds = [np.asarray(q[a], dtype=float) for a in (holder, f)]
+            qn0 = None if C_next is None else np.asarray(next_seed, dtype=float)
+            # later ones start with a random self-motion (null space), 0.03 rad per step
             # the free arm at its grasp and at the end of its straight retreat
             fol = [(seeds[1], C_free), (seeds[1], C_free @ back)]
             rest = (u, corners, floor, self.clearance)
             p = None
             path: list[np.ndarray] = []
+            d = None
+            if i >= len(firsts):
+                d = self.rng.normal(0.0, 1.0, 35)
+                d *= 0.03 / np.max(np.abs(d))
             if C_next is not None:  # its next grasp reached at the same pose too
                 fol_n = [*fol, (qn0, C_next), (qn0, C_next @ back)]
                 p = project_to_holding(
-                    self.kin[holder], self.kin[f], seeds[0], fol_n, *rest, path=path
+                    self.kin[holder], self.kin[f], seeds[0], fol_n, *rest, path=path, drift=d
                 )
             if p is None:
                 path = []
                 p = project_to_holding(
-                    self.kin[holder], self.kin[f], seeds[0], fol, *rest, path=path
+                    self.kin[holder],
+                    self.kin[f],
+                    seeds[0],
+                    fol,
+                    *rest,
+                    path=path,
+                    drift=None if d is None else d[:21],
                 )
             if p is None:
                 continue

@@ -82,14 +82,15 @@ def test_floor_lifts_the_lowest_corner(kin, q0):
 
 
 def test_keep_out_sphere_pushes_the_elbow_out(kin, q0):
-    _, _, P, _ = kin.pose_jacobian_points(q0, (4,))
+    elbow_pt = ((4, (0.0, 0.0, 0.0)),)
+    _, _, P, _ = kin.pose_jacobian_points(q0, elbow_pt)
     elbow = P[0]
     centre = elbow + np.array([0.0, 0.0, 0.04])  # 4 cm above the elbow, radius 10 cm
-    clear = ArmClearance(spheres=((tuple(centre), 0.10),), sphere_joints=(4,))
+    clear = ArmClearance(spheres=((tuple(centre), 0.10),), sphere_points=elbow_pt)
     u = kin.pose(q0)[:3, :3].T @ DOWN
     p = project_to_holding(kin, kin, q0, [(q0, np.eye(4))], u, np.zeros((1, 3)), -10.0, clear)
     assert p is not None
-    _, _, P1, _ = kin.pose_jacobian_points(p.q_holder, (4,))
+    _, _, P1, _ = kin.pose_jacobian_points(p.q_holder, elbow_pt)
     assert np.linalg.norm(P1[0] - centre) >= 0.10 - 1e-6
     # the gripper did not turn: gravity still points along u
     np.testing.assert_allclose(p.holder_pose[:3, :3] @ u, DOWN, atol=1e-4)
@@ -97,14 +98,14 @@ def test_keep_out_sphere_pushes_the_elbow_out(kin, q0):
 
 def test_infeasible_clearance_gives_none(kin, q0):
     # a ball around the whole arm's reach: no joint state keeps the elbow out
-    clear = ArmClearance(spheres=(((0.0, 0.0, 0.0), 5.0),), sphere_joints=(4,))
+    clear = ArmClearance(spheres=(((0.0, 0.0, 0.0), 5.0),), sphere_points=((4, (0.0, 0.0, 0.0)),))
     u = kin.pose(q0)[:3, :3].T @ DOWN
     p = project_to_holding(kin, kin, q0, [(q0, np.eye(4))], u, np.zeros((1, 3)), -10.0, clear)
     assert p is None
 
 
 def test_point_jacobians_match_finite_differences(kin, q0):
-    joints = (3, 4, 5, 6)
+    joints = ((3, (0.0, 0.0, 0.0)), (3, (0.0, 0.0, 0.2)), (5, (0.01, -0.02, 0.1)), (6, (0, 0, 0)))
     _, _, P, JP = kin.pose_jacobian_points(q0, joints)
     eps = 1e-6
     for i in range(7):
