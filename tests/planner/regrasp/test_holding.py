@@ -178,3 +178,34 @@ def test_turning_about_the_vertical_keeps_a_heavy_board_held_on_the_way() -> Non
         assert np.allclose((Z.rotation @ Y.rotation.T)[2], [0.0, 0.0, 1.0], atol=1e-9)
         for t in np.linspace(0.0, 1.0, 9):
             assert rp.stability.box_ok(interpolate_se3(Y, Z, t), G)
+
+
+def test_projected_releases_hold_the_heavy_board_alone_and_start_where_the_arms_are() -> None:
+    # each projected release (0.4 kg board): the holder's grip alone holds it (exact
+    # single-grip check, efforts included), the free gripper is exactly at its grasp, and
+    # the projection's joint path starts at the current joints and ends at the release's
+    from planner.layer1 import Layer1Problem
+    from planner.task import task_from_dict
+
+    task = task_from_dict(
+        {"forces": [{"kind": "drill", "point": [0.0, 0.0, 0.01], "force": [0, 0, -10.0]}]}
+    )
+    problem = Layer1Problem(task)
+    rp = _planner(0.4)
+    rp._start_regrasp_budget()
+    pair = problem.sample_pairs(40, np.random.default_rng(0))
+    L, R = problem.reach.states["left"], problem.reach.states["right"]
+    seen = 0
+    for a, b in pair[:4]:
+        q = {"left": L[a].q, "right": R[b].q}
+        g = {"left": L[a].grasp, "right": R[b].grasp}
+        assert not rp.stable(q, X, {"left": g["left"]})  # heavy: no direct release at x
+        for (q1, X1), _, path in rp.projected_releases((q, X), g, "left", n=3):
+            assert rp.stable(q1, X1, {"left": g["left"]})
+            for arm in ("left", "right"):
+                T = rp.kin[arm].pose(q1[arm])
+                np.testing.assert_allclose(T, (X1 * rp.grasp_se3(g[arm])).homogeneous, atol=1e-4)
+            np.testing.assert_allclose(path[0], np.concatenate([q["left"], q["right"]]))
+            np.testing.assert_allclose(path[-1], np.concatenate([q1["left"], q1["right"]]))
+            seen += 1
+    assert seen > 0
