@@ -268,13 +268,6 @@ def project_to_holding(
             rows_J.append(np.vstack(ineq_Js))
         e = np.concatenate(rows_e)
         eq = float(np.linalg.norm(e[: e.size - ineq_e.size]))
-        # under 10% progress over the last 20 iterations: give up (most failures stall)
-        total = float(np.linalg.norm(e))
-        hist.append(total)
-        if len(hist) > 20 and total > 0.9 * hist[-21]:
-            return None
-        J = np.vstack(rows_J)
-        m = J.shape[0]
         if trace is not None:
             trace.append(
                 (
@@ -289,10 +282,10 @@ def project_to_holding(
                 tuple(x[7 * b : 7 * b + 7].copy() for b in range(1, len(arms))),
                 Th,
             )
-        # under 10% progress over the last 20 iterations: give up (most failures stall)
+        # under 10% progress over the last 10 iterations: give up (most failures stall)
         total = float(np.linalg.norm(e))
         hist.append(total)
-        if len(hist) > 20 and total > 0.9 * hist[-21]:
+        if len(hist) > 10 and total > 0.9 * hist[-11]:
             return None
         J = np.vstack(rows_J)
         m = J.shape[0]

@@ -27,6 +27,23 @@ def _planner(mass: float) -> RegraspPlanner:
     return RegraspPlanner(robot, board, grasps, d.wrench_box, checker, np.random.default_rng(0))
 
 
+def _bimanual_states(n: int) -> list[tuple[dict[str, np.ndarray], dict[str, int]]]:
+    """The first n layer-1 pairs (seed 0) of a one-drill task at X: (joints, grasps) each."""
+    from planner.layer1 import Layer1Problem
+    from planner.task import task_from_dict
+
+    task = task_from_dict(
+        {"forces": [{"kind": "drill", "point": [0.0, 0.0, 0.01], "force": [0, 0, -10.0]}]}
+    )
+    problem = Layer1Problem(task)
+    pair = problem.sample_pairs(40, np.random.default_rng(0))
+    L, R = problem.reach.states["left"], problem.reach.states["right"]
+    return [
+        ({"left": L[a].q, "right": R[b].q}, {"left": L[a].grasp, "right": R[b].grasp})
+        for a, b in pair[:n]
+    ]
+
+
 def _mid_long_edge(rp: RegraspPlanner) -> int:
     """A yaw-0 grasp next to the middle of a long edge, at (0.015, -0.2): the centre of
     mass lies 0.2 m along gripper z and 0.015 m along gripper x."""
@@ -138,21 +155,10 @@ def test_intersection_samples_leave_the_free_gripper_a_clear_corridor() -> None:
     # common failure (two in five, its arm at the edge of its workspace)
     import itertools
 
-    from planner.layer1 import Layer1Problem
-    from planner.task import task_from_dict
-
-    task = task_from_dict(
-        {"forces": [{"kind": "drill", "point": [0.0, 0.0, 0.01], "force": [0, 0, -10.0]}]}
-    )
-    problem = Layer1Problem(task)
     rp = _planner(0.3)
     rp._start_regrasp_budget()
-    pair = problem.sample_pairs(40, np.random.default_rng(0))
-    L, R = problem.reach.states["left"], problem.reach.states["right"]
     seen = 0
-    for a, b in pair[:3]:
-        q = {"left": L[a].q, "right": R[b].q}
-        g = {"left": L[a].grasp, "right": R[b].grasp}
+    for q, g in _bimanual_states(3):
         for first in ([(q, X)], None):
             for qs, Xs in itertools.islice(rp.sample_intersection(g, "left", first=first), 2):
                 assert rp.stable(qs, Xs, {"left": g["left"]})
@@ -184,21 +190,10 @@ def test_projected_releases_hold_the_heavy_board_alone_and_start_where_the_arms_
     # each projected release (0.4 kg board): the holder's grip alone holds it (exact
     # single-grip check, efforts included), the free gripper is exactly at its grasp, and
     # the projection's joint path starts at the current joints and ends at the release's
-    from planner.layer1 import Layer1Problem
-    from planner.task import task_from_dict
-
-    task = task_from_dict(
-        {"forces": [{"kind": "drill", "point": [0.0, 0.0, 0.01], "force": [0, 0, -10.0]}]}
-    )
-    problem = Layer1Problem(task)
     rp = _planner(0.4)
     rp._start_regrasp_budget()
-    pair = problem.sample_pairs(40, np.random.default_rng(0))
-    L, R = problem.reach.states["left"], problem.reach.states["right"]
     seen = 0
-    for a, b in pair[:4]:
-        q = {"left": L[a].q, "right": R[b].q}
-        g = {"left": L[a].grasp, "right": R[b].grasp}
+    for q, g in _bimanual_states(4):
         assert not rp.stable(q, X, {"left": g["left"]})  # heavy: no direct release at x
         for (q1, X1), _, path in rp.projected_releases((q, X), g, "left", n=3):
             assert rp.stable(q1, X1, {"left": g["left"]})
