@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from planner.geometry import cross3
+from planner.geometry import cross3, skew
 from planner.robot import Baxter
 
 log = logging.getLogger(__name__)
@@ -125,7 +125,7 @@ class ArmKinematics:
             o = d.oMi[j].rotation @ np.asarray(off, dtype=float)
             P[k] = d.oMi[j].translation + o
             Jv, Jw = Jj[j][:3], Jj[j][3:]
-            JP[k] = Jv - np.array([[0.0, -o[2], o[1]], [o[2], 0.0, -o[0]], [-o[1], o[0], 0.0]]) @ Jw
+            JP[k] = Jv - skew(o) @ Jw
         return d.oMf[self._fid].homogeneous, J, P, JP
 
     def forward(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -30,6 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
+from planner.geometry import skew
 from planner.ik import ArmKinematics
 from planner.regrasp.common import dls
 
@@ -37,10 +38,6 @@ log = logging.getLogger(__name__)
 
 
 _EPS6 = 1e-9 * np.eye(6)
-
-
-def _skew(v: np.ndarray) -> np.ndarray:
-    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
 
 
 def closure_error(
@@ -65,18 +62,31 @@ def closure_error(
     return np.concatenate([TR[:3, 3] - Ts[:3, 3], pin.log3(TR[:3, :3] @ Ts[:3, :3].T)])
 
 
+def closure_residual(
+    TL: np.ndarray, JL: np.ndarray, TR: np.ndarray, C: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`closure_error` from the leader's pose TL (4, 4) and Jacobian JL (6, 7) and
+    the follower's pose TR (4, 4), with the residual's Jacobian in the leader's joints
+    (6, 7); in the follower's joints it is the follower's own Jacobian (see
+    :func:`closure_jacobian`)."""
+    Ts = TL @ C
+    e = np.concatenate([TR[:3, 3] - Ts[:3, 3], pin.log3(TR[:3, :3] @ Ts[:3, :3].T)])
+    rc = TL[:3, :3] @ C[:3, 3]
+    JLe = np.empty((6, 7))
+    JLe[:3] = -(JL[:3] - skew(rc) @ JL[3:])
+    JLe[3:] = -JL[3:]
+    return e, JLe
+
+
 def _error_and_jacobian(
     kin_left: ArmKinematics, kin_right: ArmKinematics, C: np.ndarray, x: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
     """:func:`closure_error` and :func:`closure_jacobian` at x from one kinematics pass."""
     TL, JL = kin_left.pose_jacobian(x[:7])
     TR, JR = kin_right.pose_jacobian(x[7:])
-    Ts = TL @ C
-    e = np.concatenate([TR[:3, 3] - Ts[:3, 3], pin.log3(TR[:3, :3] @ Ts[:3, :3].T)])
-    rc = TL[:3, :3] @ C[:3, 3]
+    e, JLe = closure_residual(TL, JL, TR, C)
     J = np.empty((6, 14))
-    J[:3, :7] = -(JL[:3] - _skew(rc) @ JL[3:])
-    J[3:, :7] = -JL[3:]
+    J[:, :7] = JLe
     J[:, 7:] = JR
     return e, J
 

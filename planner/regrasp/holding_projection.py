@@ -33,15 +33,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import pinocchio as pin
 
+from planner.geometry import skew
 from planner.ik import ArmKinematics
+from planner.regrasp.closed_chain import closure_residual
 
 _DOWN = np.array([0.0, 0.0, -1.0])
-
-
-def _skew(v: np.ndarray) -> np.ndarray:
-    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
 
 
 _O = (0.0, 0.0, 0.0)
@@ -100,20 +97,6 @@ class HoldingProjection:
     q_holder: np.ndarray
     q_followers: tuple[np.ndarray, ...]
     holder_pose: np.ndarray
-
-
-def _closure(
-    Th: np.ndarray, Jh: np.ndarray, Tf: np.ndarray, Jf: np.ndarray, C: np.ndarray
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Residual (6,) of T_f = T_h · C and its Jacobians (6, 7) in the holder's and the
-    follower's joints (as :func:`planner.regrasp.closed_chain.closure_jacobian`)."""
-    Ts = Th @ C
-    e = np.concatenate([Tf[:3, 3] - Ts[:3, 3], pin.log3(Tf[:3, :3] @ Ts[:3, :3].T)])
-    rc = Th[:3, :3] @ C[:3, 3]
-    Jh_ = np.empty((6, 7))
-    Jh_[:3] = -(Jh[:3] - _skew(rc) @ Jh[3:])
-    Jh_[3:] = -Jh[3:]
-    return e, Jh_, Jf
 
 
 def _clearance_rows(
@@ -228,18 +211,17 @@ def project_to_holding(
                 full[:, 7 * b : 7 * b + 7] = rows
                 ineq_es.append(es)
                 ineq_Js.append(full)
-        ineq_e = np.concatenate(ineq_es) if ineq_es else np.zeros(0)
         Th, Jh = Ts[0], Js[0]
         rows_e, rows_J = [], []
         for b, (_, C) in enumerate(followers, 1):
-            e, A, B = _closure(Th, Jh, Ts[b], Js[b], C)
+            e, A = closure_residual(Th, Jh, Ts[b], C)
             J = np.zeros((6, n))
-            J[:, :7], J[:, 7 * b : 7 * b + 7] = A, B
+            J[:, :7], J[:, 7 * b : 7 * b + 7] = A, Js[b]
             rows_e.append(e)
             rows_J.append(J)
         v = Th[:3, :3] @ u  # d v = ω × v
         J = np.zeros((3, n))
-        J[:, :7] = -_skew(v) @ Jh[3:]
+        J[:, :7] = -skew(v) @ Jh[3:]
         rows_e.append(v - _DOWN)
         rows_J.append(J)
         z = Th[2, 3] + (Th[:3, :3] @ corners.T)[2]
@@ -247,7 +229,7 @@ def project_to_holding(
         if z[k] < floor:
             rc = Th[:3, :3] @ corners[k]
             J = np.zeros((1, n))
-            J[0, :7] = (Jh[:3] - _skew(rc) @ Jh[3:])[2]
+            J[0, :7] = (Jh[:3] - skew(rc) @ Jh[3:])[2]
             rows_e.append(np.array([z[k] - floor]))
             rows_J.append(J)
         # the board's corners stay out of the keep-out spheres too (its top edge, raised,
@@ -259,7 +241,7 @@ def project_to_holding(
             for i in np.flatnonzero(dd < r + margin):
                 rc = pc[i] - Th[:3, 3]
                 row = np.zeros(n)
-                row[:7] = (vv[i] / max(dd[i], 1e-9)) @ (Jh[:3] - _skew(rc) @ Jh[3:])
+                row[:7] = (vv[i] / max(dd[i], 1e-9)) @ (Jh[:3] - skew(rc) @ Jh[3:])
                 ineq_es.append(np.array([dd[i] - r - margin]))
                 ineq_Js.append(row[None])
         ineq_e = np.concatenate(ineq_es) if ineq_es else np.zeros(0)
