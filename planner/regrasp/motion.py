@@ -1080,35 +1080,39 @@ class RegraspPlanner:
         firsts = [int(np.flatnonzero(k)[np.argmin(ang[k])]) for k in (above, ~above) if k.any()]
         back = np.eye(4)
         back[2, 3] = -self.options.approach_depth
+        qh, qf = (np.asarray(q[a], dtype=float) for a in (holder, f))
+        # the free arm at its grasp and at the end of its straight retreat; then, where
+        # asked, at its next grasp and that grasp's retreat
+        fol = [(qf, C_free), (qf, C_free @ back)]
+        fol_n = None
+        if C_next is not None:
+            qn0 = np.asarray(next_seed, dtype=float)
+            fol_n = [*fol, (qn0, C_next), (qn0, C_next @ back)]
+        start = np.concatenate([qh, qf])
         for i in range(n):
             self._check_time()
             if i < len(firsts):
                 u = good[firsts[i]]
             else:
                 u = good[self.rng.choice(len(good), p=w / w.sum())]
-            seeds = [np.asarray(q[a], dtype=float) for a in (holder, f)]
-            qn0 = None if C_next is None else np.asarray(next_seed, dtype=float)
-            # later ones start with a random self-motion (null space), 0.03 rad per step
-            # the free arm at its grasp and at the end of its straight retreat
-            fol = [(seeds[1], C_free), (seeds[1], C_free @ back)]
             rest = (u, corners, floor, self.clearance)
-            p = None
-            path: list[np.ndarray] = []
+            # later ones start with a random self-motion (null space), 0.03 rad per step
             d = None
             if i >= len(firsts):
                 d = self.rng.normal(0.0, 1.0, 35)
                 d *= 0.03 / np.max(np.abs(d))
-            if C_next is not None:  # its next grasp reached at the same pose too
-                fol_n = [*fol, (qn0, C_next), (qn0, C_next @ back)]
+            p = None
+            path: list[np.ndarray] = []
+            if fol_n is not None:  # its next grasp reached at the same pose too
                 p = project_to_holding(
-                    self.kin[holder], self.kin[f], seeds[0], fol_n, *rest, path=path, drift=d
+                    self.kin[holder], self.kin[f], qh, fol_n, *rest, path=path, drift=d
                 )
             if p is None:
                 path = []
                 p = project_to_holding(
                     self.kin[holder],
                     self.kin[f],
-                    seeds[0],
+                    qh,
                     fol,
                     *rest,
                     path=path,
@@ -1119,7 +1123,6 @@ class RegraspPlanner:
             X1 = pin.SE3(p.holder_pose) * Ghi
             qn = p.q_followers[2] if len(p.q_followers) > 2 else None
             # the closed chain there: from the current joints along the iterates
-            start = np.concatenate([q[holder], q[f]])
             jp = [start, *path]
             if holder == "right":
                 jp = [np.concatenate([x[7:], x[:7]]) for x in jp]
@@ -1357,17 +1360,19 @@ class RegraspPlanner:
         cb = self.options.cbirrt_checks > 0
         # after the direct release: release states projected from this one onto the
         # holder's holding manifold, where the free arm also reaches its next grasp
-        hints: dict[int, np.ndarray] = {}
-        paths: dict[int, list[np.ndarray]] = {}
+        # id(release pose) -> (free arm's joints at its next grasp or None, joint path)
+        projected_at: dict[int, tuple[np.ndarray | None, list[np.ndarray]]] = {}
 
         def projected() -> Iterator[State]:
             seed = target[0][f] if is_target else None
             n = self.options.release_projections
             for s, qn, jp in self.projected_releases(state, g, h, gn[f], seed, n):
-                if qn is not None:
-                    hints[id(s[1])] = qn
-                paths[id(s[1])] = jp
+                projected_at[id(s[1])] = (qn, jp)
                 yield s
+
+        def next_seed(X1: pin.SE3, default: np.ndarray) -> np.ndarray:
+            qn = projected_at.get(id(X1), (None, None))[0]
+            return default if qn is None else qn
 
         for X1q, X1 in self.sample_intersection(
             g, h, first=_chain([state], projected()), restarts=cb, around=state
@@ -1376,8 +1381,9 @@ class RegraspPlanner:
                 break
             any1 = True
             cc = None
-            if id(X1) in paths:  # a projected release: along the projection's iterates
-                cc = self._dense_closed_chain(q, X, paths[id(X1)], X1q, X1, g, "projection")
+            if id(X1) in projected_at:  # a projected release: along the projection's iterates
+                jp = projected_at[id(X1)][1]
+                cc = self._dense_closed_chain(q, X, jp, X1q, X1, g, "projection")
             if cc is None:
                 cc = self.closed_chain(q, X, X1, g, X1q)
             if cc is None or not self.stable(cc[-1][0], X1, {h: g[h]}):
@@ -1391,11 +1397,11 @@ class RegraspPlanner:
                 via = (
                     []
                     if X1 is tX
-                    else self._regrasp_here(f, h, q1, X1, gn[f], hints.get(id(X1), tq[f]))
+                    else self._regrasp_here(f, h, q1, X1, gn[f], next_seed(X1, tq[f]))
                 )
                 cand2 = _chain(self._target_candidates(gn, h, target, via, sample=False), shared)
             else:
-                first = self._regrasp_here(f, h, q1, X1, gn[f], hints.get(id(X1), q1[f]))
+                first = self._regrasp_here(f, h, q1, X1, gn[f], next_seed(X1, q1[f]))
                 # sampled around the release state: the holder carries the board there
                 cand2 = (
                     (s, [s]) for s in self.sample_intersection(gn, h, first=first, around=(q1, X1))
