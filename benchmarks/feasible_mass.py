@@ -25,6 +25,7 @@ from concurrent.futures import ProcessPoolExecutor
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
+import _args  # noqa: E402  (benchmarks/_args.py, next to this script)
 import numpy as np  # noqa: E402
 
 from planner.geometry import pose_to_se3  # noqa: E402
@@ -48,19 +49,15 @@ def _single_grip_share(mass: float, seed: int) -> float:
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--masses", default="0.1,0.3,0.5,0.7,1.0")
+    ap.add_argument("--masses", type=_args.masses, default="0.1,0.3,0.5,0.7,1.0")
     ap.add_argument("--tasks", type=int, default=10)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--categories", default="random-drilling,tick-drilling,drilling-cutting")
     a = ap.parse_args()
-    try:
-        masses = [float(m) for m in a.masses.split(",")]
-    except ValueError:
-        print(f"feasible_mass: --masses: not a list of numbers: {a.masses!r}", file=sys.stderr)
-        return 2
-    if any(not m > 0 for m in masses) or a.tasks < 1:
-        print("feasible_mass: --masses must be positive [kg] and --tasks >= 1", file=sys.stderr)
+    masses = a.masses
+    if a.tasks < 1:
+        print("feasible_mass: --tasks must be >= 1", file=sys.stderr)
         return 2
     cats = a.categories.split(",")
     work = [(c, i, a.seed, m) for m in masses for c in cats for i in range(a.tasks)]

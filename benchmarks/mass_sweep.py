@@ -25,13 +25,15 @@ from pathlib import Path
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
+import _args  # noqa: E402  (benchmarks/_args.py, next to this script)
+
 from planner.regrasp.bench import run_tasks  # noqa: E402
 from planner.taskgen import generate_tasks  # noqa: E402
 
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--masses", default="0.1,0.25,0.5,1.0")
+    ap.add_argument("--masses", type=_args.masses, default="0.1,0.25,0.5,1.0")
     ap.add_argument("--tasks", type=int, default=3)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--jobs", type=int, default=2)
@@ -39,14 +41,7 @@ def main() -> int:
     ap.add_argument("--categories", default="random-drilling,tick-drilling,drilling-cutting")
     ap.add_argument("--out", type=Path, default=None)
     a = ap.parse_args()
-    try:
-        masses = [float(m) for m in a.masses.split(",")]
-    except ValueError:
-        print(f"mass_sweep: --masses: not a list of numbers: {a.masses!r}", file=sys.stderr)
-        return 2
-    if any(not m > 0 for m in masses):
-        print("mass_sweep: --masses: every mass must be positive [kg]", file=sys.stderr)
-        return 2
+    masses = a.masses
     cats = a.categories.split(",")
     work = [
         (cat, i, t, f"{m:g} kg", a.seed, a.time_limit)
