@@ -64,6 +64,51 @@ def interpolate_se3(a: pin.SE3, b: pin.SE3, t: float) -> pin.SE3:
     return pin.SE3(R, (1 - t) * a.translation + t * b.translation)
 
 
+def _level_parts(a: pin.SE3, b: pin.SE3) -> tuple[np.ndarray, float]:
+    """(ω, ψ) of :func:`interpolate_level`: b.rotation = Rz(ψ) a.rotation Exp(ω)."""
+    d = np.array([0.0, 0.0, -1.0])
+    u1, u2 = a.rotation.T @ d, b.rotation.T @ d
+    ax = np.cross(u1, u2)
+    sa = float(np.linalg.norm(ax))
+    ang = float(np.arctan2(sa, float(u1 @ u2)))
+    if sa > 1e-12:
+        w = -ax / sa * ang
+    elif u1 @ u2 > 0:
+        w = np.zeros(3)
+    else:  # antipodal: about any axis perpendicular to u1
+        e = np.eye(3)[int(np.argmin(np.abs(u1)))]
+        p = np.cross(u1, e)
+        w = -p / np.linalg.norm(p) * np.pi
+    M = b.rotation @ pin.exp3(-w) @ a.rotation.T
+    return w, float(np.arctan2(M[1, 0], M[0, 0]))
+
+
+def interpolate_level(a: pin.SE3, b: pin.SE3, t: float) -> pin.SE3:
+    """Frame poses from a to b (t in [0, 1]) along which the direction of gravity in the
+    moving frame follows the great circle between its directions at a and b, and the
+    frame turns about the vertical by a yaw linear in t; the origin moves on a straight line.
+
+    For a gripper holding an object alone this keeps the weight's direction in the grip
+    frame (what the single-grip stability check depends on, with the grip point) on the
+    shortest path between two holding directions: a heavy board, held alone only for
+    gravity directions near a few, can be carried between poses that
+    :func:`interpolate_se3` would tilt out of them on the way (the geodesic in SO(3)
+    mixes a yaw into the tilt).
+    """
+    w, psi = _level_parts(a, b)
+    R = pin.exp3(np.array([0.0, 0.0, t * psi])) @ a.rotation @ pin.exp3(t * w)
+    return pin.SE3(R, (1 - t) * a.translation + t * b.translation)
+
+
+def level_steps(a: pin.SE3, b: pin.SE3) -> int:
+    """Intervals of :func:`interpolate_level` from a to b, each within the waypoint steps
+    (the tilt and the yaw each count in full)."""
+    w, psi = _level_parts(a, b)
+    dp = float(np.linalg.norm(b.translation - a.translation))
+    dr = float(np.linalg.norm(w)) + abs(psi)
+    return max(1, int(np.ceil(max(dp / WAYPOINT_STEP_M, dr / WAYPOINT_STEP_ROT))))
+
+
 def se3_steps(
     a: pin.SE3, b: pin.SE3, step_m: float = WAYPOINT_STEP_M, step_rot: float = WAYPOINT_STEP_ROT
 ) -> int:

@@ -52,7 +52,9 @@ from planner.regrasp.common import (
     Stability,
     dls,
     dls_batch,
+    interpolate_level,
     interpolate_se3,
+    level_steps,
     other,
     se3_steps,
 )
@@ -190,6 +192,14 @@ class ConnectFailed(Exception):
         self.edge = edge
         self.reason = reason
         super().__init__(reason)
+
+
+class IntersectionEmpty(ConnectFailed):
+    """SampleIntersection found no stable sample of an edge (bimanual node, unimanual node):
+    none of ``pose_tries`` sampled poses, nor the direct release or the projected releases
+    from the current state. The edge is then very likely empty from any state, so Connect
+    hands it up to PlanRegrasp (which removes it) instead of trying it again from the
+    other states of the levels above."""
 
 
 class RegraspTimeout(ConnectFailed):
@@ -386,6 +396,9 @@ class RegraspPlanner:
         self.lower = {arm: robot.arms[arm].lower for arm in ARMS}
         self.upper = {arm: robot.arms[arm].upper for arm in ARMS}
         self.time_intersections = 0.0
+        #: (left grasp, right grasp, holder) of intersections whose sampled poses gave no
+        #: stable sample: later calls try only their ``first`` states (see sample_intersection)
+        self.empty_intersections: set[tuple[int, int, str]] = set()
         self._good_dirs: dict[int, np.ndarray] = {}
         self._board_corners = _board_corners(board)
         self.clearance = _arm_clearance(checker)
@@ -737,11 +750,15 @@ class RegraspPlanner:
 
         if ok(q_goal) and all(ok(x) for x in densify([q[arm], q_goal], FINE_STEP_RAD)[1:]):
             return [state(x) for x in densify([q[arm], q_goal], WAYPOINT_STEP_RAD)]
-        path = self._tracked_transfer(arm, q, g, q_goal, ok)
-        if path is not None and not all(ok(x) for x in densify(path, FINE_STEP_RAD)):
-            # tracked states are up to max_joint_jump apart: what lies between them must
-            # hold too (the free gripper waits a few cm from the moving board)
-            path = None
+        path = None
+        for level in (False, True):
+            path = self._tracked_transfer(arm, q, g, q_goal, ok, level)
+            if path is not None and not all(ok(x) for x in densify(path, FINE_STEP_RAD)):
+                # tracked states are up to max_joint_jump apart: what lies between them must
+                # hold too (the free gripper waits a few cm from the moving board)
+                path = None
+            if path is not None:
+                break
         if path is None:
             path = self._rrt(arm, q[arm], q_goal, ok, try_line=False)
         return None if path is None else [state(x) for x in path]
@@ -753,19 +770,29 @@ class RegraspPlanner:
         g: int,
         q_goal: np.ndarray,
         ok: Callable[[np.ndarray], bool],
+        level: bool = False,
     ) -> list[np.ndarray] | None:
         """The object's straight line from the holder's pose at q[arm] to its pose at q_goal,
         tracked by seeded DLS (steps within ``max_joint_jump``), then the self-motion to
-        q_goal; the holder's joints along the way, or None."""
+        q_goal; the holder's joints along the way, or None.
+
+        With ``level``, the line is :func:`~planner.regrasp.common.interpolate_level` of the
+        holder's gripper poses instead (gravity's direction in the grip frame on the great
+        circle between its ends, the yaw about the vertical apart): a heavy board held alone
+        stays held on the way where the straight line in SE(3) tilts it out."""
         G = self.grasp_se3(g)
         Ginv = G.inverse()
-        X1 = self.robot.gripper_pose(arm, q[arm]) * Ginv
-        X2 = self.robot.gripper_pose(arm, q_goal) * Ginv
-        n = se3_steps(X1, X2)
+        W1 = self.robot.gripper_pose(arm, q[arm])
+        W2 = self.robot.gripper_pose(arm, q_goal)
+        X1, X2 = W1 * Ginv, W2 * Ginv
+        n = level_steps(W1, W2) if level else se3_steps(X1, X2)
         out = [np.asarray(q[arm], dtype=float).copy()]
         if not np.allclose(X1.homogeneous, X2.homogeneous, atol=1e-9):
             for k in range(1, n + 1):
-                T = (interpolate_se3(X1, X2, k / n) * G).homogeneous
+                if level:
+                    T = interpolate_level(W1, W2, k / n).homogeneous
+                else:
+                    T = (interpolate_se3(X1, X2, k / n) * G).homogeneous
                 nq = dls(
                     self.kin[arm], out[-1], T, 40, limit_avoidance=self.options.limit_avoidance
                 )
@@ -1244,6 +1271,12 @@ class RegraspPlanner:
         every pose of the straight transfer to them (a heavy board held by one grip
         cannot be tilted on the way). Lazy: poses are sampled
         (in batches of 64) only when the depth-first search asks for another sample.
+        An intersection whose ``pose_tries`` sampled poses gave no sample is recorded in
+        :attr:`empty_intersections`; later calls (from other states, in later regrasps of
+        the plan) try only ``first`` there (the direct and projected releases, which depend
+        on the state) and sample no poses. Measured on heavy random drilling, task 4: one
+        such intersection was sampled 16 times in one regrasp (2.5 s each, 0 samples of
+        4,096 poses).
         """
         t0 = time.perf_counter()
         o = self.options
@@ -1270,7 +1303,12 @@ class RegraspPlanner:
         ik = IKOptions(max_iterations=100, restarts=4, max_solutions=1)
         # box ok, holder IK, both IK, holder alone stable, valid, free gripper's corridor clear
         cnt = np.zeros(6, dtype=int)
-        while len(out) < o.intersection_samples and tries < o.pose_tries:
+        key = (int(g["left"]), int(g["right"]), holder)
+        budget = o.pose_tries
+        if key in self.empty_intersections:
+            log.debug("intersection %s / %s: its sampled poses gave nothing before", g, holder)
+            budget = 0
+        while len(out) < o.intersection_samples and tries < budget:
             self._check_time()
             n = 64
             tries += n
@@ -1319,6 +1357,8 @@ class RegraspPlanner:
                     if len(out) >= o.intersection_samples:
                         break
         self.time_intersections += time.perf_counter() - t0
+        if budget and tries >= budget and cnt[5] == 0:
+            self.empty_intersections.add(key)
         log.debug(
             "intersection %s / %s: %d samples from %d poses (box ok %d, holder IK %d, both IK %d, "
             "holder alone stable %d, collision-free and two-grip stable %d, free gripper's corridor "
@@ -1355,6 +1395,7 @@ class RegraspPlanner:
         any1 = False
         shared = _Memo(self._target_candidates(gn, h, target)) if is_target else None
         barren = 0  # release poses in a row from which no next-grasp state was found
+        empty: dict[tuple[Node, Node], int] = {}  # empty intersections met further on
         # the closed chain to a release pose is tracked from the current joints, so only
         # seeded IK solutions are of use there (no random restarts)
         cb = self.options.cbirrt_checks > 0
@@ -1420,12 +1461,19 @@ class RegraspPlanner:
                     return [*out, *self.connect(path, graph, j + 2, (q2, X2), target)]
                 except RegraspTimeout:
                     raise
+                except IntersectionEmpty as e:
+                    # an empty intersection further on: empty from this state, as from the
+                    # one before it, it is handed up (PlanRegrasp removes its edge)
+                    empty[e.edge] = empty.get(e.edge, 0) + 1
+                    if empty[e.edge] >= 2:
+                        raise
+                    failure = e
                 except ConnectFailed as e:
                     failure = e
             if failure is None:
                 failure = ConnectFailed((u, nxt), f"no motion in {u} from {path[j]} to {nxt}")
         if not any1:
-            raise ConnectFailed((path[j], u), f"no stable intersection of {path[j]} and {u}")
+            raise IntersectionEmpty((path[j], u), f"no stable intersection of {path[j]} and {u}")
         raise failure or ConnectFailed(
             (path[j], u), f"no closed-chain motion of {path[j]} to a release pose"
         )

@@ -488,6 +488,7 @@ def plan_with_motion(
     fail_enter = np.zeros((len(pairs), 2))
     failures = np.zeros(len(pairs), dtype=int)
     blame_from: set[tuple] = set()
+    fails_from: dict[tuple, set[tuple[int, int]]] = {}  # failed regrasps' targets per start
     coll_ok: dict[tuple[int, int], bool] = {}
     last_fail = "no sequence"
     t_connect0 = 0.0
@@ -612,7 +613,11 @@ def plan_with_motion(
                         cache[key] = f"its motion failed verification ({why})"
             res = cache[key]
             if isinstance(res, str):
-                if key in blame_from and i >= 1:
+                # a configuration that failed to regrasp to two different targets is blamed
+                # itself: its grippers are the ones that cannot let go (measured on heavy
+                # random drilling: 8 targets tried in turn from one configuration, 15-30 s each)
+                fails_from.setdefault(prev_key, set()).add((c.left, c.right))
+                if (key in blame_from or len(fails_from[prev_key]) >= 2) and i >= 1:
                     p_ = seq.configurations[i - 1]
                     failed = (i - 1, res, (p_.left, p_.right), i)
                 else:
