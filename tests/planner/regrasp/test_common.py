@@ -76,3 +76,52 @@ def test_batched_dls_agrees_with_dls_at_the_limits(kin: ArmKinematics) -> None:
         assert good == (q1 is not None)
         if good:
             assert np.allclose(q, q1, atol=1e-4)
+
+
+def _down_in(R: np.ndarray) -> np.ndarray:
+    """Gravity's direction in a frame of rotation R (3, 3)."""
+    return R.T @ np.array([0.0, 0.0, -1.0])
+
+
+def _angle(a: np.ndarray, b: np.ndarray) -> float:
+    return float(np.arccos(np.clip(a @ b, -1.0, 1.0)))
+
+
+def test_level_path_turns_gravity_on_its_great_circle_and_yaws_apart() -> None:
+    # hand case: a level frame (gravity along its -z) tilted by 0.3 rad about its x axis
+    # and turned by pi/2 about the vertical. Along the level path gravity's direction in
+    # the frame tilts by 0.3 t about x (the yaw about the vertical does not move it); the
+    # SE(3) geodesic mixes the two and takes it off that great circle.
+    from planner.regrasp.common import interpolate_level, interpolate_se3, level_steps
+
+    a = pin.SE3(np.eye(3), np.zeros(3))
+    Rb = pin.exp3(np.array([0.0, 0.0, np.pi / 2])) @ pin.exp3(np.array([0.3, 0.0, 0.0]))
+    b = pin.SE3(Rb, np.array([0.1, 0.0, 0.2]))
+    for t in np.linspace(0.0, 1.0, 11):
+        P = interpolate_level(a, b, t)
+        u = _down_in(P.rotation)
+        expected = pin.exp3(np.array([-0.3 * t, 0.0, 0.0])) @ np.array([0.0, 0.0, -1.0])
+        np.testing.assert_allclose(u, expected, atol=1e-12)
+        np.testing.assert_allclose(P.translation, [0.1 * t, 0.0, 0.2 * t], atol=1e-12)
+    np.testing.assert_allclose(interpolate_level(a, b, 1.0).homogeneous, b.homogeneous, atol=1e-12)
+    u_mid = _down_in(interpolate_se3(a, b, 0.5).rotation)
+    assert abs(u_mid[1]) > 0.01  # the geodesic's gravity leaves the y = 0 great circle
+    # steps: 0.3 rad of tilt and pi/2 of yaw, both counted
+    assert level_steps(a, b) >= int(np.ceil((0.3 + np.pi / 2) / 0.05)) - 1
+
+
+def test_level_path_ends_at_both_poses_and_keeps_gravity_on_the_arc() -> None:
+    from planner.regrasp.common import interpolate_level
+
+    rng = np.random.default_rng(3)
+    for _ in range(50):
+        a = pin.SE3(pin.exp3(rng.normal(size=3)), rng.normal(size=3))
+        b = pin.SE3(pin.exp3(rng.normal(size=3)), rng.normal(size=3))
+        np.testing.assert_allclose(interpolate_level(a, b, 0.0).homogeneous, a.homogeneous, atol=1e-9)
+        np.testing.assert_allclose(interpolate_level(a, b, 1.0).homogeneous, b.homogeneous, atol=1e-9)
+        u1, u2 = _down_in(a.rotation), _down_in(b.rotation)
+        th = _angle(u1, u2)
+        for t in (0.25, 0.5, 0.75):
+            u = _down_in(interpolate_level(a, b, t).rotation)
+            assert abs(_angle(u, u1) - t * th) < 1e-7
+            assert abs(_angle(u, u2) - (1 - t) * th) < 1e-7

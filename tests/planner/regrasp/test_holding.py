@@ -204,3 +204,31 @@ def test_projected_releases_hold_the_heavy_board_alone_and_start_where_the_arms_
             np.testing.assert_allclose(path[-1], np.concatenate([q1["left"], q1["right"]]))
             seen += 1
     assert seen > 0
+
+
+def test_an_empty_intersection_is_sampled_once() -> None:
+    # a 20 kg board: its weight (196 N) is beyond the wrench box of one grip at any
+    # orientation, so no pose of SampleIntersection holds it alone. The first call samples
+    # all pose_tries poses and records the intersection as empty; a later call, from
+    # another state, samples none (it still tries its own first states)
+    rp = _planner(20.0)
+    rp._start_regrasp_budget()
+    (q, g), (q2, _) = _bimanual_states(2)
+    assert len(rp.holding_directions(g["left"])) == 0
+    calls: list[int] = []
+    orig = rp._candidate_poses
+
+    def counted(n, *a, **k):
+        calls.append(n)
+        return orig(n, *a, **k)
+
+    rp._candidate_poses = counted
+    assert list(rp.sample_intersection(g, "left", first=[(q, X)])) == []
+    assert sum(calls) == rp.options.pose_tries
+    assert (g["left"], g["right"], "left") in rp.empty_intersections
+    calls.clear()
+    assert list(rp.sample_intersection(g, "left", first=[(q2, X)])) == []
+    assert calls == []
+    # the other holder's intersection is a different one
+    assert list(rp.sample_intersection(g, "right")) == []
+    assert sum(calls) == rp.options.pose_tries

@@ -4,6 +4,7 @@ keeps the gripper where it is, the tracked transfer follows the board's straight
 from __future__ import annotations
 
 import numpy as np
+import pinocchio as pin
 
 from planner.geometry import pose_to_se3
 from planner.regrasp.common import dls, interpolate_se3
@@ -59,3 +60,37 @@ def test_tracked_transfer_follows_the_straight_line_of_the_board() -> None:
         assert -1e-3 <= t <= 1 + 1e-3
         on = interpolate_se3(X, X2, float(np.clip(t, 0, 1))).translation
         assert np.linalg.norm(Xb.translation - on) < 2e-3
+
+
+def test_level_tracked_transfer_follows_the_level_path_of_the_gripper() -> None:
+    # the heavy board held alone: from a holding pose, turned 0.6 rad about the vertical,
+    # 5 cm up, gravity moved 0.02 rad in the grip frame; the level transfer's gripper poses
+    # lie on interpolate_level's path (gravity's direction on its great circle)
+    from planner.regrasp.common import interpolate_level
+
+    rp = _planner(0.4)
+    g = _mid_long_edge(rp)
+    G = rp.grasp_se3(g)
+    Y = rp._nearest_holding_pose(g, X)
+    assert Y is not None
+    W1 = Y * G
+    R2 = pin.exp3(np.array([0.0, 0.0, 0.6])) @ W1.rotation @ pin.exp3(np.array([0.02, 0.0, 0.0]))
+    W2 = pin.SE3(R2, W1.translation + np.array([0.0, 0.0, 0.05]))
+    mid = (rp.lower["right"] + rp.upper["right"]) / 2
+    q1 = dls(rp.kin["right"], mid, W1.homogeneous, 300)
+    assert q1 is not None
+    q2 = dls(rp.kin["right"], q1, W2.homogeneous, 300)
+    assert q2 is not None
+    cur = {"left": (rp.lower["left"] + rp.upper["left"]) / 2, "right": q1}
+    path = rp._tracked_transfer("right", cur, g, q2, lambda x: True, level=True)
+    assert path is not None and np.allclose(path[-1], q2)
+    ts = np.linspace(0.0, 1.0, 201)
+    line = [interpolate_level(W1, W2, t) for t in ts]
+    for x in path:
+        W = pin.SE3(rp.kin["right"].pose(x))
+        dist = min(
+            np.linalg.norm(W.translation - P.translation)
+            + np.linalg.norm(pin.log3(P.rotation.T @ W.rotation))
+            for P in line
+        )
+        assert dist < 5e-3
