@@ -117,8 +117,12 @@ def test_level_path_ends_at_both_poses_and_keeps_gravity_on_the_arc() -> None:
     for _ in range(50):
         a = pin.SE3(pin.exp3(rng.normal(size=3)), rng.normal(size=3))
         b = pin.SE3(pin.exp3(rng.normal(size=3)), rng.normal(size=3))
-        np.testing.assert_allclose(interpolate_level(a, b, 0.0).homogeneous, a.homogeneous, atol=1e-9)
-        np.testing.assert_allclose(interpolate_level(a, b, 1.0).homogeneous, b.homogeneous, atol=1e-9)
+        np.testing.assert_allclose(
+            interpolate_level(a, b, 0.0).homogeneous, a.homogeneous, atol=1e-9
+        )
+        np.testing.assert_allclose(
+            interpolate_level(a, b, 1.0).homogeneous, b.homogeneous, atol=1e-9
+        )
         u1, u2 = _down_in(a.rotation), _down_in(b.rotation)
         th = _angle(u1, u2)
         for t in (0.25, 0.5, 0.75):
