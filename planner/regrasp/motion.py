@@ -1740,6 +1740,28 @@ class RegraspPlanner:
         return segs
 
 
+def reversed_regrasp(res: RegraspResult) -> RegraspResult:
+    """The regrasp from q_t back to q_s: the same states in reverse order.
+
+    Every state keeps its holding grasps, so it stays collision-free and stable; a free
+    gripper that left its grasp now approaches it along the same corridor. The grasp path
+    is reversed with S and T swapped. Drilling and cutting alternate between forces, so
+    a sequence often regrasps from one configuration to another and back.
+    """
+    swap = {("S",): ("T",), ("T",): ("S",)}
+    segs = tuple(
+        Segment(
+            s.holding,
+            dict(s.grasps),
+            {a: list(reversed(gs)) for a, gs in s.free_grasps.items()},
+            list(reversed(s.states)),
+        )
+        for s in reversed(res.segments)
+    )
+    path = tuple(swap.get(n, n) for n in reversed(res.grasp_path))
+    return RegraspResult(segs, path, res.intermediate_pose, 0)
+
+
 def segment_to_dict(seg: Segment, grasps: GraspSet) -> dict:
     """SPEC §3 form of a segment (plus ``free_grasps``: corridors of a free gripper)."""
 

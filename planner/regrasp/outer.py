@@ -62,6 +62,7 @@ from planner.regrasp.motion import (
     RegraspResult,
     RegraspTimeout,
     Segment,
+    reversed_regrasp,
     segment_to_dict,
 )
 from planner.regrasp.scene import collision_checker
@@ -585,8 +586,12 @@ def plan_with_motion(
             q, grasps = _state_of(problem, c)
             if key not in cache:
                 tc = time.perf_counter()
+                back = cache.get((key[1], key[0]))
                 try:
-                    if prev_grasps is None:
+                    if isinstance(back, RegraspResult):
+                        # planned the other way already: the same motion reversed
+                        cache[key] = reversed_regrasp(back)
+                    elif prev_grasps is None:
                         cache[key] = rp.approach_from_start(prev_state[0], X, (q, X), grasps)
                     else:
                         cache[key] = rp.plan_regrasp(prev_state, prev_grasps, (q, X), grasps)

@@ -11,7 +11,7 @@ from planner.geometry import pose_to_se3, se3_to_pose
 from planner.layer1 import Layer1Problem
 from planner.regrasp.cli import add_bench_timing
 from planner.regrasp.common import joints_dict
-from planner.regrasp.motion import RegraspPlanner, segment_to_dict
+from planner.regrasp.motion import RegraspPlanner, reversed_regrasp, segment_to_dict
 from planner.regrasp.scene import collision_checker
 from planner.regrasp.verify import verify_trajectories
 from planner.task import task_from_dict
@@ -97,6 +97,18 @@ def test_light_board_regrasp_in_the_air_verifies() -> None:
     # the plan starts and ends with the object at x
     assert np.allclose(res.segments[0].states[0][1].homogeneous, X.homogeneous)
     assert np.allclose(res.segments[-1].states[-1][1].homogeneous, X.homogeneous)
+    # the regrasp back, b -> a, is the same motion reversed, and it verifies too
+    back = reversed_regrasp(res)
+    assert back.grasp_path[0] == ("S",) and back.grasp_path[-1] == ("T",)
+    assert back.grasp_path[1:-1] == tuple(reversed(res.grasp_path[1:-1]))
+    for sb, sf in zip(back.segments, reversed(res.segments), strict=True):
+        assert sb.holding == sf.holding and sb.grasps == sf.grasps
+        assert [id(x) for x in sb.states] == [id(x) for x in reversed(sf.states)]
+    plan["configurations"] = plan["configurations"][::-1]
+    plan["trajectories"][0]["segments"] = [
+        segment_to_dict(seg, problem.grasps) for seg in back.segments
+    ]
+    assert verify_trajectories(plan) == []
 
 
 def test_bench_timing_parser() -> None:
