@@ -141,7 +141,7 @@ class RegraspOptions:
     max_barren_releases: int = 3
     limit_avoidance: float = 0.05
     release_penalty: float = 1.01
-    regrasp_checks: int = 16000
+    regrasp_checks: int = 20000
     cbirrt_checks: int = 600
     release_filter_rounds: int = 60
     release_filter_penalty: float = 2.0
@@ -309,6 +309,19 @@ def densify(path: list[np.ndarray], step: float) -> list[np.ndarray]:
 _OMPL_SEEDED = False
 #: Directions checked by :meth:`RegraspPlanner.holding_directions`.
 _SPHERE_POINTS = 4000
+#: Work other than state checks, counted in the regrasps' budgets in state-check units (one
+#: check, with its stability test, takes about 0.7 ms here): one iteration of a holding
+#: projection (its arm copies' Jacobians and a 20-40 row least-norm step, about 4 ms), and
+#: one (pose, restart) problem of batched IK (about 1 ms). Without them a regrasp that
+#: failed in sampling and projections ran for up to 43 s within 16,000 checks.
+_WORK_PROJECTION_ITERATION = 5
+_WORK_IK_PROBLEM = 1
+#: A transfer is planned by RRTConnect in the holder's joint space only when the holder's
+#: grip alone holds the board for at least this share of gravity directions: the share of
+#: joint-space samples that hold is about that share, and the 0.4 kg board's grips hold for
+#: 0.2-1.6% of them (the 0.1 kg board's for 3-25%), a band RRTConnect cannot follow (on
+#: heavy random drilling, 14 failed transfers spent 11 s of one task's 120 s in it).
+_RRT_MIN_HOLDING_SHARE = 0.02
 
 
 def _fibonacci_sphere(n: int) -> np.ndarray:
@@ -388,7 +401,8 @@ class RegraspPlanner:
         self.rng = rng
         self.options = options
         self.deadline = deadline
-        #: State validity checks spent so far (the regrasps' budgets are counted in them).
+        #: State validity checks spent so far (the regrasps' budgets are counted in them), and
+        #: projections and batched IK in the same units (:data:`_WORK_IK_PROBLEM`).
         self.checks = 0
         self._regrasp_check_limit = 0
         self.stability = Stability(robot, board, box)
@@ -734,8 +748,10 @@ class RegraspPlanner:
         """The holding arm carries the object (single grasp g) from q[arm] to q_goal.
 
         Tried in turn: the straight joint line; the object's straight line tracked by the
-        holder's DLS, then the holder's self-motion (gripper fixed) to q_goal; OMPL
-        RRTConnect in the holder's joint space. Every state is checked (limits, collisions,
+        holder's DLS, then the holder's self-motion (gripper fixed) to q_goal; the same along
+        the level line; OMPL RRTConnect in the holder's joint space (only where the grip
+        holds the board for a fair share of gravity directions, see
+        :data:`_RRT_MIN_HOLDING_SHARE`). Every state is checked (limits, collisions,
         stability under g alone)."""
         o = other(arm)
         G = self.grasp_se3(g)
@@ -758,9 +774,13 @@ class RegraspPlanner:
                 # hold too (the free gripper waits a few cm from the moving board)
                 path = None
             if path is not None:
+                log.debug("transfer: along the %s line", "level" if level else "straight")
                 break
-        if path is None:
+        share = len(self.holding_directions(g)) / _SPHERE_POINTS
+        if path is None and share >= _RRT_MIN_HOLDING_SHARE:
             path = self._rrt(arm, q[arm], q_goal, ok, try_line=False)
+            if path is not None:
+                log.debug("transfer: by RRTConnect")
         return None if path is None else [state(x) for x in path]
 
     def _tracked_transfer(
@@ -1135,6 +1155,7 @@ class RegraspPlanner:
                     self.kin[holder], self.kin[f], qh, fol_n, *rest, path=path, drift=d
                 )
             if p is None:
+                self.checks += _WORK_PROJECTION_ITERATION * len(path)
                 path = []
                 p = project_to_holding(
                     self.kin[holder],
@@ -1145,6 +1166,7 @@ class RegraspPlanner:
                     path=path,
                     drift=None if d is None else d[:21],
                 )
+            self.checks += _WORK_PROJECTION_ITERATION * len(path)
             if p is None:
                 continue
             X1 = pin.SE3(p.holder_pose) * Ghi
@@ -1324,11 +1346,13 @@ class RegraspPlanner:
             for arm in (holder, other(holder)):
                 tg = np.array([(X * self.grasp_se3(g[arm])).homogeneous for X in Xs])
                 q, okm = dls_batch(self.kin[arm], seed_q[arm], tg)
+                self.checks += _WORK_IK_PROBLEM * len(Xs)
                 miss = np.flatnonzero(~okm)
                 if miss.size and arm != holder:
                     # only poses the holder reaches need the free arm's restarts
                     miss = miss[sols[holder][1][miss]]
                 if miss.size and restarts:
+                    self.checks += _WORK_IK_PROBLEM * miss.size * ik.restarts
                     rs = self.kin[arm].solve(tg[miss], self.rng, ik)
                     for k, sol in zip(miss, rs, strict=True):
                         if sol:

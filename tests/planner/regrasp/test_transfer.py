@@ -94,3 +94,25 @@ def test_level_tracked_transfer_follows_the_level_path_of_the_gripper() -> None:
             for P in line
         )
         assert dist < 5e-3
+
+
+def test_rrt_transfers_only_where_the_grip_holds_for_a_fair_share_of_directions() -> None:
+    # the 0.4 kg board's grips hold it for under 2% of gravity directions (a band a
+    # joint-space RRT cannot follow): its transfers skip RRTConnect; the 0.1 kg board's
+    # hold it for 3-25% and use it when the straight and level lines fail
+    from planner.regrasp import motion
+
+    for mass, expect_rrt in ((0.4, False), (0.1, True)):
+        rp = _planner(mass)
+        rp._start_regrasp_budget()
+        g, T, q = _grasp_state(rp)
+        share = len(rp.holding_directions(g)) / motion._SPHERE_POINTS
+        assert (share >= motion._RRT_MIN_HOLDING_SHARE) == expect_rrt, share
+        calls: list[int] = []
+        rp._rrt = lambda *a, calls=calls, **k: calls.append(1)  # records the call, no path
+        rp.valid = lambda *a, **k: False  # no state passes: both lines fail
+        cur = {"left": (rp.lower["left"] + rp.upper["left"]) / 2, "right": q}
+        goal = q.copy()
+        goal[0] += -0.5 if goal[0] > 0 else 0.5
+        assert rp.transfer("right", cur, g, goal) is None
+        assert bool(calls) == expect_rrt
