@@ -123,8 +123,10 @@ class RegraspOptions:
         regrasp_checks: Budget of one regrasp (PlanRegrasp) in state validity checks
             (counted in checks so that plans do not depend on the machine's speed); when it
             runs out the regrasp fails and the outer loop searches another stable sequence.
-            16,000 (8,000 took 2-5 s here): Table II's 1.0 kg board plans 15 of 30 tasks
-            instead of 13, the light board's median rises from 2.3 s to 3.2 s.
+            Projection iterations and batched IK problems are counted in the same units
+            (:data:`_WORK_PROJECTION_ITERATION`, :data:`_WORK_IK_PROBLEM`). 20,000: on the
+            heavy board's Table II run the planned regrasps spent at most 14,100 (95% under
+            10,100) and the failed ones stopped after 6-27 s.
     """
 
     intersection_samples: int = 8
