@@ -95,18 +95,32 @@ def interpolate_level(a: pin.SE3, b: pin.SE3, t: float) -> pin.SE3:
     :func:`interpolate_se3` would tilt out of them on the way (the geodesic in SO(3)
     mixes a yaw into the tilt).
     """
-    w, psi = _level_parts(a, b)
+    return _level_pose(a, b, *_level_parts(a, b), t)
+
+
+def _level_pose(a: pin.SE3, b: pin.SE3, w: np.ndarray, psi: float, t: float) -> pin.SE3:
     R = pin.exp3(np.array([0.0, 0.0, t * psi])) @ a.rotation @ pin.exp3(t * w)
     return pin.SE3(R, (1 - t) * a.translation + t * b.translation)
+
+
+def _level_count(a: pin.SE3, b: pin.SE3, w: np.ndarray, psi: float) -> int:
+    dp = float(np.linalg.norm(b.translation - a.translation))
+    dr = float(np.linalg.norm(w)) + abs(psi)
+    return max(1, int(np.ceil(max(dp / WAYPOINT_STEP_M, dr / WAYPOINT_STEP_ROT))))
 
 
 def level_steps(a: pin.SE3, b: pin.SE3) -> int:
     """Intervals of :func:`interpolate_level` from a to b, each within the waypoint steps
     (the tilt and the yaw each count in full)."""
+    return _level_count(a, b, *_level_parts(a, b))
+
+
+def level_path(a: pin.SE3, b: pin.SE3) -> list[pin.SE3]:
+    """:func:`interpolate_level` at t = k / n, k = 1..n, n = :func:`level_steps` (the
+    decomposition of a to b computed once)."""
     w, psi = _level_parts(a, b)
-    dp = float(np.linalg.norm(b.translation - a.translation))
-    dr = float(np.linalg.norm(w)) + abs(psi)
-    return max(1, int(np.ceil(max(dp / WAYPOINT_STEP_M, dr / WAYPOINT_STEP_ROT))))
+    n = _level_count(a, b, w, psi)
+    return [_level_pose(a, b, w, psi, k / n) for k in range(1, n + 1)]
 
 
 def se3_steps(

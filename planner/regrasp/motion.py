@@ -52,9 +52,8 @@ from planner.regrasp.common import (
     Stability,
     dls,
     dls_batch,
-    interpolate_level,
     interpolate_se3,
-    level_steps,
+    level_path,
     other,
     se3_steps,
 )
@@ -778,8 +777,10 @@ class RegraspPlanner:
             if path is not None:
                 log.debug("transfer: along the %s line", "level" if level else "straight")
                 break
-        share = len(self.holding_directions(g)) / _SPHERE_POINTS
-        if path is None and share >= _RRT_MIN_HOLDING_SHARE:
+        if (
+            path is None
+            and len(self.holding_directions(g)) / _SPHERE_POINTS >= _RRT_MIN_HOLDING_SHARE
+        ):
             path = self._rrt(arm, q[arm], q_goal, ok, try_line=False)
             if path is not None:
                 log.debug("transfer: by RRTConnect")
@@ -807,14 +808,15 @@ class RegraspPlanner:
         W1 = self.robot.gripper_pose(arm, q[arm])
         W2 = self.robot.gripper_pose(arm, q_goal)
         X1, X2 = W1 * Ginv, W2 * Ginv
-        n = level_steps(W1, W2) if level else se3_steps(X1, X2)
+        if level:
+            line = level_path(W1, W2)
+        else:
+            n = se3_steps(X1, X2)
+            line = (interpolate_se3(X1, X2, k / n) * G for k in range(1, n + 1))
         out = [np.asarray(q[arm], dtype=float).copy()]
         if not np.allclose(X1.homogeneous, X2.homogeneous, atol=1e-9):
-            for k in range(1, n + 1):
-                if level:
-                    T = interpolate_level(W1, W2, k / n).homogeneous
-                else:
-                    T = (interpolate_se3(X1, X2, k / n) * G).homogeneous
+            for W in line:
+                T = W.homogeneous
                 nq = dls(
                     self.kin[arm], out[-1], T, 40, limit_avoidance=self.options.limit_avoidance
                 )
