@@ -113,10 +113,19 @@ class RegraspOptions:
             intermediate pose). 1.01: one more gripper move is worth one direct regrasp
             instead of an intermediate pose; a tiny value (below 1/(2m)) keeps the minimum
             number of moves and only breaks ties toward direct regrasps.
+        both_move_penalty: Cost, in gripper moves, the outer loop's layered search adds to a
+            regrasp that moves both grippers at once (on top of their two moves and their
+            releases' costs).
         failure_penalty: Cost, in gripper moves, the outer loop adds to the blamed end of a
             regrasp that failed (leaving the start configuration, or entering the target, by
             the moved gripper), so that the search tries that configuration with other
             neighbours before it gives it up (Alg. 1 removes the failing edge, not the node).
+        collision_restarts: Random IK restarts per arm, at a sampled intersection pose whose
+            first IK solutions collide, for other solutions (0: none;
+            :meth:`RegraspPlanner._other_branches`).
+        max_extra_releases: Grasp sequences with more than this many releases beyond the
+            first (shortest) sequence's are not tried: PlanRegrasp fails instead and the outer
+            loop searches another stable sequence (None: no bound).
         max_config_failures: Failed regrasps blamed on one configuration before the outer
             loop removes it from the layered graph.
         regrasp_checks: Budget of one regrasp (PlanRegrasp) in state validity checks
@@ -147,7 +156,10 @@ class RegraspOptions:
     release_filter_rounds: int = 60
     release_filter_penalty: float = 2.0
     failure_penalty: float = 2.0
+    both_move_penalty: float = 0.0
     max_config_failures: int = 3
+    max_extra_releases: int | None = 1
+    collision_restarts: int = 0
     release_filter_min_pass: float = 0.2
     release_projections: int = 6
 
@@ -1372,7 +1384,9 @@ class RegraspPlanner:
                     continue
                 cnt[3] += 1
                 if not self.valid(q, X, g):
-                    continue
+                    q = self._other_branches(q, X, g, holder) if restarts else None
+                    if q is None:
+                        continue
                 cnt[4] += 1
                 # the free gripper leaves (or arrives at) its grasp here along its approach
                 # axis: release poses at the edge of its arm's workspace are dropped now
@@ -1397,6 +1411,35 @@ class RegraspPlanner:
             tries,
             *cnt,
         )
+
+    def _other_branches(
+        self, q: dict[str, np.ndarray], X: pin.SE3, g: dict[str, int], holder: str
+    ) -> dict[str, np.ndarray] | None:
+        """Both grippers at their grasps g on the object at X, other IK solutions than q (which
+        collides): up to ``collision_restarts`` random restarts per arm, the first valid
+        combination (the holder alone still holding the board) or None.
+
+        Measured on heavy random drilling: one sampled pose in four failed
+        :meth:`valid` on collisions, mostly an elbow against the head or a forearm against the
+        table; other solutions freed one in six of them.
+        """
+        n = self.options.collision_restarts
+        if n <= 0:
+            return None
+        ik = IKOptions(max_iterations=100, restarts=n, max_solutions=3)
+        alt = {}
+        for arm in ARMS:
+            tg = (X * self.grasp_se3(g[arm])).homogeneous[None]
+            self.checks += _WORK_IK_PROBLEM * n
+            alt[arm] = [q[arm], *self.kin[arm].solve(tg, self.rng, ik)[0]]
+        for i, ql in enumerate(alt["left"]):
+            for j, qr in enumerate(alt["right"]):
+                if i == j == 0:
+                    continue
+                c = {"left": ql, "right": qr}
+                if self.stable(c, X, {holder: g[holder]}) and self.valid(c, X, g):
+                    return {a: c[a].copy() for a in ARMS}
+        return None
 
     # ------------------------------------------------------------ layer 4
     def _bimanual(self, path: list[Node], graph: GraspGraph, j: int) -> dict[str, int]:
@@ -1716,9 +1759,15 @@ class RegraspPlanner:
             return float(pen.get(b, 0.0))
 
         last: ConnectFailed | None = None
+        shortest = None
         for attempt in range(1, self.options.max_graph_attempts + 1):
             path = graph.shortest_path(rank)
             if path is None:
+                break
+            shortest = shortest or len(path)
+            extra = self.options.max_extra_releases
+            if extra is not None and len(path) > shortest + 2 * extra:
+                log.debug("grasp sequence %s: more releases than allowed, giving up", path)
                 break
             log.debug("grasp sequence (attempt %d): %s", attempt, path)
             try:

@@ -506,6 +506,7 @@ def plan_with_motion(
                 hold_cost=hold_cost,
                 leave_cost=blocked + leave_extra + fail_leave,
                 enter_cost=blocked + enter_extra + fail_enter,
+                move_all_cost=options.both_move_penalty,
             )
             if path is None:
                 raise RegraspFailedError(
