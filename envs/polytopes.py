@@ -32,9 +32,7 @@ content-addressed by the configurations' matrices.
 from __future__ import annotations
 
 import hashlib
-import io
 import logging
-import os
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -42,7 +40,7 @@ import highspy
 import numpy as np
 from scipy.spatial import ConvexHull, QhullError
 
-from planner.io import write_atomic
+from planner.io import disk_cache_path, save_npz
 from planner.stability import _new_highs
 
 log = logging.getLogger(__name__)
@@ -259,10 +257,7 @@ def family_polytope(
 
 
 def _cache_path(key: bytes) -> Path | None:
-    if os.environ.get("FORCEPLAN_NO_DISK_CACHE"):
-        return None
-    root = Path(os.environ.get("FORCEPLAN_CACHE", Path.home() / ".cache" / "forceplan"))
-    return root / "envmask" / f"{hashlib.sha256(key).hexdigest()[:24]}.npz"
+    return disk_cache_path("envmask", key)
 
 
 def build_polytopes(
@@ -315,12 +310,9 @@ def build_polytopes(
     out = FamilyPolytopes(normals, inner, outer, margin, known)
     log.info("family polytopes: %d configurations, %d built, up to %d facets", C, known.sum(), F)
     if path is not None:
-        try:
-            buf = io.BytesIO()
-            np.savez(buf, normals=normals, inner=inner, outer=outer, margin=margin, known=known)
-            write_atomic(path, buf.getvalue())
-        except OSError as e:  # a read-only home is not an error
-            log.debug("envmask cache not written: %s", e)
+        arrays = dict(normals=normals, inner=inner, outer=outer, margin=margin, known=known)
+        if not save_npz(path, arrays):  # a read-only home is not an error
+            log.debug("envmask cache not written: %s", path)
     return out
 
 

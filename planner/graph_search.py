@@ -55,7 +55,6 @@ def search_layers(
     leave_cost: np.ndarray | None = None,
     enter_cost: np.ndarray | None = None,
     hold_cost: np.ndarray | None = None,
-    move_all_cost: float = 0.0,
 ) -> LayeredPath | None:
     """Minimum-weight path visiting, for each force in order, a node stable against it.
 
@@ -81,8 +80,6 @@ def search_layers(
         hold_cost: Optional, instead of ``holdable``/``release_penalty``: the cost of each
             release held by gripper k of configuration c, graded (e.g. 0 where it holds
             alone at x, less where an intermediate pose is likely to be found). Shape (N, 2).
-        move_all_cost: Added to every link that moves all grippers at once (with two
-            grippers: a regrasp of both in one go), on top of their weights.
 
     Returns:
         The path, or None when some force has no stable node.
@@ -119,7 +116,7 @@ def search_layers(
         # move everything: the best node overall
         if holdable is None:
             g = int(np.argmin(D))
-            c_all = np.full(N, D[g] + w.sum() + move_all_cost)
+            c_all = np.full(N, D[g] + w.sum())
             g_all = np.full(N, g)
         else:
             # order 1: gripper 0 of a holds, then gripper 1 of b; order 2: the reverse
@@ -127,7 +124,7 @@ def search_layers(
             g1, g2 = int(np.argmin(out_a + nh[:, 0])), int(np.argmin(out_a + nh[:, 1]))
             c1 = out_a[g1] + nh[g1, 0] + nh[:, 1] + in_b + w.sum()
             c2 = out_a[g2] + nh[g2, 1] + nh[:, 0] + in_b + w.sum()
-            c_all = np.minimum(c1, c2) + move_all_cost
+            c_all = np.minimum(c1, c2)
             g_all = np.where(c1 <= c2, g1, g2)
         better = c_all < cand
         cand = np.where(better, c_all, cand)

@@ -10,10 +10,7 @@ set) for the process (the IK cache the issue allows across tasks).
 
 from __future__ import annotations
 
-import hashlib
-import io
 import logging
-import os
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -22,7 +19,7 @@ import numpy as np
 from planner.geometry import pose_to_se3
 from planner.grasps import GraspSet
 from planner.ik import ArmKinematics, IKOptions
-from planner.io import write_atomic
+from planner.io import disk_cache_path, load_npz, save_npz
 from planner.robot import ARMS, Baxter
 
 log = logging.getLogger(__name__)
@@ -185,39 +182,25 @@ _CACHE: dict[tuple, Reachability] = {}
 
 
 def _disk_path(grasps: GraspSet, pose: tuple[float, ...], ik: IKOptions, seed: int) -> Path | None:
-    if os.environ.get("FORCEPLAN_NO_DISK_CACHE"):
-        return None
-    root = Path(os.environ.get("FORCEPLAN_CACHE", Path.home() / ".cache" / "forceplan")) / "ik"
-    h = hashlib.sha256()
-    h.update(repr((CACHE_VERSION, [round(float(x), 9) for x in pose], ik, seed)).encode())
-    for g in grasps.grasps:
-        h.update(np.round(g.se3.homogeneous, 9).tobytes())
-    return root / f"{h.hexdigest()[:24]}.npz"
+    key = repr((CACHE_VERSION, [round(float(x), 9) for x in pose], ik, seed)).encode()
+    key += b"".join(np.round(g.se3.homogeneous, 9).tobytes() for g in grasps.grasps)
+    return disk_cache_path("ik", key)
 
 
 def _load(path: Path) -> dict[str, list[tuple[int, np.ndarray]]] | None:
-    try:
-        with np.load(path) as z:
-            return {
-                arm: list(zip(z[f"{arm}_grasp"].tolist(), z[f"{arm}_q"], strict=True))
-                for arm in ARMS
-            }
-    except (OSError, KeyError, ValueError):
+    z = load_npz(path)
+    if z is None or any(f"{arm}_{k}" not in z for arm in ARMS for k in ("grasp", "q")):
         return None
+    return {arm: list(zip(z[f"{arm}_grasp"].tolist(), z[f"{arm}_q"], strict=True)) for arm in ARMS}
 
 
 def _save(path: Path, r: Reachability) -> None:
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        arrays = {}
-        for arm in ARMS:
-            arrays[f"{arm}_grasp"] = np.array([s.grasp for s in r.states[arm]], dtype=int)
-            arrays[f"{arm}_q"] = np.array([s.q for s in r.states[arm]]).reshape(-1, 7)
-        buf = io.BytesIO()
-        np.savez(buf, **arrays)
-        write_atomic(path, buf.getvalue())
-    except OSError as e:  # a read-only home is not an error
-        log.debug("IK cache not written: %s", e)
+    arrays = {}
+    for arm in ARMS:
+        arrays[f"{arm}_grasp"] = np.array([s.grasp for s in r.states[arm]], dtype=int)
+        arrays[f"{arm}_q"] = np.array([s.q for s in r.states[arm]]).reshape(-1, 7)
+    if not save_npz(path, arrays):  # a read-only home is not an error
+        log.debug("IK cache not written: %s", path)
 
 
 def reachability(

@@ -37,7 +37,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from planner.io import write_atomic
+from planner.io import cache_root, write_atomic
 from planner.robot import ARM_JOINTS, ARMS, GRIPPER_FRAME, baxter_paths
 
 log = logging.getLogger(__name__)
@@ -73,9 +73,7 @@ def grip_weld(arm: str) -> str:
 
 def cache_dir() -> Path:
     """Folder of the converted model: ``$FORCEPLAN_CACHE/mujoco`` or ``~/.cache/forceplan/mujoco``."""
-    root = os.environ.get("FORCEPLAN_CACHE")
-    base = Path(root) if root else Path.home() / ".cache" / "forceplan"
-    return base / "mujoco"
+    return cache_root() / "mujoco"
 
 
 def _convert_mesh(src: Path, dst: Path) -> None:

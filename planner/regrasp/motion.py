@@ -113,16 +113,14 @@ class RegraspOptions:
             intermediate pose). 1.01: one more gripper move is worth one direct regrasp
             instead of an intermediate pose; a tiny value (below 1/(2m)) keeps the minimum
             number of moves and only breaks ties toward direct regrasps.
-        both_move_penalty: Cost, in gripper moves, the outer loop's layered search adds to a
-            regrasp that moves both grippers at once (on top of their two moves and their
-            releases' costs).
         failure_penalty: Cost, in gripper moves, the outer loop adds to the blamed end of a
             regrasp that failed (leaving the start configuration, or entering the target, by
             the moved gripper), so that the search tries that configuration with other
             neighbours before it gives it up (Alg. 1 removes the failing edge, not the node).
-        collision_restarts: Random IK restarts per arm, at a sampled intersection pose whose
-            first IK solutions collide, for other solutions (0: none;
-            :meth:`RegraspPlanner._other_branches`).
+        regrasp_projections: Like ``release_projections``, on the target's side: regrasp
+            states projected from q_t onto the holder's holding manifold
+            (:meth:`RegraspPlanner._target_candidates`), tried after the target itself and
+            before sampled poses (0: none).
         max_extra_releases: Grasp sequences with more than this many releases beyond the
             first (shortest) sequence's are not tried: PlanRegrasp fails instead and the outer
             loop searches another stable sequence (None: no bound).
@@ -156,10 +154,9 @@ class RegraspOptions:
     release_filter_rounds: int = 60
     release_filter_penalty: float = 2.0
     failure_penalty: float = 2.0
-    both_move_penalty: float = 0.0
     max_config_failures: int = 3
     max_extra_releases: int | None = 1
-    collision_restarts: int = 0
+    regrasp_projections: int = 6
     release_filter_min_pass: float = 0.2
     release_projections: int = 6
 
@@ -1384,9 +1381,7 @@ class RegraspPlanner:
                     continue
                 cnt[3] += 1
                 if not self.valid(q, X, g):
-                    q = self._other_branches(q, X, g, holder) if restarts else None
-                    if q is None:
-                        continue
+                    continue
                 cnt[4] += 1
                 # the free gripper leaves (or arrives at) its grasp here along its approach
                 # axis: release poses at the edge of its arm's workspace are dropped now
@@ -1411,35 +1406,6 @@ class RegraspPlanner:
             tries,
             *cnt,
         )
-
-    def _other_branches(
-        self, q: dict[str, np.ndarray], X: pin.SE3, g: dict[str, int], holder: str
-    ) -> dict[str, np.ndarray] | None:
-        """Both grippers at their grasps g on the object at X, other IK solutions than q (which
-        collides): up to ``collision_restarts`` random restarts per arm, the first valid
-        combination (the holder alone still holding the board) or None.
-
-        Measured on heavy random drilling: one sampled pose in four failed
-        :meth:`valid` on collisions, mostly an elbow against the head or a forearm against the
-        table; other solutions freed one in six of them.
-        """
-        n = self.options.collision_restarts
-        if n <= 0:
-            return None
-        ik = IKOptions(max_iterations=100, restarts=n, max_solutions=3)
-        alt = {}
-        for arm in ARMS:
-            tg = (X * self.grasp_se3(g[arm])).homogeneous[None]
-            self.checks += _WORK_IK_PROBLEM * n
-            alt[arm] = [q[arm], *self.kin[arm].solve(tg, self.rng, ik)[0]]
-        for i, ql in enumerate(alt["left"]):
-            for j, qr in enumerate(alt["right"]):
-                if i == j == 0:
-                    continue
-                c = {"left": ql, "right": qr}
-                if self.stable(c, X, {holder: g[holder]}) and self.valid(c, X, g):
-                    return {a: c[a].copy() for a in ARMS}
-        return None
 
     # ------------------------------------------------------------ layer 4
     def _bimanual(self, path: list[Node], graph: GraspGraph, j: int) -> dict[str, int]:
@@ -1566,13 +1532,27 @@ class RegraspPlanner:
     ) -> Iterator[tuple[State, list[State]]]:
         """Intersection samples of (u, T), each reached from q_t backwards by a closed chain.
 
-        Tried first: the target itself (regrasp at x), then the ``via`` states; then
-        sampled poses (unless ``sample`` is False)."""
+        Tried first: the target itself (regrasp at x), then the ``via`` states; then (unless
+        ``sample`` is False) the target projected onto the holder's holding manifold
+        (:meth:`projected_releases` run from q_t, ``regrasp_projections`` of them: the closed
+        chain follows the projection's iterates back to q_t) and sampled poses."""
         tq, tX = target
+        projected_at: dict[int, list[np.ndarray]] = {}
+
+        def projected() -> Iterator[State]:
+            n = self.options.regrasp_projections
+            for s, _, jp in self.projected_releases(target, gn, h, None, None, n) if n else ():
+                projected_at[id(s[1])] = jp
+                yield s
+
         if sample:
             # tracked backwards from the target's joints: seeded IK only, as above
             gen = self.sample_intersection(
-                gn, h, first=[target, *via], restarts=self.options.cbirrt_checks > 0
+                gn,
+                h,
+                first=_chain([target, *via], projected()),
+                restarts=self.options.cbirrt_checks > 0,
+                around=target,
             )
         else:
             gen = (
@@ -1582,7 +1562,13 @@ class RegraspPlanner:
             if s[1] is tX:
                 yield s, [target]
                 continue
-            back = self.closed_chain(tq, tX, s[1], gn, s[0])
+            back = None
+            if id(s[1]) in projected_at:
+                back = self._dense_closed_chain(
+                    tq, tX, projected_at[id(s[1])], s[0], s[1], gn, "regrasp projection"
+                )
+            if back is None:
+                back = self.closed_chain(tq, tX, s[1], gn, s[0])
             if back is not None and self.stable(back[-1][0], s[1], {h: gn[h]}):
                 yield back[-1], back[::-1]
 

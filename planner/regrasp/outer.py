@@ -39,6 +39,7 @@ from __future__ import annotations
 
 import logging
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -47,6 +48,7 @@ import pinocchio as pin
 from planner.errors import InfeasibleTaskError, PlanningTimeout, RegraspFailedError
 from planner.geometry import pose_to_se3, se3_to_pose
 from planner.graph_search import search_layers
+from planner.io import disk_cache_path, load_npz, save_npz
 from planner.layer1 import (
     Layer1Problem,
     SelectedConfiguration,
@@ -216,21 +218,20 @@ def corridor_ok_at_pose(
     Returns:
         arm -> shape (n_states,) bool, indexed like ``problem.reach.states[arm]``.
     """
-    key = ("corridor", _board_key(problem)[:2], tuple(problem.task.pose))
-    if key in _POSE_TABLES:
-        return _POSE_TABLES[key]
-    side = joints_arrays(DEFAULT_START)
-    out = {}
-    for arm in ARMS:
-        o = other(arm)
-        st = problem.reach.states[arm]
-        if not st:
-            out[arm] = np.zeros(0, dtype=bool)
-            continue
-        qs = np.array([s.q for s in st])
-        out[arm] = rp.corridors_ok(arm, qs, X, [s.grasp for s in st], side[o])
-    _POSE_TABLES[key] = out
-    return out
+
+    def compute() -> dict[str, np.ndarray]:
+        side = joints_arrays(DEFAULT_START)
+        out = {}
+        for arm in ARMS:
+            st = problem.reach.states[arm]
+            if not st:
+                out[arm] = np.zeros(0, dtype=bool)
+                continue
+            qs = np.array([s.q for s in st])
+            out[arm] = rp.corridors_ok(arm, qs, X, [s.grasp for s in st], side[other(arm)])
+        return out
+
+    return _pose_table("corridor", problem, rp, False, compute)
 
 
 def swing_ok_at_pose(
@@ -243,26 +244,72 @@ def swing_ok_at_pose(
     Returns:
         arm -> shape (n_states,) bool, indexed like ``problem.reach.states[arm]``.
     """
-    key = ("swing", _board_key(problem), tuple(problem.task.pose))
-    if key in _POSE_TABLES:
-        return _POSE_TABLES[key]
-    rng = np.random.default_rng(_TABLE_SEED)
-    out = {}
-    for arm in ARMS:
-        st = problem.reach.states[arm]
-        ok = holdable[arm].copy()
-        todo = np.flatnonzero(~ok)
-        if todo.size:
-            qs = np.array([st[i].q for i in todo])
-            ok[todo] = rp.swings_ok(arm, qs, X, [st[i].grasp for i in todo], rng)
-        out[arm] = ok
-    _POSE_TABLES[key] = out
-    return out
+
+    def compute() -> dict[str, np.ndarray]:
+        rng = np.random.default_rng(_TABLE_SEED)
+        out = {}
+        for arm in ARMS:
+            st = problem.reach.states[arm]
+            ok = holdable[arm].copy()
+            todo = np.flatnonzero(~ok)
+            if todo.size:
+                qs = np.array([st[i].q for i in todo])
+                ok[todo] = rp.swings_ok(arm, qs, X, [st[i].grasp for i in todo], rng)
+            out[arm] = ok
+        return out
+
+    return _pose_table("swing", problem, rp, True, compute)
 
 
 #: Per-process tables that depend only on the pose, the board and the arm states:
 #: the direct-regrasp heuristics of :func:`corridor_ok_at_pose` and :func:`swing_ok_at_pose`.
 _POSE_TABLES: dict[tuple, dict[str, np.ndarray]] = {}
+#: Version of the pose tables on disk: bump it when what they compute changes.
+TABLE_CACHE_VERSION = 1
+
+
+def _pose_table(
+    kind: str,
+    problem: Layer1Problem,
+    rp: RegraspPlanner,
+    mass_matters: bool,
+    compute: Callable[[], dict[str, np.ndarray]],
+) -> dict[str, np.ndarray]:
+    """A pose table (arm -> shape (n_states,) bool), cached in the process and on disk
+    (``$FORCEPLAN_CACHE/tables``, like the IK: ``FORCEPLAN_NO_DISK_CACHE=1`` disables it).
+
+    The disk key holds everything the table is a function of: the board (its mass only when
+    ``mass_matters``), the pose, every arm state's grasp and joints, the grasps, the wrench
+    box, the regrasp options, the scene and :data:`TABLE_CACHE_VERSION`. About 7 s of a cold
+    start of the heavy board's plan.
+    """
+    bk = _board_key(problem)
+    key = (kind, bk if mass_matters else bk[:2], tuple(problem.task.pose))
+    if key in _POSE_TABLES:
+        return _POSE_TABLES[key]
+    b = problem.task.board
+    head = (TABLE_CACHE_VERSION, kind, b.shape, tuple(b.size), tuple(b.com))
+    head += (float(b.mass),) if mass_matters else ()
+    head += (tuple(problem.task.pose), problem.box, rp.options, rp.checker.scene, _TABLE_SEED)
+    raw = [repr(head).encode()]
+    for arm in ARMS:
+        st = problem.reach.states[arm]
+        raw.append(np.array([s.grasp for s in st], dtype=np.int64).tobytes())
+        raw.append(np.round(np.array([s.q for s in st]), 9).tobytes())
+    raw.append(np.round(np.array([g.se3.homogeneous for g in problem.grasps.grasps]), 9).tobytes())
+    path = disk_cache_path("tables", b"".join(raw))
+    z = load_npz(path)
+    n = {arm: len(problem.reach.states[arm]) for arm in ARMS}
+    if z is not None and all(arm in z and z[arm].shape == (n[arm],) for arm in ARMS):
+        out = {arm: z[arm].astype(bool) for arm in ARMS}
+    else:
+        out = compute()
+        if path is not None and not save_npz(path, out):
+            log.debug("pose table not written: %s", path)
+    _POSE_TABLES[key] = out
+    return out
+
+
 #: Pairs drawn per configuration kept: the heavy board is held against its weight alone at
 #: x by about a third of the pairs (the grip line must pass within 9 cm of the centre of mass).
 GRAVITY_OVERSAMPLE = 4
@@ -506,7 +553,6 @@ def plan_with_motion(
                 hold_cost=hold_cost,
                 leave_cost=blocked + leave_extra + fail_leave,
                 enter_cost=blocked + enter_extra + fail_enter,
-                move_all_cost=options.both_move_penalty,
             )
             if path is None:
                 raise RegraspFailedError(

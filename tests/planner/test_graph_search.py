@@ -65,9 +65,8 @@ def test_matches_dijkstra_on_random_graphs(seed):
     ) == pytest.approx(p.cost)
 
 
-def release_cost(keys, holdable, p, a, b, lc=None, ec=None, both=0.0):
-    """Link cost with the direct-release penalty (and leave / enter costs, and ``both`` on a
-    link that moves both grippers), case by case."""
+def release_cost(keys, holdable, p, a, b, lc=None, ec=None):
+    """Link cost with the direct-release penalty (and leave / enter costs), case by case."""
     moved = keys[a] != keys[b]
     nh = p * (~holdable).astype(float)
     lc = np.zeros(keys.shape) if lc is None else lc
@@ -76,7 +75,7 @@ def release_cost(keys, holdable, p, a, b, lc=None, ec=None, both=0.0):
         return 0.0
     if moved.all():  # both: hold with 0 of a then 1 of b, or 1 of a then 0 of b
         extra = lc[a].sum() + ec[b].sum()
-        return 2.0 + min(nh[a, 0] + nh[b, 1], nh[a, 1] + nh[b, 0]) + extra + both
+        return 2.0 + min(nh[a, 0] + nh[b, 1], nh[a, 1] + nh[b, 0]) + extra
     k = int(np.flatnonzero(~moved)[0])  # the gripper that holds
     j = 1 - k  # the one that moves
     return 1.0 + nh[a, k] + lc[a, j] + ec[b, j]
@@ -199,47 +198,3 @@ def test_leave_cost_steers_away_from_a_blocked_retreat():
         stable, keys, np.array([1.0, 1.0]), holdable=holdable, release_penalty=1.01, leave_cost=lc
     )
     assert list(p.nodes) == [0, 2] and p.cost == pytest.approx(1.0)
-
-
-def test_move_all_cost_prefers_two_single_moves():
-    # f0: (0,0); f1: (1,1) or (1,0); f2: (1,1). Straight (0,0) -> (1,1) moves both at once
-    # (2 moves); (0,0) -> (1,0) -> (1,1) moves one gripper twice (also 2 moves).
-    keys = np.array([[0, 0], [1, 1], [1, 0]])
-    stable = np.array([[1, 0, 0], [0, 1, 1], [0, 1, 0]], dtype=bool)
-    hold = np.zeros((3, 2))
-    p = search_layers(stable, keys, np.array([1.0, 1.0]), hold_cost=hold, move_all_cost=0.5)
-    assert list(p.nodes) == [0, 2, 1] and p.cost == pytest.approx(2.0)
-    # without the single-move route the both-move link is taken and pays the cost
-    stable[2] = False
-    p = search_layers(stable, keys, np.array([1.0, 1.0]), hold_cost=hold, move_all_cost=0.5)
-    assert list(p.nodes) == [0, 1, 1] and p.cost == pytest.approx(2.5)
-    # a third single move is worth avoiding a both-move only when the cost exceeds 1:
-    # (0,0) -> (1,1) at once, or (0,0) -> (2,0) -> (2,1) -> (3,1) one gripper at a time
-    keys = np.array([[0, 0], [1, 1], [2, 0], [2, 1], [3, 1]])
-    stable = np.array(
-        [[1, 0, 0, 0], [0, 1, 1, 1], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]], dtype=bool
-    )
-    for cost, want in ((0.5, 2.5), (1.5, 3.0)):
-        p = search_layers(
-            stable, keys, np.array([1.0, 1.0]), hold_cost=np.zeros((5, 2)), move_all_cost=cost
-        )
-        assert p.cost == pytest.approx(want)
-    assert list(p.nodes[:3]) == [0, 2, 3]  # then (3,1) or (1,1): one move either way
-    assert all(
-        (keys[a] != keys[b]).sum() < 2 for a, b in zip(p.nodes[:-1], p.nodes[1:], strict=True)
-    )
-
-
-@pytest.mark.parametrize("seed", range(6))
-def test_move_all_cost_matches_dijkstra(seed):
-    rng = np.random.default_rng(300 + seed)
-    m = 6
-    keys, stable = _random_layers(rng, 20, m, 4, 0.35)
-    holdable = _per_state(keys, rng.random((2, 4)) < 0.5)
-    lc = 0.4 * _per_state(keys, rng.random((2, 4)) < 0.3)
-    kw = dict(holdable=holdable, release_penalty=0.6, leave_cost=lc, move_all_cost=0.8)
-    p = search_layers(stable, keys, np.array([1.0, 1.0]), **kw)
-    cost = lambda a, b: release_cost(keys, holdable, 0.6, a, b, lc, None, 0.8)  # noqa: E731
-    assert p.cost == pytest.approx(dijkstra_cost(stable, cost))
-    got = sum(cost(a, b) for a, b in zip(p.nodes[:-1], p.nodes[1:], strict=True))
-    assert got == pytest.approx(p.cost)
