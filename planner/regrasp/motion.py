@@ -1438,18 +1438,19 @@ class RegraspPlanner:
         cb = self.options.cbirrt_checks > 0
         # after the direct release: release states projected from this one onto the
         # holder's holding manifold, where the free arm also reaches its next grasp
-        # id(release pose) -> (free arm's joints at its next grasp or None, joint path)
-        projected_at: dict[int, tuple[np.ndarray | None, list[np.ndarray]]] = {}
+        # id(release pose) -> (free arm's joints at its next grasp or None, joint path, the
+        # pose itself: kept alive so that its id is not reused by a later pose)
+        projected_at: dict[int, tuple[np.ndarray | None, list[np.ndarray], pin.SE3]] = {}
 
         def projected() -> Iterator[State]:
             seed = target[0][f] if is_target else None
             n = self.options.release_projections
             for s, qn, jp in self.projected_releases(state, g, h, gn[f], seed, n):
-                projected_at[id(s[1])] = (qn, jp)
+                projected_at[id(s[1])] = (qn, jp, s[1])
                 yield s
 
         def next_seed(X1: pin.SE3, default: np.ndarray) -> np.ndarray:
-            qn = projected_at.get(id(X1), (None, None))[0]
+            qn = projected_at.get(id(X1), (None, None, None))[0]
             return default if qn is None else qn
 
         for X1q, X1 in self.sample_intersection(
@@ -1537,12 +1538,13 @@ class RegraspPlanner:
         (:meth:`projected_releases` run from q_t, ``regrasp_projections`` of them: the closed
         chain follows the projection's iterates back to q_t) and sampled poses."""
         tq, tX = target
-        projected_at: dict[int, list[np.ndarray]] = {}
+        # id(regrasp pose) -> (joint path, the pose: kept alive so that its id stays unique)
+        projected_at: dict[int, tuple[list[np.ndarray], pin.SE3]] = {}
 
         def projected() -> Iterator[State]:
             n = self.options.regrasp_projections
             for s, _, jp in self.projected_releases(target, gn, h, None, None, n) if n else ():
-                projected_at[id(s[1])] = jp
+                projected_at[id(s[1])] = (jp, s[1])
                 yield s
 
         if sample:
@@ -1565,7 +1567,7 @@ class RegraspPlanner:
             back = None
             if id(s[1]) in projected_at:
                 back = self._dense_closed_chain(
-                    tq, tX, projected_at[id(s[1])], s[0], s[1], gn, "regrasp projection"
+                    tq, tX, projected_at[id(s[1])][0], s[0], s[1], gn, "regrasp projection"
                 )
             if back is None:
                 back = self.closed_chain(tq, tX, s[1], gn, s[0])
