@@ -131,8 +131,8 @@ class RegraspOptions:
             runs out the regrasp fails and the outer loop searches another stable sequence.
             Projection iterations and batched IK problems are counted in the same units
             (:data:`_WORK_PROJECTION_ITERATION`, :data:`_WORK_IK_PROBLEM`). 20,000: on the
-            heavy board's Table II run the planned regrasps spent at most 14,100 (95% under
-            10,100) and the failed ones stopped after 6-27 s.
+            heavy board's Table II run when it was set (code of 33bd8ff) the planned regrasps
+            spent at most 14,100 (95% under 10,100) and the failed ones stopped after 6-27 s.
     """
 
     intersection_samples: int = 8
