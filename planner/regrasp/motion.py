@@ -1543,7 +1543,7 @@ class RegraspPlanner:
 
         def projected() -> Iterator[State]:
             n = self.options.regrasp_projections
-            for s, _, jp in self.projected_releases(target, gn, h, None, None, n) if n else ():
+            for s, _, jp in self.projected_releases(target, gn, h, None, None, n):
                 projected_at[id(s[1])] = (jp, s[1])
                 yield s
 
@@ -1748,12 +1748,12 @@ class RegraspPlanner:
 
         last: ConnectFailed | None = None
         shortest = None
+        extra = self.options.max_extra_releases
         for attempt in range(1, self.options.max_graph_attempts + 1):
             path = graph.shortest_path(rank)
             if path is None:
                 break
             shortest = shortest or len(path)
-            extra = self.options.max_extra_releases
             if extra is not None and len(path) > shortest + 2 * extra:
                 log.debug("grasp sequence %s: more releases than allowed, giving up", path)
                 break
