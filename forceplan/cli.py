@@ -14,8 +14,19 @@ import logging  # noqa: E402
 import sys  # noqa: E402
 from pathlib import Path  # noqa: E402
 
+from planner.argtypes import (  # noqa: E402
+    check_output_dir,
+    check_output_file,
+    int_range,
+    positive_float,
+    positive_int,
+    seed,
+)
 from planner.config import configs_dir  # noqa: E402
 from planner.errors import ForceplanError  # noqa: E402
+
+#: ``tasks --count`` bound: written one by one, but a typo should not fill a disk.
+MAX_TASKS = 1_000_000
 
 DEFAULT_TASK = configs_dir() / "tasks" / "drilling-cutting.yaml"
 
@@ -25,12 +36,15 @@ def _cmd_plan(args: argparse.Namespace) -> int:
 
     import numpy as np
 
+    from planner.argtypes import check_output_file, picture_path
     from planner.io import write_atomic, write_json
     from planner.plan import plan_dict
     from planner.planners import plan_stable_sequence
     from planner.show import plan_figure_png
     from planner.task import load_task
 
+    out = check_output_file(args.out, [args.task])
+    png = check_output_file(picture_path(out), [args.task], flag="--out (its picture)")
     task = load_task(args.task)
     if args.object:
         from dataclasses import replace
@@ -55,9 +69,7 @@ def _cmd_plan(args: argparse.Namespace) -> int:
         )
         plan = mp.to_plan_dict() if hasattr(mp, "to_plan_dict") else mp
         logging.getLogger(__name__).info("planned with motion in %.1f s", time.perf_counter() - t0)
-    out = Path(args.out)
     write_json(out, plan)
-    png = out.with_suffix(".png")
     write_atomic(png, plan_figure_png(plan))
     t = plan["timing_s"]
     print(
@@ -79,7 +91,12 @@ def _cmd_verify(args: argparse.Namespace) -> int:
     from planner.verify import verify_plan
 
     plan = load_plan(args.plan)
-    errors = verify_plan(plan, args.plan)
+    task = None
+    if args.task is not None:
+        from planner.task import load_task
+
+        task = load_task(args.task)
+    errors = verify_plan(plan, args.plan, task=task)
     if errors:
         for e in errors:
             print(f"{args.plan}: {e}", file=sys.stderr)
@@ -95,35 +112,45 @@ def _cmd_verify(args: argparse.Namespace) -> int:
 
 
 def _cmd_tasks(args: argparse.Namespace) -> int:
+    import yaml
+
+    from planner.argtypes import check_output_dir
     from planner.io import write_atomic
-    from planner.taskgen import CATEGORIES, generate_tasks
+    from planner.taskgen import CATEGORIES, iter_tasks
 
     if args.category not in CATEGORIES:
         raise ForceplanError(f"unknown category {args.category!r}; one of {', '.join(CATEGORIES)}")
-    if args.count < 1:
-        raise ForceplanError("--count must be at least 1")
-    import yaml
+    out = check_output_dir(args.out)
+    from tqdm import tqdm
 
-    out = Path(args.out)
-    tasks = generate_tasks(args.category, args.count, args.seed, mass=args.object)
-    for t in tasks:
-        write_atomic(out / f"{t.name}.yaml", yaml.safe_dump(t.to_dict(), sort_keys=False))
-    print(f"wrote {len(tasks)} {args.category} tasks to {out}")
+    n = 0
+    bar = tqdm(total=args.count, desc="tasks", unit="task", disable=args.count < 50)
+    with bar:
+        # written as generated: memory stays flat however large --count is
+        for t in iter_tasks(args.category, args.count, args.seed, mass=args.object):
+            write_atomic(out / f"{t.name}.yaml", yaml.safe_dump(t.to_dict(), sort_keys=False))
+            n += 1
+            bar.update()
+    print(f"wrote {n} {args.category} tasks to {out}")
     return 0
 
 
 def _cmd_show(args: argparse.Namespace) -> int:
+    from planner.argtypes import check_output_file
     from planner.io import write_atomic
     from planner.plan import load_plan
     from planner.show import plan_figure_png
 
+    out = check_output_file(args.out, [args.plan])
+    strip = check_output_file(
+        out.with_name(out.stem + "_regrasps.png"), [args.plan], flag="--out (the regrasp strip)"
+    )
     plan = load_plan(args.plan)
-    write_atomic(args.out, plan_figure_png(plan))
-    print(f"wrote {args.out}")
+    write_atomic(out, plan_figure_png(plan))
+    print(f"wrote {out}")
     if plan.get("trajectories"):
         from envs.scene.strip import regrasp_strip_png
 
-        strip = Path(args.out).with_name(Path(args.out).stem + "_regrasps.png")
         write_atomic(strip, regrasp_strip_png(plan))
         print(f"wrote {strip} (the regrasp sequence, Fig. 9)")
     return 0
@@ -133,8 +160,24 @@ def _cmd_bench_regrasps(args: argparse.Namespace) -> int:
     from planner.bench import BENCH_CATEGORIES, bench_regrasps
 
     cats = tuple(args.categories.split(",")) if args.categories else BENCH_CATEGORIES
+    from planner.taskgen import CATEGORIES
+
+    bad = [c for c in cats if c not in CATEGORIES]
+    if bad or not cats:
+        raise ForceplanError(
+            f"--categories: unknown {bad[0][:40]!r}; a comma-separated subset of "
+            f"{', '.join(CATEGORIES)}"
+            if bad
+            else "--categories: empty"
+        )
     bench_regrasps(
-        args.tasks, args.seed, Path(args.out), jobs=args.jobs, samples=args.samples, categories=cats
+        args.tasks,
+        args.seed,
+        Path(args.out),
+        jobs=args.jobs,
+        samples=args.samples,
+        categories=cats,
+        density_tasks=not args.no_density_check,
     )
     print((Path(args.out) / "summary.md").read_text())
     return 0
@@ -216,18 +259,18 @@ def build_parser() -> argparse.ArgumentParser:
         help="task file (default: configs/tasks/drilling-cutting.yaml)",
     )
     s.add_argument("--planner", choices=("min-regrasp", "greedy", "random"), default="min-regrasp")
-    s.add_argument("--seed", type=int, default=0)
+    s.add_argument("--seed", type=seed, default=0)
     s.add_argument(
         "--object", choices=("light", "heavy"), default=None, help="override the board's mass"
     )
     s.add_argument(
-        "--samples", type=int, default=None, help="layer-1 samples (default from configs/)"
+        "--samples", type=positive_int, default=None, help="layer-1 samples (default from configs/)"
     )
     s.add_argument(
         "--no-motion", action="store_true", help="stop after the stable sequence (layer 1)"
     )
     s.add_argument(
-        "--time-limit", type=float, default=300.0, help="planning budget [s] (default 300)"
+        "--time-limit", type=positive_float, default=300.0, help="planning budget [s] (default 300)"
     )
     s.add_argument(
         "--out", default="out/plan.json", help="plan file (its picture goes beside it as .png)"
@@ -236,12 +279,17 @@ def build_parser() -> argparse.ArgumentParser:
 
     s = sub.add_parser("verify", help="re-check every claim of a plan")
     s.add_argument("plan")
+    s.add_argument(
+        "--task",
+        default=None,
+        help="task file the plan must answer (default: the plan's own copy of its task)",
+    )
     s.set_defaults(func=_cmd_verify)
 
     s = sub.add_parser("tasks", help="generate task files")
     s.add_argument("category")
-    s.add_argument("--count", type=int, default=10)
-    s.add_argument("--seed", type=int, default=0)
+    s.add_argument("--count", type=int_range(1, MAX_TASKS), default=10)
+    s.add_argument("--seed", type=seed, default=0)
     s.add_argument("--object", choices=("light", "heavy"), default=None)
     s.add_argument("--out", required=True)
     s.set_defaults(func=_cmd_tasks)
@@ -255,10 +303,10 @@ def build_parser() -> argparse.ArgumentParser:
 
     b = sub.add_parser("bench", help="benchmarks").add_subparsers(dest="bench", required=True)
     s = b.add_parser("regrasps", help="Table I")
-    s.add_argument("--tasks", type=int, default=100)
-    s.add_argument("--seed", type=int, default=0)
-    s.add_argument("--jobs", type=int, default=1)
-    s.add_argument("--samples", type=int, default=None)
+    s.add_argument("--tasks", type=positive_int, default=100)
+    s.add_argument("--seed", type=seed, default=0)
+    s.add_argument("--jobs", type=positive_int, default=1)
+    s.add_argument("--samples", type=positive_int, default=None)
     s.add_argument("--categories", default=None, help="comma-separated subset")
     s.add_argument(
         "--no-density-check",
@@ -268,17 +316,17 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--out", required=True)
     s.set_defaults(func=_cmd_bench_regrasps)
     s = b.add_parser("stability", help="fast check vs plain linprog")
-    s.add_argument("--pairs", type=int, default=4000)
-    s.add_argument("--seed", type=int, default=0)
+    s.add_argument("--pairs", type=positive_int, default=4000)
+    s.add_argument("--seed", type=seed, default=0)
     s.add_argument("--out", required=True)
     s.set_defaults(func=_cmd_bench_stability)
     s = b.add_parser("growth", help="layer-1 time as samples and forces double")
-    s.add_argument("--seed", type=int, default=0)
+    s.add_argument("--seed", type=seed, default=0)
     s.add_argument("--out", required=True)
     s.set_defaults(func=_cmd_bench_growth)
     s = b.add_parser("coverage", help="which board points the default pose covers")
-    s.add_argument("--seed", type=int, default=0)
-    s.add_argument("--samples", type=int, default=2500)
+    s.add_argument("--seed", type=seed, default=0)
+    s.add_argument("--samples", type=positive_int, default=2500)
     s.add_argument("--out", required=True)
     s.set_defaults(func=_cmd_bench_coverage)
 
@@ -312,7 +360,60 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+#: Per command: the arguments it reads (files) and its ``--out`` kind, checked before any work.
+_PATHS: dict[str, tuple[tuple[str, ...], str | None]] = {
+    "plan": (("task",), None),  # the plan and its picture are checked in _cmd_plan
+    "verify": ((), None),
+    "show": (("plan",), None),  # checked in _cmd_show with its strip
+    "tasks": ((), None),  # checked in _cmd_tasks
+    "bench": ((), "dir"),
+    "render": (("plan",), "dir"),
+    "animate": (("plan",), "file"),
+    "simulate": (("plan",), "file"),
+    "train": (("config", "resume"), "dir"),
+    "evaluate": (("policy",), "dir"),
+}
+
+
+class _Terminated(KeyboardInterrupt):
+    """SIGTERM, raised in the main process so that it unwinds like Ctrl-C (no partial file)."""
+
+
+_MAIN_PID = os.getpid()
+
+
+def _on_sigterm(signum, frame) -> None:  # pragma: no cover - exercised in a subprocess
+    import signal
+
+    if os.getpid() != _MAIN_PID:  # a worker process: die as SIGTERM would
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)
+        os.kill(os.getpid(), signal.SIGTERM)
+        return
+    raise _Terminated()
+
+
+def _check_paths(args: argparse.Namespace) -> None:
+    inputs, kind = _PATHS.get(args.command, ((), None))
+    out = getattr(args, "out", None)
+    if out is None or kind is None:
+        return
+    if kind == "dir":
+        check_output_dir(out)
+    else:
+        check_output_file(out, [getattr(args, i, None) for i in inputs])
+
+
+def _short(msg: str, limit: int = 1500) -> str:
+    """A message cut to ``limit`` characters (a message never floods the terminal)."""
+    return msg if len(msg) <= limit else msg[: limit - 20] + " ... (cut)"
+
+
 def main(argv: list[str] | None = None) -> int:
+    import signal
+
+    global _MAIN_PID
+    _MAIN_PID = os.getpid()
+    signal.signal(signal.SIGTERM, _on_sigterm)
     parser = build_parser()
     args = parser.parse_args(argv)
     logging.basicConfig(
@@ -320,11 +421,30 @@ def main(argv: list[str] | None = None) -> int:
         format="%(levelname)s %(name)s: %(message)s",
     )
     try:
+        _check_paths(args)
         rc = args.func(args)
     except ForceplanError as e:
-        print(f"forceplan {args.command}: error: {e}", file=sys.stderr)
+        print(f"forceplan {args.command}: error: {_short(str(e))}", file=sys.stderr)
         return 2
+    except _Terminated:
+        print("forceplan: terminated", file=sys.stderr)
+        return 143
     except KeyboardInterrupt:
         print("forceplan: interrupted", file=sys.stderr)
         return 130
+    except (MemoryError, RecursionError) as e:
+        print(
+            f"forceplan {args.command}: error: out of resources ({type(e).__name__})",
+            file=sys.stderr,
+        )
+        return 2
+    except Exception as e:  # the last guard: one line; the traceback only with -v
+        if args.verbose:
+            raise
+        print(
+            f"forceplan {args.command}: internal error: {type(e).__name__}: {_short(str(e))} "
+            "(rerun with -v for the traceback)",
+            file=sys.stderr,
+        )
+        return 70
     return int(rc or 0)

@@ -7,6 +7,8 @@ board plane. Numbers the paper leaves open live in configs/defaults.yaml.
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+
 import numpy as np
 
 from planner.board import Board
@@ -121,12 +123,18 @@ def generate_task(
     return Task(board, tuple(d.pose), tuple(forces), None, name, category)
 
 
+def iter_tasks(
+    category: str, count: int, seed: int, mass: str | float | None = None
+) -> Iterator[Task]:
+    """``count`` tasks of a category from ``numpy.random.default_rng(seed)``, one at a time
+    (the same tasks as :func:`generate_tasks`)."""
+    rng = np.random.default_rng(seed)
+    for i in range(count):
+        yield generate_task(category, rng, mass=mass, name=f"{category}-{seed}-{i:03d}")
+
+
 def generate_tasks(
     category: str, count: int, seed: int, mass: str | float | None = None
 ) -> list[Task]:
     """``count`` tasks of a category from ``numpy.random.default_rng(seed)``."""
-    rng = np.random.default_rng(seed)
-    return [
-        generate_task(category, rng, mass=mass, name=f"{category}-{seed}-{i:03d}")
-        for i in range(count)
-    ]
+    return list(iter_tasks(category, count, seed, mass))

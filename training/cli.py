@@ -10,6 +10,7 @@ import argparse
 import logging
 import sys
 
+from planner.argtypes import float_range, positive_int, seed
 from planner.errors import ForceplanError
 
 log = logging.getLogger(__name__)
@@ -35,8 +36,8 @@ def _evaluate(args: argparse.Namespace) -> int:
 
 def add_bench_proposer_arguments(p: argparse.ArgumentParser) -> None:
     """The options of ``forceplan bench proposer`` (for the lead's ``bench`` parser)."""
-    p.add_argument("--tasks", type=int, default=5, help="tasks per category (default 5)")
-    p.add_argument("--seed", type=int, default=1_000_000, help="first held-out task seed")
+    p.add_argument("--tasks", type=positive_int, default=5, help="tasks per category (default 5)")
+    p.add_argument("--seed", type=seed, default=1_000_000, help="first held-out task seed")
     p.add_argument("--out", required=True, help="output folder (results.json, summary.md)")
     p.add_argument(
         "--policy",
@@ -44,17 +45,20 @@ def add_bench_proposer_arguments(p: argparse.ArgumentParser) -> None:
         help="proposer checkpoint (default: policies/checkpoints/proposer_offline.zip)",
     )
     p.add_argument(
-        "--samples", type=int, default=None, help="uniform min-regrasp samples (default: configs)"
+        "--samples",
+        type=positive_int,
+        default=None,
+        help="uniform min-regrasp samples (default: configs)",
     )
     p.add_argument(
         "--learned-samples",
-        type=int,
+        type=positive_int,
         default=None,
         help="samples of the learned-seeded min-regrasp (default: samples / 5)",
     )
     p.add_argument(
         "--mix",
-        type=float,
+        type=float_range(0.0, 1.0, lo_open=False),
         default=0.2,
         help="fraction of uniform samples with the learned proposer",
     )
@@ -63,7 +67,7 @@ def add_bench_proposer_arguments(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument(
         "--temperature",
-        type=float,
+        type=float_range(0.0, 100.0),
         default=1.0,
         help="proposal softmax temperature of the learned sampler (default 1.0)",
     )
@@ -112,8 +116,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="training YAML (default configs/training.yaml)",
     )
     t.add_argument("--out", required=True, help="output folder: proposer.zip, logs, checkpoints/")
-    t.add_argument("--seed", type=int, default=None, help="override the config's seed")
-    t.add_argument("--steps", type=int, default=None, help="override ppo.total_timesteps")
+    t.add_argument("--seed", type=seed, default=None, help="override the config's seed")
+    t.add_argument("--steps", type=positive_int, default=None, help="override ppo.total_timesteps")
     t.add_argument("--resume", default=None, help="checkpoint to continue PPO from")
     t.set_defaults(func=_train)
     e = subparsers.add_parser(
@@ -124,9 +128,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     e.add_argument(
         "--policy", default=None, help="checkpoint (default policies/checkpoints/proposer.zip)"
     )
-    e.add_argument("--tasks", type=int, default=10, help="tasks per category (default 10)")
+    e.add_argument("--tasks", type=positive_int, default=10, help="tasks per category (default 10)")
     e.add_argument(
-        "--seed", type=int, default=1_000_000, help="first held-out task seed (default 1000000)"
+        "--seed", type=seed, default=1_000_000, help="first held-out task seed (default 1000000)"
     )
     e.add_argument(
         "--out", required=True, help="output folder: results.json, summary.md, selectors.png"

@@ -14,6 +14,7 @@ import json
 import logging
 from pathlib import Path
 
+from planner.argtypes import float_range, int_range, seed
 from planner.errors import ForceplanError
 from planner.io import write_atomic
 
@@ -30,8 +31,8 @@ def register(subparsers) -> None:
     )
     p.add_argument("plan", type=Path, metavar="PLAN.json")
     p.add_argument("--out", type=Path, required=True, metavar="DIR")
-    p.add_argument("--width", type=int, default=640)
-    p.add_argument("--height", type=int, default=480)
+    p.add_argument("--width", type=int_range(16, 8192), default=640)
+    p.add_argument("--height", type=int_range(16, 8192), default=480)
     p.set_defaults(func=cmd_render)
 
     p = subparsers.add_parser(
@@ -41,7 +42,7 @@ def register(subparsers) -> None:
     )
     p.add_argument("plan", type=Path, metavar="PLAN.json")
     p.add_argument("--out", type=Path, required=True, metavar="plan.gif")
-    p.add_argument("--fps", type=int, default=10)
+    p.add_argument("--fps", type=int_range(1, 240), default=10)
     p.set_defaults(func=cmd_animate)
 
     p = subparsers.add_parser(
@@ -54,7 +55,9 @@ def register(subparsers) -> None:
     )
     p.add_argument("plan", type=Path, metavar="PLAN.json")
     p.add_argument("--out", type=Path, default=None, metavar="report.json")
-    p.add_argument("--horizon", type=float, default=2.0, help="simulated seconds per force")
+    p.add_argument(
+        "--horizon", type=float_range(0.0, 600.0), default=2.0, help="simulated seconds per force"
+    )
     p.set_defaults(func=cmd_simulate)
 
 
@@ -66,8 +69,8 @@ def add_bench_agreement(bench_subparsers) -> argparse.ArgumentParser:
         description="Draw (configuration, force) pairs, half LP-stable, "
         "simulate each; write DIR/agreement.json.",
     )
-    p.add_argument("--pairs", type=int, default=300)
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--pairs", type=int_range(2), default=300)
+    p.add_argument("--seed", type=seed, default=0)
     p.add_argument("--out", type=Path, required=True, metavar="DIR")
     p.set_defaults(func=bench_agreement)
     return p

@@ -6,6 +6,7 @@ import argparse
 import logging
 from pathlib import Path
 
+from planner.argtypes import positive_float, positive_int, seed
 from planner.errors import ForceplanError
 
 log = logging.getLogger(__name__)
@@ -64,13 +65,15 @@ def add_bench_timing(bench_subparsers: argparse._SubParsersAction) -> argparse.A
     )
     s.add_argument(
         "--tasks",
-        type=int,
+        type=positive_int,
         default=100,
         help="tasks per category and object (default 100, the paper's)",
     )
-    s.add_argument("--seed", type=int, default=0)
-    s.add_argument("--jobs", type=int, default=1, help="parallel processes")
-    s.add_argument("--time-limit", type=float, default=120.0, help="planning budget per task [s]")
+    s.add_argument("--seed", type=seed, default=0)
+    s.add_argument("--jobs", type=positive_int, default=1, help="parallel processes")
+    s.add_argument(
+        "--time-limit", type=positive_float, default=120.0, help="planning budget per task [s]"
+    )
     s.add_argument(
         "--categories",
         default=None,
