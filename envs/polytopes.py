@@ -26,7 +26,8 @@ of the exact check, at a few small matrix products per force.
 The polytopes depend only on (pose, slot pair, board weight, family) and are
 cached per process and on disk (``$FORCEPLAN_CACHE/envmask``, default
 ``~/.cache/forceplan/envmask``; ``FORCEPLAN_NO_DISK_CACHE=1`` disables it),
-content-addressed by the configurations' matrices.
+content-addressed by the configurations' matrices; an entry that is damaged, of another
+version or fails :func:`check_polytopes` is deleted with a warning and rebuilt.
 """
 
 from __future__ import annotations
@@ -40,7 +41,7 @@ import highspy
 import numpy as np
 from scipy.spatial import ConvexHull, QhullError
 
-from planner.io import disk_cache_path, save_npz
+from planner.io import CacheEntryError, disk_cache_path, load_npz, save_npz
 from planner.stability import _new_highs
 
 log = logging.getLogger(__name__)
@@ -260,6 +261,55 @@ def _cache_path(key: bytes) -> Path | None:
     return disk_cache_path("envmask", key)
 
 
+#: The arrays of an envmask cache entry (C configurations, F facet rows, family dimension d).
+_SCHEMA = {
+    "normals": ("f", ("C", "F", "d")),
+    "inner": ("f", ("C", "F")),
+    "outer": ("f", ("C", "F")),
+    "margin": ("f", ("C",)),
+    "known": ("b", ("C",)),
+}
+
+
+def check_polytopes(z: dict[str, np.ndarray]) -> None:
+    """Raise :class:`planner.io.CacheEntryError` unless the arrays are stacked polytopes as
+    :func:`build_polytopes` writes them: per configuration, facet rows with unit normals and
+    finite offsets (outer >= inner) first, then padding rows (zero normals, infinite
+    offsets); a built configuration has at least d + 1 facets and a positive finite margin,
+    one not built only padding rows and margin 0.
+
+    Args:
+        z: ``normals`` (C, F, d), ``inner`` and ``outer`` (C, F), ``margin`` (C,), ``known``
+            (C,) bool (shapes checked already).
+    """
+    normals, inner, outer, margin, known = (
+        z[k] for k in ("normals", "inner", "outer", "margin", "known")
+    )
+    C, F, d = normals.shape
+    if F < 1:
+        raise CacheEntryError("no facet rows")
+    if not np.isfinite(normals).all() or not np.isfinite(margin).all():
+        raise CacheEntryError("normals or margins not finite")
+    norm = np.linalg.norm(normals, axis=2)  # (C, F)
+    real = np.abs(norm - 1.0) <= 1e-6
+    pad = norm == 0.0
+    if not (real | pad).all():
+        raise CacheEntryError("facet normals neither unit nor zero")
+    if (real[:, 1:] & ~real[:, :-1]).any():
+        raise CacheEntryError("padding rows before facet rows")
+    if not (np.isfinite(inner[real]).all() and np.isfinite(outer[real]).all()):
+        raise CacheEntryError("facet offsets not finite")
+    if (outer[real] < inner[real]).any():
+        raise CacheEntryError("outer offsets below inner ones")
+    if not (np.isposinf(inner[pad]).all() and np.isposinf(outer[pad]).all()):
+        raise CacheEntryError("padding offsets not infinite")
+    nreal = real.sum(axis=1)
+    if (known & ((nreal < d + 1) | ~(margin > 0))).any():
+        raise CacheEntryError("a built configuration without a polytope")
+    if (~known & ((nreal > 0) | (margin != 0))).any():
+        raise CacheEntryError("a configuration not built with facets")
+
+
 def build_polytopes(
     W: np.ndarray,
     A: np.ndarray,
@@ -282,17 +332,16 @@ def build_polytopes(
         h.update(np.round(np.asarray(a, dtype=float), 12).tobytes())
     h.update(fam.key())
     path = _cache_path(h.digest())
-    if path is not None and path.exists():
-        try:
-            with np.load(path) as z:
-                out = FamilyPolytopes(
-                    z["normals"], z["inner"], z["outer"], z["margin"], z["known"].astype(bool)
-                )
-            if out.known.shape == (len(W),):
-                return out
-        except (OSError, KeyError, ValueError) as e:
-            log.debug("envmask cache unreadable (%s); rebuilding", e)
     C, d = len(W), fam.basis.shape[1]
+    z = load_npz(
+        path,
+        version=CACHE_VERSION,
+        schema=_SCHEMA,
+        dims={"C": C, "d": d},
+        check=check_polytopes,
+    )
+    if z is not None:
+        return FamilyPolytopes(z["normals"], z["inner"], z["outer"], z["margin"], z["known"])
     res = [family_polytope(W[c], A[c], t[c], lo, hi, fam) for c in range(C)]
     F = max([len(r[0]) for r in res if r is not None], default=1)
     normals = np.zeros((C, F, d))
@@ -311,7 +360,8 @@ def build_polytopes(
     log.info("family polytopes: %d configurations, %d built, up to %d facets", C, known.sum(), F)
     if path is not None:
         arrays = dict(normals=normals, inner=inner, outer=outer, margin=margin, known=known)
-        if not save_npz(path, arrays):  # a read-only home is not an error
+        # a read-only home is not an error
+        if not save_npz(path, arrays, version=CACHE_VERSION):
             log.debug("envmask cache not written: %s", path)
     return out
 

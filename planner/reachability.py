@@ -19,7 +19,7 @@ import numpy as np
 from planner.geometry import pose_to_se3
 from planner.grasps import GraspSet
 from planner.ik import ArmKinematics, IKOptions
-from planner.io import disk_cache_path, load_npz, save_npz
+from planner.io import CacheEntryError, disk_cache_path, load_npz, save_npz
 from planner.robot import ARMS, Baxter
 
 log = logging.getLogger(__name__)
@@ -187,19 +187,89 @@ def _disk_path(grasps: GraspSet, pose: tuple[float, ...], ik: IKOptions, seed: i
     return disk_cache_path("ik", key)
 
 
-def _load(path: Path) -> dict[str, list[tuple[int, np.ndarray]]] | None:
-    z = load_npz(path)
-    if z is None or any(f"{arm}_{k}" not in z for arm in ARMS for k in ("grasp", "q")):
+#: Cached IK solutions are re-checked against their grasp targets within this many times
+#: the IK tolerance (they were accepted within it by the same forward kinematics).
+IK_CHECK_SLACK = 2.0
+#: Slack on the joint limits of cached IK solutions (the solver clips to them exactly) [rad].
+LIMIT_SLACK = 1e-9
+
+
+def _ik_schema() -> dict[str, tuple[str, tuple[int | str, ...]]]:
+    return {
+        **{f"{arm}_grasp": ("iu", (f"n_{arm}",)) for arm in ARMS},
+        **{f"{arm}_q": ("f", (f"n_{arm}", 7)) for arm in ARMS},
+    }
+
+
+def check_solutions(
+    robot: Baxter,
+    grasps: GraspSet,
+    pose: tuple[float, ...],
+    ik: IKOptions,
+    arrays: dict[str, np.ndarray],
+) -> None:
+    """Raise :class:`planner.io.CacheEntryError` unless every cached arm state is an IK
+    solution of its grasp at ``pose``: grasp indices in range, joints finite and within the
+    limits, and the gripper (batched forward kinematics, the solver's own) within
+    :data:`IK_CHECK_SLACK` times ``ik.tolerance`` of the grasp target in position [m] and
+    orientation [rad].
+
+    Args:
+        arrays: ``<arm>_grasp`` shape (n_arm,) int and ``<arm>_q`` shape (n_arm, 7) [rad].
+    """
+    T = pose_to_se3(np.array(pose)).homogeneous
+    tol = IK_CHECK_SLACK * ik.tolerance
+    for arm in ARMS:
+        g, q = arrays[f"{arm}_grasp"], arrays[f"{arm}_q"]
+        if len(g) == 0:
+            continue
+        if g.min() < 0 or g.max() >= len(grasps):
+            raise CacheEntryError(f"{arm}: grasp index out of range [0, {len(grasps)})")
+        if not np.isfinite(q).all():
+            raise CacheEntryError(f"{arm}: joint positions not finite")
+        a = robot.arms[arm]
+        if (q < a.lower - LIMIT_SLACK).any() or (q > a.upper + LIMIT_SLACK).any():
+            raise CacheEntryError(f"{arm}: joint positions outside the limits")
+        used, inv = np.unique(g, return_inverse=True)
+        tg = (T @ np.array([grasps.grasps[i].se3.homogeneous for i in used]))[inv]
+        F, _, _ = ArmKinematics(robot, arm).forward(q.astype(float))
+        ep = np.linalg.norm(tg[:, :3, 3] - F[:, :3, 3], axis=1)
+        R = np.transpose(tg[:, :3, :3], (0, 2, 1)) @ F[:, :3, :3]
+        eo = np.arccos(np.clip((np.trace(R, axis1=1, axis2=2) - 1.0) / 2.0, -1.0, 1.0))
+        bad = np.flatnonzero((ep > tol) | (eo > tol))
+        if bad.size:
+            i = int(bad[0])
+            raise CacheEntryError(
+                f"{arm}: {bad.size} of {len(g)} joint solutions miss their grasp target "
+                f"(state {i}: {ep[i]:.2e} m, {eo[i]:.2e} rad; tolerance {tol:.1e})"
+            )
+
+
+def _load(
+    path: Path, robot: Baxter, grasps: GraspSet, pose: tuple[float, ...], ik: IKOptions
+) -> dict[str, list[tuple[int, np.ndarray]]] | None:
+    """The cached arm states at ``pose`` (arm -> [(grasp, q (7,) [rad])]), or None when
+    the entry is missing, damaged or fails :func:`check_solutions` (then it is deleted)."""
+    z = load_npz(
+        path,
+        version=CACHE_VERSION,
+        schema=_ik_schema(),
+        check=lambda a: check_solutions(robot, grasps, pose, ik, a),
+    )
+    if z is None:
         return None
-    return {arm: list(zip(z[f"{arm}_grasp"].tolist(), z[f"{arm}_q"], strict=True)) for arm in ARMS}
+    return {
+        arm: list(zip(z[f"{arm}_grasp"].tolist(), z[f"{arm}_q"].astype(float), strict=True))
+        for arm in ARMS
+    }
 
 
 def _save(path: Path, r: Reachability) -> None:
     arrays = {}
     for arm in ARMS:
-        arrays[f"{arm}_grasp"] = np.array([s.grasp for s in r.states[arm]], dtype=int)
-        arrays[f"{arm}_q"] = np.array([s.q for s in r.states[arm]]).reshape(-1, 7)
-    if not save_npz(path, arrays):  # a read-only home is not an error
+        arrays[f"{arm}_grasp"] = np.array([s.grasp for s in r.states[arm]], dtype=np.int64)
+        arrays[f"{arm}_q"] = np.array([s.q for s in r.states[arm]], dtype=float).reshape(-1, 7)
+    if not save_npz(path, arrays, version=CACHE_VERSION):  # a read-only home is not an error
         log.debug("IK cache not written: %s", path)
 
 
@@ -212,13 +282,15 @@ def reachability(
     ``~/.cache/forceplan/ik``; ``FORCEPLAN_NO_DISK_CACHE=1`` disables it): IK
     depends only on (pose, grasp), never on the task. The IK restarts draw from
     ``numpy.random.default_rng(seed)`` so that the cache content does not depend
-    on which task asked first.
+    on which task asked first. A disk entry is used only when it passes
+    :func:`check_solutions` (forward kinematics against the grasp targets, joint
+    limits); a damaged or wrong one is deleted with a warning and recomputed.
     """
     key = (id(grasps), tuple(round(float(x), 9) for x in pose), ik, seed)
     r = _CACHE.get(key)
     if r is None:
         path = _disk_path(grasps, pose, ik, seed)
-        sols = _load(path) if path is not None and path.exists() else None
+        sols = _load(path, robot, grasps, pose, ik) if path is not None else None
         r = Reachability(robot, grasps, pose, np.random.default_rng(seed), ik, solutions=sols)
         if sols is None and path is not None:
             _save(path, r)

@@ -5,7 +5,8 @@ read. :func:`baxter_mjcf` converts them once to STL with trimesh (+pycollada),
 rewrites the URDF (mesh paths; every joint other than the 14 arm joints made
 fixed; collision meshes replaced by nothing, the URDF's primitive collision
 shapes kept), compiles it with MuJoCo's URDF importer and caches the resulting
-MJCF under ``$FORCEPLAN_CACHE/mujoco/`` (default ``~/.cache/forceplan/mujoco``).
+MJCF under ``$FORCEPLAN_CACHE/mujoco/`` (default ``~/.cache/forceplan/mujoco``), with
+a manifest of sha256 hashes that is checked before the cache is used.
 
 :func:`build_scene` adds, with :class:`mujoco.MjSpec`:
 
@@ -25,6 +26,7 @@ except through the grips) and only drawn in pictures.
 from __future__ import annotations
 
 import hashlib
+import json
 import logging
 import os
 import re
@@ -72,8 +74,9 @@ def grip_weld(arm: str) -> str:
 
 
 def cache_dir() -> Path:
-    """Folder of the converted model: ``$FORCEPLAN_CACHE/mujoco`` or ``~/.cache/forceplan/mujoco``."""
-    return cache_root() / "mujoco"
+    """Folder of the converted model: ``$FORCEPLAN_CACHE/mujoco`` or ``~/.cache/forceplan/mujoco``
+    (absolute: the MJCF names its meshes by these paths, and the manifest its files)."""
+    return (cache_root() / "mujoco").absolute()
 
 
 def _convert_mesh(src: Path, dst: Path) -> None:
@@ -87,8 +90,13 @@ def _convert_mesh(src: Path, dst: Path) -> None:
     write_atomic(dst, data if isinstance(data, bytes) else data.encode())
 
 
-def _rewrite_urdf(urdf: Path, share: Path, mesh_root: Path) -> str:
-    """The URDF with STL mesh paths, non-arm joints fixed and collision meshes removed."""
+def _rewrite_urdf(
+    urdf: Path, share: Path, mesh_root: Path, reconvert: bool | frozenset[Path] = False
+) -> str:
+    """The URDF with STL mesh paths, non-arm joints fixed and collision meshes removed.
+
+    Meshes already in ``mesh_root`` are kept, except every one when ``reconvert`` is True
+    and those it names when it is a set of paths."""
     tree = ET.parse(urdf)
     root = tree.getroot()
     arm_joints = {j for arm in ARMS for j in ARM_JOINTS[arm]}
@@ -107,7 +115,7 @@ def _rewrite_urdf(urdf: Path, share: Path, mesh_root: Path) -> str:
         rel = fn[len(PACKAGE_PREFIX) :] if fn.startswith(PACKAGE_PREFIX) else fn
         src = share / rel
         dst = mesh_root / Path(rel).with_suffix(".stl")
-        if not dst.exists():
+        if reconvert is True or (reconvert and dst in reconvert) or not dst.exists():
             log.info("converting %s", src)
             _convert_mesh(src, dst)
         mesh.set("filename", str(dst))
@@ -128,8 +136,81 @@ def _rewrite_urdf(urdf: Path, share: Path, mesh_root: Path) -> str:
     return ET.tostring(root, encoding="unicode")
 
 
+#: Beside the cached MJCF: the converter version and the sha256 of the MJCF and of every
+#: mesh file it names, checked before the cache is used.
+MANIFEST = "manifest.json"
+#: MJCF files verified against their manifest in this process.
+_VERIFIED: set[Path] = set()
+
+
+def _sha256(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def _mesh_files(xml: Path) -> list[Path]:
+    """The files the MJCF's assets name (absolute paths into the cache)."""
+    root = ET.parse(xml).getroot()
+    return sorted({Path(el.get("file", "")) for el in root.iter("mesh") if el.get("file")})
+
+
+def _write_manifest(root: Path, xml: Path) -> None:
+    files = {str(xml): _sha256(xml)}
+    files.update({str(f): _sha256(f) for f in _mesh_files(xml)})
+    manifest = {"converter_version": CONVERTER_VERSION, "sha256": files}
+    write_atomic(root / MANIFEST, json.dumps(manifest, indent=1) + "\n")
+
+
+def _manifest_problem(root: Path, xml: Path) -> tuple[str | None, bool | frozenset[Path]]:
+    """Why the cached MJCF in ``root`` cannot be used (None when it can) and which meshes
+    to convert again: every one (True) without a usable manifest (none, a damaged one,
+    another converter version), else those missing or not of their recorded hash."""
+    try:
+        manifest = json.loads((root / MANIFEST).read_text())
+        version, files = manifest["converter_version"], manifest["sha256"]
+        if not isinstance(files, dict) or str(xml) not in files:
+            raise KeyError("the MJCF is not listed")
+    except FileNotFoundError:
+        return "no manifest", True
+    except (OSError, ValueError, KeyError, TypeError, AttributeError) as e:
+        return f"manifest unreadable: {type(e).__name__}: {e}", True
+    if version != CONVERTER_VERSION:
+        return f"converter version {version!r}, expected {CONVERTER_VERSION}", True
+    bad: list[Path] = []
+    for name, digest in files.items():
+        try:
+            ok = _sha256(Path(name)) == digest
+        except OSError:
+            ok = False
+        if not ok:
+            bad.append(Path(name))
+    if not bad:
+        return None, frozenset()
+    why = f"{bad[0]} missing or not of its recorded sha256"
+    if len(bad) > 1:
+        why += f", and {len(bad) - 1} more files"
+    return why, frozenset(bad) - {xml}
+
+
+def _compile_urdf(
+    urdf: Path, share: Path, root: Path, reconvert: bool | frozenset[Path]
+) -> mujoco.MjModel:
+    """The rewritten URDF (:func:`_rewrite_urdf`, written to ``root``) compiled by MuJoCo."""
+    text = _rewrite_urdf(urdf, share, root / "meshes", reconvert=reconvert)
+    root.mkdir(parents=True, exist_ok=True)
+    tmp_urdf = root / "baxter.urdf"
+    write_atomic(tmp_urdf, text.encode())
+    return mujoco.MjModel.from_xml_path(str(tmp_urdf))
+
+
 def baxter_mjcf() -> Path:
     """Path of the cached MJCF of the Baxter (built on first use).
+
+    The cache is used only when the MJCF and every mesh file it names match the sha256
+    recorded in its manifest (checked once per process, about 40 ms); otherwise (a damaged
+    or missing file, an older cache) it is rebuilt in place, converting again the meshes
+    that do not match (every one without a usable manifest).
+    Every file is replaced atomically and the manifest written last, so processes sharing a
+    cold or damaged cache each end with a whole, matching one.
 
     Returns:
         The MJCF file; its meshes are absolute paths to STL files in the cache.
@@ -138,14 +219,21 @@ def baxter_mjcf() -> Path:
     digest = hashlib.sha256(urdf.read_bytes() + str(CONVERTER_VERSION).encode()).hexdigest()[:12]
     root = cache_dir() / f"baxter-{digest}"
     out = root / "baxter.xml"
-    if out.exists():
+    if out in _VERIFIED:
         return out
+    why, reconvert = _manifest_problem(root, out) if out.exists() else (None, False)
+    if why is None and out.exists():
+        _VERIFIED.add(out)
+        return out
+    if why is not None:
+        level = logging.INFO if why == "no manifest" else logging.WARNING
+        log.log(level, "discarded cached MuJoCo model %s (%s); rebuilding it", out, why)
     log.info("building the MuJoCo Baxter in %s", root)
-    text = _rewrite_urdf(urdf, share, root / "meshes")
-    root.mkdir(parents=True, exist_ok=True)
-    tmp_urdf = root / "baxter.urdf"
-    write_atomic(tmp_urdf, text.encode())
-    model = mujoco.MjModel.from_xml_path(str(tmp_urdf))
+    try:
+        model = _compile_urdf(urdf, share, root, reconvert)
+    except ValueError as e:  # a damaged mesh kept from an earlier build: convert them all
+        log.warning("MuJoCo Baxter in %s did not compile (%s); converting every mesh", root, e)
+        model = _compile_urdf(urdf, share, root, reconvert=True)
     fd, tmp = tempfile.mkstemp(dir=root, suffix=".xml")
     os.close(fd)
     try:
@@ -155,6 +243,8 @@ def baxter_mjcf() -> Path:
         Path(tmp).unlink(missing_ok=True)
     del model
     write_atomic(out, xml.encode())
+    _write_manifest(root, out)
+    _VERIFIED.add(out)
     return out
 
 

@@ -281,7 +281,8 @@ def _pose_table(
     The disk key holds everything the table is a function of: the board (its mass only when
     ``mass_matters``), the pose, every arm state's grasp and joints, the grasps, the wrench
     box, the regrasp options, the scene and :data:`TABLE_CACHE_VERSION`. About 7 s of a cold
-    start of the heavy board's plan.
+    start of the heavy board's plan. A disk entry is used only when it holds this version's
+    bool vector of the right length per arm (:func:`planner.io.load_npz`).
     """
     bk = _board_key(problem)
     key = (kind, bk if mass_matters else bk[:2], tuple(problem.task.pose))
@@ -298,13 +299,20 @@ def _pose_table(
         raw.append(np.round(np.array([s.q for s in st]), 9).tobytes())
     raw.append(np.round(np.array([g.se3.homogeneous for g in problem.grasps.grasps]), 9).tobytes())
     path = disk_cache_path("tables", b"".join(raw))
-    z = load_npz(path)
     n = {arm: len(problem.reach.states[arm]) for arm in ARMS}
-    if z is not None and all(arm in z and z[arm].shape == (n[arm],) for arm in ARMS):
-        out = {arm: z[arm].astype(bool) for arm in ARMS}
+    # a bool vector per arm, one entry per arm state, of this version: anything else
+    # (damaged, another version, another shape) is deleted with a warning and recomputed
+    z = load_npz(
+        path,
+        version=TABLE_CACHE_VERSION,
+        schema={arm: ("b", (f"n_{arm}",)) for arm in ARMS},
+        dims={f"n_{arm}": n[arm] for arm in ARMS},
+    )
+    if z is not None:
+        out = {arm: z[arm] for arm in ARMS}
     else:
-        out = compute()
-        if path is not None and not save_npz(path, out):
+        out = {arm: np.asarray(v, dtype=bool) for arm, v in compute().items()}
+        if path is not None and not save_npz(path, out, version=TABLE_CACHE_VERSION):
             log.debug("pose table not written: %s", path)
     _POSE_TABLES[key] = out
     return out

@@ -1,0 +1,93 @@
+"""Write the golden plans of tests/planner/test_golden.py (tests/fixtures/golden/).
+
+The golden plans pin what the planner answers for a fixed set of tasks: layer 1 in all
+five categories (min-regrasp, and greedy on one), and two plans with motion (light and
+heavy board). Rerun only when a change is meant to change plans, and say so.
+
+    python scripts/make_golden.py
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+OUT = ROOT / "tests" / "fixtures" / "golden"
+
+
+def cases() -> list[dict]:
+    """The golden cases: (name, task dict, planner, seed, motion)."""
+    from planner.taskgen import CATEGORIES, generate_tasks
+
+    out = []
+    for ci, cat in enumerate(CATEGORIES):
+        t = generate_tasks(cat, 1, 100 + ci)[0]
+        out.append(
+            {
+                "name": f"layer1-{cat}",
+                "task": t.to_dict(),
+                "planner": "min-regrasp",
+                "seed": 3,
+                "motion": False,
+            }
+        )
+    t = generate_tasks("random-drilling", 1, 100)[0]
+    out.append(
+        {
+            "name": "layer1-random-drilling-greedy",
+            "task": t.to_dict(),
+            "planner": "greedy",
+            "seed": 3,
+            "motion": False,
+        }
+    )
+    t = generate_tasks("tick-drilling", 9, 0, mass="light")[8]
+    out.append(
+        {
+            "name": "motion-light-tick-drilling",
+            "task": t.to_dict(),
+            "planner": "min-regrasp",
+            "seed": 0,
+            "motion": True,
+        }
+    )
+    t = generate_tasks("drilling-cutting", 2, 0, mass="heavy")[1]
+    out.append(
+        {
+            "name": "motion-heavy-drilling-cutting",
+            "task": t.to_dict(),
+            "planner": "min-regrasp",
+            "seed": 0,
+            "motion": True,
+        }
+    )
+    return out
+
+
+def main() -> int:
+    sys.path.insert(0, str(ROOT / "tests" / "planner"))
+    from test_golden import plan_case, summary
+
+    OUT.mkdir(parents=True, exist_ok=True)
+    from planner.errors import InfeasibleTaskError
+    from planner.taskgen import generate_tasks
+
+    for c in cases():
+        for k in range(1, 50):
+            try:
+                plan = plan_case(c)
+                break
+            except InfeasibleTaskError:  # some cuts no configuration resists: the next task
+                cat = c["task"]["category"]
+                c["task"] = generate_tasks(cat, 1, 100 + 1000 * k)[0].to_dict()
+        (OUT / f"{c['name']}.json").write_text(
+            json.dumps({**c, "expected": summary(plan)}, indent=1) + "\n"
+        )
+        print(c["name"], plan["gripper_moves"], "moves")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
