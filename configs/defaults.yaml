@@ -59,3 +59,21 @@ tasks:
   # We sample it at 6 points (every 3-5 cm along a 15-30 cm cut).
   circle_cutting: {forces: 16, radius: [0.08, 0.14]}
   disc_drilling: {drills: 40, radius: [0.10, 0.18]}
+
+# Plausibility limits of task and plan files: anything outside is refused as
+# malformed before planning starts (no grasp generation for a 100 m board).
+limits:
+  task_file_bytes: 1048576       # 1 MiB: 10,000 forces in flow YAML are ~0.8 MiB
+  plan_file_bytes: 67108864      # 64 MiB: the default task planned with motion is ~0.5 MiB
+  nesting_depth: 64              # brackets / indentation levels (a plan needs 9)
+  box_side: [0.05, 2.0]          # [m] box x and y: what two arms can hold
+  disc_radius: [0.05, 1.0]       # [m]
+  # [m] the Baxter gripper's two prismatic fingers travel 0.020833 m each
+  # (URDF l_gripper_l_finger_joint), so it closes on boards up to ~0.04 m thick.
+  thickness: [0.001, 0.04]
+  mass: 20.0                     # [kg] (0, mass]
+  force: 1000.0                  # [N] largest |force| of a task force
+  torque: 100.0                  # [N·m] largest |torque| of a task force
+  forces: 10000                  # most forces in one task
+  workspace: 3.0                 # [m] largest |x|, |y|, |z| of an object pose in `base`
+  text_length: 200               # [characters] name, category, planner

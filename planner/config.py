@@ -53,6 +53,39 @@ class TaskGenOptions:
 
 
 @dataclass(frozen=True)
+class Limits:
+    """Plausibility limits of task and plan files (configs/defaults.yaml ``limits``).
+
+    Attributes:
+        task_file_bytes: Largest task file [bytes].
+        plan_file_bytes: Largest plan file [bytes].
+        nesting_depth: Deepest nesting of lists / mappings in a file.
+        box_side: (min, max) of a box board's x and y size [m].
+        disc_radius: (min, max) of a disc board's radius [m].
+        thickness: (min, max) board thickness the gripper closes on [m].
+        mass: Largest board mass [kg] (the smallest is anything above 0).
+        force: Largest magnitude of a task force [N].
+        torque: Largest magnitude of a task force's torque [N·m].
+        forces: Most forces in one task.
+        workspace: Largest |x|, |y|, |z| of an object pose in ``base`` [m].
+        text_length: Longest ``name``, ``category`` or ``planner`` string [characters].
+    """
+
+    task_file_bytes: int
+    plan_file_bytes: int
+    nesting_depth: int
+    box_side: tuple[float, float]
+    disc_radius: tuple[float, float]
+    thickness: tuple[float, float]
+    mass: float
+    force: float
+    torque: float
+    forces: int
+    workspace: float
+    text_length: int
+
+
+@dataclass(frozen=True)
 class Defaults:
     """Every default of configs/defaults.yaml."""
 
@@ -66,6 +99,7 @@ class Defaults:
     ik: IKOptions
     samples: int
     tasks: TaskGenOptions
+    limits: Limits
 
     def board(self, shape: str, mass: str | float | None) -> Board:
         """The default board of a shape with a named (light/heavy) or numeric mass."""
@@ -88,6 +122,7 @@ def load_defaults(path: str | None = None) -> Defaults:
     g = d["grasps"]
     ik = d["ik"]
     t = d["tasks"]
+    lim = d["limits"]
     return Defaults(
         box_size=tuple(float(x) for x in d["board"]["box"]["size"]),  # type: ignore[arg-type]
         disc_size=tuple(float(x) for x in d["board"]["disc"]["size"]),  # type: ignore[arg-type]
@@ -127,5 +162,19 @@ def load_defaults(path: str | None = None) -> Defaults:
             circle_radius=_f2(t["circle_cutting"]["radius"]),
             disc_drills=int(t["disc_drilling"]["drills"]),
             disc_radius=_f2(t["disc_drilling"]["radius"]),
+        ),
+        limits=Limits(
+            task_file_bytes=int(lim["task_file_bytes"]),
+            plan_file_bytes=int(lim["plan_file_bytes"]),
+            nesting_depth=int(lim["nesting_depth"]),
+            box_side=_f2(lim["box_side"]),
+            disc_radius=_f2(lim["disc_radius"]),
+            thickness=_f2(lim["thickness"]),
+            mass=float(lim["mass"]),
+            force=float(lim["force"]),
+            torque=float(lim["torque"]),
+            forces=int(lim["forces"]),
+            workspace=float(lim["workspace"]),
+            text_length=int(lim["text_length"]),
         ),
     )

@@ -1,22 +1,23 @@
-"""Tasks: the force sequence F, the desired object pose x, the start q0 (SPEC §2)."""
+"""Tasks: the force sequence F, the desired object pose x, the start q0 (the task file)."""
 
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
 from planner.board import Board
 from planner.errors import TaskFileError
+from planner.safeload import load_data, short
 from planner.stability import force_wrench
 
 KINDS = ("drill", "cut")
 SHAPES = ("box", "disc")
+#: Largest deviation of a pose quaternion's norm from 1 in a task or plan file.
+QUAT_TOL = 1e-6
 
 
 @dataclass(frozen=True)
@@ -88,16 +89,156 @@ class Task:
 
 
 def _vec(path: str, fieldname: str, v: Any, n: int) -> tuple[float, ...]:
+    """A list of ``n`` finite numbers, or TaskFileError naming the field (or the element)."""
     if not isinstance(v, (list, tuple)) or len(v) != n:
-        raise TaskFileError(path, fieldname, f"expected a list of {n} numbers, got {v!r}")
-    out = []
-    for i, x in enumerate(v):
-        if isinstance(x, bool) or not isinstance(x, (int, float)):
-            raise TaskFileError(path, f"{fieldname}[{i}]", f"expected a number, got {x!r}")
-        if not math.isfinite(float(x)):
-            raise TaskFileError(path, f"{fieldname}[{i}]", f"not finite: {x!r}")
-        out.append(float(x))
-    return tuple(out)
+        raise TaskFileError(path, fieldname, f"expected a list of {n} numbers, got {short(v)}")
+    return tuple(_num(path, f"{fieldname}[{i}]", x) for i, x in enumerate(v))
+
+
+def _num(path: str, fieldname: str, x: Any) -> float:
+    """A finite number (not a bool), as float."""
+    if isinstance(x, bool) or not isinstance(x, (int, float)):
+        raise TaskFileError(path, fieldname, f"expected a number, got {short(x)}")
+    try:
+        v = float(x)
+    except OverflowError:
+        raise TaskFileError(path, fieldname, "number out of range") from None
+    if not math.isfinite(v):
+        raise TaskFileError(path, fieldname, f"not finite: {short(x)}")
+    return v
+
+
+def _text(path: str, fieldname: str, v: Any, limit: int) -> str:
+    """A string of at most ``limit`` characters."""
+    if not isinstance(v, str):
+        raise TaskFileError(path, fieldname, f"expected a string, got {short(v)}")
+    if len(v) > limit:
+        raise TaskFileError(path, fieldname, f"longer than {limit} characters")
+    return v
+
+
+def _unknown(d: dict[Any, Any], allowed: set[str]) -> str | None:
+    """The first key of ``d`` not in ``allowed`` (keys of any type), as a field name."""
+    bad = [k for k in d if not (isinstance(k, str) and k in allowed)]
+    if not bad:
+        return None
+    k = sorted(bad, key=lambda k: (not isinstance(k, str), str(k)))[0]
+    name = k if isinstance(k, str) else short(k, 40)
+    return name if len(name) <= 40 else name[:37] + "..."
+
+
+def _in_range(
+    path: str, fieldname: str, v: float, lo: float, hi: float, what: str, unit: str = "m"
+) -> None:
+    """TaskFileError unless lo <= v <= hi."""
+    if not lo <= v <= hi:
+        raise TaskFileError(
+            path,
+            fieldname,
+            f"{what} {v:.6g} {unit} is outside the plausible range [{lo:g}, {hi:g}] {unit}",
+        )
+
+
+def _board(path: str, obj: Any, defaults: Any, lim: Any) -> Board:
+    """The ``object`` mapping as a Board, within the plausibility limits."""
+    if not isinstance(obj, dict):
+        raise TaskFileError(path, "object", f"expected a mapping, got {short(obj)}")
+    bad = _unknown(obj, {"shape", "size", "mass", "com"})
+    if bad:
+        raise TaskFileError(path, f"object.{bad}", "unknown key")
+    shape = obj.get("shape", "box")
+    if not isinstance(shape, str) or shape not in SHAPES:
+        raise TaskFileError(path, "object.shape", f"unknown shape {short(shape)} (box or disc)")
+    base = defaults.board(shape, None)
+    size = (
+        _vec(path, "object.size", obj["size"], 3 if shape == "box" else 2)
+        if "size" in obj
+        else base.size
+    )
+    if any(s <= 0 for s in size):
+        raise TaskFileError(path, "object.size", "sizes must be positive")
+    if shape == "box":
+        for i in (0, 1):
+            _in_range(path, f"object.size[{i}]", size[i], *lim.box_side, "side")
+    else:
+        _in_range(path, "object.size[0]", size[0], *lim.disc_radius, "radius")
+    k = len(size) - 1
+    _in_range(path, f"object.size[{k}]", size[k], *lim.thickness, "thickness")
+    mass = _num(path, "object.mass", obj["mass"]) if "mass" in obj else base.mass
+    if not 0 < mass <= lim.mass:
+        raise TaskFileError(
+            path,
+            "object.mass",
+            f"{mass:.6g} kg is outside the plausible range (0, {lim.mass:g}] kg",
+        )
+    com = _vec(path, "object.com", obj["com"], 3) if "com" in obj else (0.0, 0.0, 0.0)
+    board = Board(shape, tuple(size), float(mass), com)  # type: ignore[arg-type]
+    if not board.contains(np.array(com)):
+        raise TaskFileError(path, "object.com", "centre of mass is outside the board")
+    return board
+
+
+def _start(path: str, start: Any) -> dict[str, float]:
+    """The ``start`` mapping {joint: rad}, every angle within the URDF joint limits."""
+    from planner.robot import ARM_JOINTS, load_baxter
+
+    if not isinstance(start, dict):
+        raise TaskFileError(
+            path, "start", f"expected a mapping {{joint_name: angle}} or null, got {short(start)}"
+        )
+    names = set(ARM_JOINTS["left"]) | set(ARM_JOINTS["right"])
+    bad = _unknown(start, names)
+    if bad:
+        raise TaskFileError(path, f"start.{bad}", "unknown arm joint")
+    out = {k: _num(path, f"start.{k}", v) for k, v in start.items()}
+    if out:
+        robot = load_baxter()
+        for arm, joints in ARM_JOINTS.items():
+            lo, hi = robot.arms[arm].lower, robot.arms[arm].upper
+            for j, n in enumerate(joints):
+                if n in out and not lo[j] - 1e-9 <= out[n] <= hi[j] + 1e-9:
+                    raise TaskFileError(
+                        path,
+                        f"start.{n}",
+                        f"{out[n]:.6g} rad is outside the joint limits "
+                        f"[{lo[j]:.4f}, {hi[j]:.4f}] rad",
+                    )
+    return out
+
+
+def _force(path: str, i: int, fr: Any, board: Board, lim: Any) -> Force:
+    fn = f"forces[{i}]"
+    if not isinstance(fr, dict):
+        raise TaskFileError(
+            path, fn, f"expected a mapping with kind, point, force, got {short(fr)}"
+        )
+    bad = _unknown(fr, {"kind", "point", "force", "torque"})
+    if bad:
+        raise TaskFileError(path, f"{fn}.{bad}", "unknown key")
+    for key in ("kind", "point", "force"):
+        if key not in fr:
+            raise TaskFileError(path, f"{fn}.{key}", "missing")
+    kind = fr["kind"]
+    if not isinstance(kind, str) or kind not in KINDS:
+        raise TaskFileError(path, f"{fn}.kind", f"unknown kind {short(kind)} (drill or cut)")
+    p = _vec(path, f"{fn}.point", fr["point"], 3)
+    if not board.contains(np.array(p)):
+        raise TaskFileError(path, f"{fn}.point", f"point {list(p)} is off the board")
+    f = _vec(path, f"{fn}.force", fr["force"], 3)
+    if math.hypot(*f) > lim.force:
+        raise TaskFileError(
+            path,
+            f"{fn}.force",
+            f"magnitude {math.hypot(*f):.6g} N is over the plausible {lim.force:g} N",
+        )
+    t = _vec(path, f"{fn}.torque", fr["torque"], 3) if "torque" in fr else (0.0, 0.0, 0.0)
+    if math.hypot(*t) > lim.torque:
+        raise TaskFileError(
+            path,
+            f"{fn}.torque",
+            f"magnitude {math.hypot(*t):.6g} N·m is over the plausible {lim.torque:g} N·m",
+        )
+    return Force(kind, p, f, t)  # type: ignore[arg-type]
 
 
 def task_from_dict(
@@ -106,114 +247,87 @@ def task_from_dict(
     default_board: Board | None = None,
     default_pose: tuple[float, ...] | None = None,
 ) -> Task:
-    """Validate and normalise a task mapping (SPEC §2).
+    """Validate and normalise a task mapping (the task file format).
+
+    Every value must be of the right type and within the plausibility limits of
+    configs/defaults.yaml ``limits`` (board size, thickness and mass, force and
+    torque magnitudes, number of forces, pose position, start joints within the
+    URDF limits, ``name`` / ``category`` strings of bounded length, ``category``
+    one of :data:`planner.taskgen.CATEGORIES`).
 
     Raises:
         TaskFileError: naming the file and the field.
     """
     from planner import config as cfg
+    from planner.taskgen import CATEGORIES
 
     if not isinstance(d, dict):
         raise TaskFileError(
             path, "<root>", "expected a mapping with keys object, pose, start, forces"
         )
-    unknown = set(d) - {"object", "pose", "start", "forces", "category", "name"}
+    unknown = _unknown(d, {"object", "pose", "start", "forces", "category", "name"})
     if unknown:
-        raise TaskFileError(path, sorted(unknown)[0], "unknown key")
+        raise TaskFileError(path, unknown, "unknown key")
     defaults = cfg.load_defaults()
+    lim = defaults.limits
+    name = (
+        _text(path, "name", d["name"], lim.text_length)
+        if d.get("name") is not None
+        else (Path(path).stem if path != "<task>" else "task")
+    )
+    category = ""
+    if d.get("category") is not None:
+        category = _text(path, "category", d["category"], lim.text_length)
+        if category not in CATEGORIES:
+            raise TaskFileError(
+                path,
+                "category",
+                f"unknown category {short(category)}; one of {', '.join(CATEGORIES)}",
+            )
     obj = d.get("object")
     if obj is None:
         board = default_board or defaults.board("box", None)
     else:
-        if not isinstance(obj, dict):
-            raise TaskFileError(path, "object", "expected a mapping")
-        bad = set(obj) - {"shape", "size", "mass", "com"}
-        if bad:
-            raise TaskFileError(path, f"object.{sorted(bad)[0]}", "unknown key")
-        shape = obj.get("shape", "box")
-        if shape not in SHAPES:
-            raise TaskFileError(path, "object.shape", f"unknown shape {shape!r} (box or disc)")
-        base = defaults.board(shape, None)
-        size = (
-            _vec(path, "object.size", obj["size"], 3 if shape == "box" else 2)
-            if "size" in obj
-            else base.size
-        )
-        if any(s <= 0 for s in size):
-            raise TaskFileError(path, "object.size", "sizes must be positive")
-        mass = obj.get("mass", base.mass)
-        if (
-            isinstance(mass, bool)
-            or not isinstance(mass, (int, float))
-            or not math.isfinite(mass)
-            or mass <= 0
-        ):
-            raise TaskFileError(path, "object.mass", f"expected a positive number, got {mass!r}")
-        com = _vec(path, "object.com", obj["com"], 3) if "com" in obj else (0.0, 0.0, 0.0)
-        board = Board(shape, tuple(size), float(mass), com)  # type: ignore[arg-type]
-        if not board.contains(np.array(com)):
-            raise TaskFileError(path, "object.com", "centre of mass is outside the board")
+        board = _board(path, obj, defaults, lim)
     if "pose" in d and d["pose"] is not None:
         pose = _vec(path, "pose", d["pose"], 7)
     else:
         pose = tuple(default_pose or defaults.pose)
-    qn = float(np.linalg.norm(pose[3:]))
-    if abs(qn - 1.0) > 1e-6:
-        raise TaskFileError(path, "pose", f"quaternion is not normalised (norm {qn:.9f})")
+    for i in range(3):
+        if abs(pose[i]) > lim.workspace:
+            raise TaskFileError(
+                path,
+                f"pose[{i}]",
+                f"{pose[i]:.6g} m is outside the plausible workspace (|x|, |y|, |z| <= {lim.workspace:g} m)",
+            )
+    qn = math.hypot(*pose[3:])
+    if abs(qn - 1.0) > QUAT_TOL:
+        raise TaskFileError(path, "pose", f"quaternion is not normalised (norm {qn:.10g})")
     start = d.get("start")
     if start is not None:
-        from planner.robot import ARM_JOINTS
-
-        names = set(ARM_JOINTS["left"]) | set(ARM_JOINTS["right"])
-        if not isinstance(start, dict):
-            raise TaskFileError(path, "start", "expected a mapping {joint_name: angle} or null")
-        for k, v in start.items():
-            if k not in names:
-                raise TaskFileError(path, f"start.{k}", "unknown arm joint")
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-                raise TaskFileError(path, f"start.{k}", f"expected a finite number, got {v!r}")
-        start = {k: float(v) for k, v in start.items()}
+        start = _start(path, start)
     forces_raw = d.get("forces")
     if not isinstance(forces_raw, list) or not forces_raw:
         raise TaskFileError(path, "forces", "expected a non-empty list of forces")
-    forces = []
-    for i, fr in enumerate(forces_raw):
-        fn = f"forces[{i}]"
-        if not isinstance(fr, dict):
-            raise TaskFileError(path, fn, "expected a mapping with kind, point, force")
-        bad = set(fr) - {"kind", "point", "force", "torque"}
-        if bad:
-            raise TaskFileError(path, f"{fn}.{sorted(bad)[0]}", "unknown key")
-        for key in ("kind", "point", "force"):
-            if key not in fr:
-                raise TaskFileError(path, f"{fn}.{key}", "missing")
-        if fr["kind"] not in KINDS:
-            raise TaskFileError(path, f"{fn}.kind", f"unknown kind {fr['kind']!r} (drill or cut)")
-        p = _vec(path, f"{fn}.point", fr["point"], 3)
-        if not board.contains(np.array(p)):
-            raise TaskFileError(path, f"{fn}.point", f"point {list(p)} is off the board")
-        f = _vec(path, f"{fn}.force", fr["force"], 3)
-        t = _vec(path, f"{fn}.torque", fr["torque"], 3) if "torque" in fr else (0.0, 0.0, 0.0)
-        forces.append(Force(fr["kind"], p, f, t))  # type: ignore[arg-type]
-    name = str(d.get("name", Path(path).stem if path != "<task>" else "task"))
-    return Task(board, pose, tuple(forces), start, name, str(d.get("category", "")))
+    if len(forces_raw) > lim.forces:
+        raise TaskFileError(
+            path, "forces", f"{len(forces_raw)} forces; at most {lim.forces} are plausible"
+        )
+    forces = tuple(_force(path, i, fr, board, lim) for i, fr in enumerate(forces_raw))
+    return Task(board, pose, forces, start, name, category)
 
 
 def load_task(path: str | Path) -> Task:
-    """Read a YAML or JSON task file.
+    """Read a YAML or JSON task file (``.json``: JSON, anything else: YAML).
+
+    The file is read with :mod:`planner.safeload` (size, text, nesting, alias and
+    duplicate-key checks) and validated with :func:`task_from_dict`.
 
     Raises:
         TaskFileError: the file is missing, unreadable or malformed.
     """
+    from planner import config as cfg
+
     p = str(path)
-    try:
-        text = Path(p).read_text()
-    except OSError as e:
-        raise TaskFileError(p, "<file>", f"cannot read: {e.strerror}") from None
-    try:
-        d = json.loads(text) if p.endswith(".json") else yaml.safe_load(text)
-    except (json.JSONDecodeError, yaml.YAMLError) as e:
-        raise TaskFileError(
-            p, "<file>", f"not valid {'JSON' if p.endswith('.json') else 'YAML'}: {e}"
-        ) from None
+    d = load_data(p, cfg.load_defaults().limits.task_file_bytes)
     return task_from_dict(d, p)
