@@ -10,6 +10,7 @@ import pytest
 from planner.regrasp.outer import DEFAULT_START, plan_with_motion
 from planner.regrasp.verify import verify_trajectories
 from planner.task import task_from_dict
+from planner.verify import verify_plan
 
 
 @pytest.fixture(scope="module")
@@ -23,19 +24,14 @@ def plan() -> dict:
     )
     mp = plan_with_motion(task, seed=0, time_limit=60.0)
     p = mp.to_plan("min-regrasp", 0)
-    # a closed-chain hold at the first configuration (both grippers, object at x)
+    # the approach ends with a closed-chain hold at the first configuration (both grippers,
+    # object at x), three waypoints at its joints
     last = p["trajectories"][-1]["segments"][-1]["waypoints"][-1]
-    p["trajectories"].append(
+    p["trajectories"][-1]["segments"].append(
         {
-            "from": 1,
-            "to": 1,
-            "segments": [
-                {
-                    "holding": "both",
-                    "grasps": p["configurations"][0]["grasps"],
-                    "waypoints": [copy.deepcopy(last), copy.deepcopy(last)],
-                }
-            ],
+            "holding": "both",
+            "grasps": copy.deepcopy(p["configurations"][0]["grasps"]),
+            "waypoints": [copy.deepcopy(last) for _ in range(3)],
         }
     )
     return p
@@ -61,6 +57,8 @@ def test_without_start_the_plan_begins_at_q1() -> None:
 def test_planned_trajectory_verifies(plan: dict) -> None:
     assert plan["trajectories"][0]["segments"]
     assert verify_trajectories(plan) == []
+    assert verify_trajectories(plan, complete=True) == []
+    assert verify_plan(plan) == []
 
 
 def test_joint_limit_break_is_named(plan: dict) -> None:
@@ -74,15 +72,15 @@ def test_joint_limit_break_is_named(plan: dict) -> None:
 
 def test_collision_break_is_named(plan: dict) -> None:
     p = copy.deepcopy(plan)
-    wp = p["trajectories"][0]["segments"][0]["waypoints"][2]
-    wp["object_pose"] = [0.85, 0.0, -0.40, 0, 0, 0, 1]  # board inside the table
+    # the left arm swung in across the board while nobody holds it
+    p["trajectories"][0]["segments"][0]["waypoints"][2]["joint_positions"]["left_s0"] = -1.0
     msgs = verify_trajectories(p)
     assert any("segment 0 waypoint 2" in m and "collision" in m for m in msgs), msgs
 
 
 def test_grasp_drift_break_is_named(plan: dict) -> None:
     p = copy.deepcopy(plan)
-    wp = p["trajectories"][-1]["segments"][0]["waypoints"][1]
+    wp = p["trajectories"][-1]["segments"][-1]["waypoints"][1]
     wp["object_pose"][2] += 0.02
     msgs = verify_trajectories(p)
     assert any("waypoint 1" in m and "off its grasp" in m for m in msgs), msgs
@@ -91,7 +89,7 @@ def test_grasp_drift_break_is_named(plan: dict) -> None:
 def test_gravity_break_is_named(plan: dict) -> None:
     p = copy.deepcopy(plan)
     p["task"]["object"]["mass"] = 5.0
-    seg = p["trajectories"][-1]["segments"][0]
+    seg = p["trajectories"][-1]["segments"][-1]
     seg["holding"] = "left"
     seg["free_grasps"] = {"right": [seg["grasps"]["right"]]}  # the right gripper just opened
     seg["grasps"] = {"left": seg["grasps"]["left"]}
