@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 
@@ -17,19 +16,16 @@ DEFAULT_MASS = 0.1  # [kg] the light board of configs/defaults.yaml
 
 
 def load_plan(path: Path | str) -> dict:
-    """Read and check a plan file.
+    """Read and check a plan file (the planner's reader: size, nesting and every field),
+    then the parts the scene needs.
 
     Raises:
         TaskFileError: Missing file, not JSON, or a malformed field.
     """
-    p = Path(path)
-    if not p.is_file():
-        raise TaskFileError(str(p), "<file>", "no such file")
-    try:
-        plan = json.loads(p.read_text())
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
-        raise TaskFileError(str(p), "<file>", f"not a JSON plan file ({e})") from e
-    validate_plan(plan, str(p))
+    from planner.plan import load_plan as read_plan
+
+    plan = read_plan(path)
+    validate_plan(plan, str(path))
     return plan
 
 
