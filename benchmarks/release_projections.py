@@ -17,13 +17,13 @@ import functools
 import statistics
 import sys
 
-from planner.regrasp import bench, outer
-from planner.regrasp.motion import RegraspOptions
-from planner.taskgen import generate_tasks
+from forceplan.planner.regrasp import bench, outer
+from forceplan.planner.regrasp.motion import RegraspOptions
+from forceplan.planner.taskgen import generate_tasks
 
 
 def run(n_proj: int, category: str, tasks: int, seed: int, obj: str, tl: float, jobs: int):
-    """Records of :func:`planner.regrasp.bench.run_tasks` with ``n_proj`` projections."""
+    """Records of :func:`forceplan.planner.regrasp.bench.run_tasks` with ``n_proj`` projections."""
     bench.plan_with_motion = functools.partial(
         outer.plan_with_motion, options=RegraspOptions(release_projections=n_proj)
     )

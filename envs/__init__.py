@@ -1,23 +1,13 @@
-"""Gymnasium environments of forceplan.
+"""Gymnasium environments of forceplan, and the MuJoCo scene (:mod:`forceplan.envs.scene`).
 
-Importing :mod:`envs` registers ``forceplan/BaxterForceSequence-v0`` (the
-``gymnasium.envs`` entry point of the package calls :func:`register_envs` too).
-The environment module itself is imported lazily by ``gymnasium.make``.
+``import forceplan`` registers ``forceplan/BaxterForceSequence-v0``
+(:mod:`forceplan.envs.registration`); the environment module itself is imported lazily
+by ``gymnasium.make``.
 """
 
 from __future__ import annotations
 
-import gymnasium
-
-ENV_ID = "forceplan/BaxterForceSequence-v0"
-
-
-def register_envs() -> None:
-    """Register forceplan's environments with Gymnasium (idempotent)."""
-    if ENV_ID in gymnasium.registry:
-        return
-    gymnasium.register(id=ENV_ID, entry_point="envs.force_sequence:BaxterForceSequenceEnv")
-
+from forceplan.envs.registration import ENV_ID, register_envs
 
 register_envs()
 

@@ -1,4 +1,4 @@
-"""Steps per second of ``forceplan/BaxterForceSequence-v0`` (``python -m envs.bench``).
+"""Steps per second of ``forceplan/BaxterForceSequence-v0`` (``python -m forceplan.envs.bench``).
 
 Prints the rate with random actions (one check per step) and with random
 masked actions (the stable choices of every force, one batched check per
@@ -12,8 +12,7 @@ import time
 
 import gymnasium as gym
 import numpy as np
-
-from envs import ENV_ID
+from forceplan.envs import ENV_ID
 
 
 def steps_per_second(masked: bool, seconds: float = 5.0, seed: int = 0, **kwargs) -> float:

@@ -2,26 +2,34 @@
 
 The online setting of the greedy planner (Sec. III-A of the paper) as a
 Gymnasium environment. Every verdict is the planner's exact Eq. 1 check
-(:class:`planner.stability_table.StabilityTable`), or the same verdict read off
-the slot pairs' precomputed stable polytopes (:mod:`envs.polytopes`); nothing
+(:class:`forceplan.planner.stability_table.StabilityTable`), or the same verdict read off
+the slot pairs' precomputed stable polytopes (:mod:`forceplan.envs.polytopes`); nothing
 is learned or assumed inside the environment.
 """
 
 from __future__ import annotations
 
 import logging
+import math
+from collections.abc import Iterable, Mapping
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
+from forceplan.envs.polytopes import board_families
+from forceplan.envs.slots import (
+    EnvConfigError,
+    EnvConfigTypeError,
+    PoseTable,
+    SlotSpace,
+    slot_space,
+)
+from forceplan.planner.board import Board
+from forceplan.planner.config import Defaults, load_defaults
+from forceplan.planner.errors import TaskFileError
+from forceplan.planner.task import Force, Task, task_from_dict
+from forceplan.planner.taskgen import CATEGORIES, generate_task
 from gymnasium import spaces
-
-from envs.polytopes import board_families
-from envs.slots import EnvConfigError, PoseTable, SlotSpace, slot_space
-from planner.board import Board
-from planner.config import load_defaults
-from planner.task import Force, Task, task_from_dict
-from planner.taskgen import CATEGORIES, generate_task
 
 log = logging.getLogger(__name__)
 
@@ -31,6 +39,124 @@ MAX_FORCES = 64
 VERDICTS = ("stable", "unstable", "unreachable")
 
 _POINT_LIM, _FORCE_LIM, _TORQUE_LIM = 2.0, 500.0, 100.0
+
+
+#: Largest board mass the ``board`` observation holds (its Box upper bound) [kg].
+MAX_MASS = 100.0
+
+
+def _is_int(v: Any) -> bool:
+    return isinstance(v, (int, np.integer)) and not isinstance(v, (bool, np.bool_))
+
+
+def _is_real(v: Any) -> bool:
+    return isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(
+        v, (bool, np.bool_)
+    )
+
+
+def _check_args(
+    defaults: Defaults,
+    *,
+    categories: Any,
+    mass: Any,
+    board: Any,
+    n_pairs: Any,
+    pair_seed: Any,
+    unstable_penalty: Any,
+    on_unstable: Any,
+    render_mode: Any,
+    render_modes: tuple[str, ...],
+) -> tuple[str, ...]:
+    """Validate the environment's constructor arguments; return the categories.
+
+    Raises:
+        EnvConfigTypeError: An argument of the wrong type (also a ``TypeError``).
+        EnvConfigError: An argument out of range (also a ``ValueError``). Both name the
+            argument and the accepted values.
+    """
+    if not isinstance(board, str):
+        raise EnvConfigTypeError(f"board must be 'box' or 'disc', got {board!r}")
+    if board not in ("box", "disc"):
+        raise EnvConfigError(f"board must be 'box' or 'disc', got {board!r}")
+    if categories is None:
+        cats = BOX_CATEGORIES if board == "box" else DISC_CATEGORIES
+    else:
+        if isinstance(categories, (str, bytes)) or not isinstance(categories, Iterable):
+            raise EnvConfigTypeError(
+                f"categories must be a list of category names (e.g. [{categories!r}]) or None, "
+                f"got {categories!r}; categories: {', '.join(CATEGORIES)}"
+            )
+        cats = tuple(categories)
+        if not cats:
+            raise EnvConfigError(
+                f"categories is empty; give None or a list of: {', '.join(CATEGORIES)}"
+            )
+        for c in cats:
+            if not isinstance(c, str):
+                raise EnvConfigTypeError(
+                    f"categories must hold category names, got {c!r}; one of "
+                    f"{', '.join(CATEGORIES)}"
+                )
+            if c not in CATEGORIES:
+                raise EnvConfigError(
+                    f"categories: unknown task category {c!r}; one of {', '.join(CATEGORIES)}"
+                )
+            if (c == "disc-drilling") != (board == "disc"):
+                ok = DISC_CATEGORIES if board == "disc" else BOX_CATEGORIES
+                raise EnvConfigError(
+                    f"categories: category {c!r} does not use the {board} board "
+                    f"(board={board!r} takes {', '.join(ok)})"
+                )
+    names = ", ".join(repr(k) for k in defaults.masses)
+    if mass is not None:
+        if isinstance(mass, str):
+            if mass not in defaults.masses:
+                raise EnvConfigError(
+                    f"mass must be one of {names}, a mass in kg in (0, {MAX_MASS:g}] or None, "
+                    f"got {mass!r}"
+                )
+        elif not _is_real(mass):
+            raise EnvConfigTypeError(
+                f"mass must be one of {names}, a mass in kg in (0, {MAX_MASS:g}] or None, "
+                f"got {mass!r} ({type(mass).__name__})"
+            )
+        elif not (math.isfinite(float(mass)) and 0.0 < float(mass) <= MAX_MASS):
+            raise EnvConfigError(
+                f"mass must be one of {names} or a mass in kg in (0, {MAX_MASS:g}], got {mass!r}"
+            )
+    if not _is_int(n_pairs):
+        raise EnvConfigTypeError(
+            f"n_pairs must be an int >= 1, got {n_pairs!r} ({type(n_pairs).__name__})"
+        )
+    if n_pairs < 1:
+        raise EnvConfigError(f"n_pairs must be an int >= 1, got {n_pairs}")
+    if not _is_int(pair_seed):
+        raise EnvConfigTypeError(
+            f"pair_seed must be an int >= 0, got {pair_seed!r} ({type(pair_seed).__name__})"
+        )
+    if pair_seed < 0:
+        raise EnvConfigError(f"pair_seed must be an int >= 0, got {pair_seed}")
+    if not _is_real(unstable_penalty):
+        raise EnvConfigTypeError(
+            f"unstable_penalty must be a finite number >= 0, got {unstable_penalty!r} "
+            f"({type(unstable_penalty).__name__})"
+        )
+    if not (math.isfinite(float(unstable_penalty)) and unstable_penalty >= 0):
+        raise EnvConfigError(
+            f"unstable_penalty must be a finite number >= 0, got {unstable_penalty!r}"
+        )
+    if not isinstance(on_unstable, str):
+        raise EnvConfigTypeError(
+            f"on_unstable must be 'continue' or 'terminate', got {on_unstable!r}"
+        )
+    if on_unstable not in ("continue", "terminate"):
+        raise EnvConfigError(f"on_unstable must be 'continue' or 'terminate', got {on_unstable!r}")
+    if render_mode is not None and render_mode not in render_modes:
+        modes = " or ".join(repr(m) for m in render_modes)
+        err = EnvConfigError if isinstance(render_mode, str) else EnvConfigTypeError
+        raise err(f"render_mode must be None or {modes}, got {render_mode!r}")
+    return cats
 
 
 def _wrenches(task: Task) -> np.ndarray:
@@ -77,7 +203,7 @@ class BaxterForceSequenceEnv(gym.Env):
     planner's exact LP stability test (Eq. 1) at the task's object pose.
 
     **Grasp slots.** A slot is a grasp candidate of the board (edge point ×
-    flip × approach yaw, ``planner.grasps.GraspSet``; 216 for the default
+    flip × approach yaw, ``forceplan.planner.grasps.GraspSet``; 216 for the default
     0.60 × 0.40 m box). At the task pose a slot maps to the first IK solution
     of the arm. The actions are a fixed list of ``n_pairs`` compatible
     reachable (left slot, right slot) pairs at the reference pose, drawn once
@@ -125,21 +251,29 @@ class BaxterForceSequenceEnv(gym.Env):
     :meth:`action_masks` gives the stable choices for the revealed force, for
     ``MaskablePPO``. At the first mask of an episode the environment checks every
     pair against every force of the task in one batched check with the exact
-    check's verdicts (``envs.slots.EnvStabilityTable``: the pairs' precomputed
+    check's verdicts (``forceplan.envs.slots.EnvStabilityTable``: the pairs' precomputed
     stable polytopes within the board's drilling and cutting wrench families,
-    ``envs.polytopes``, the exact stages for the rest); without masks a step checks
+    ``forceplan.envs.polytopes``, the exact stages for the rest); without masks a step checks
     its one pair.
     ``checks`` counts what an online agent asks for either way.
 
     Args:
-        categories: Task categories reset draws from (uniformly) when no task is given.
-        mass: ``light``, ``heavy``, kg, or None for the configs' default.
+        categories: Task categories reset draws from (uniformly) when no task is given:
+            a non-empty list or tuple of names of the board's categories, or None for
+            all of them.
+        mass: ``light``, ``heavy`` (the configs' names), kg in (0, 100], or None for the
+            configs' default.
         board: ``box`` or ``disc`` (the slots belong to one board geometry).
-        n_pairs: Number of slot pairs (actions).
-        pair_seed: Seed of the draw of the slot pairs.
-        unstable_penalty: Reward penalty of a failed choice (>= 0).
+        n_pairs: Number of slot pairs (actions), an int >= 1.
+        pair_seed: Seed of the draw of the slot pairs, an int >= 0.
+        unstable_penalty: Reward penalty of a failed choice, a finite number >= 0.
         on_unstable: ``continue`` or ``terminate`` after a failed choice.
         render_mode: None or ``rgb_array``.
+
+    Raises:
+        EnvConfigError: (a ``ValueError``) an argument out of range, or
+            ``EnvConfigTypeError`` (also a ``TypeError``) one of the wrong type; the
+            message names the argument and what it accepts.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 2}
@@ -155,39 +289,27 @@ class BaxterForceSequenceEnv(gym.Env):
         on_unstable: str = "continue",
         render_mode: str | None = None,
     ) -> None:
-        if board not in ("box", "disc"):
-            raise EnvConfigError(f"board must be 'box' or 'disc', got {board!r}")
-        cats = (
-            tuple(categories)
-            if categories is not None
-            else (BOX_CATEGORIES if board == "box" else DISC_CATEGORIES)
+        self.defaults = load_defaults()
+        cats = _check_args(
+            self.defaults,
+            categories=categories,
+            mass=mass,
+            board=board,
+            n_pairs=n_pairs,
+            pair_seed=pair_seed,
+            unstable_penalty=unstable_penalty,
+            on_unstable=on_unstable,
+            render_mode=render_mode,
+            render_modes=tuple(self.metadata["render_modes"]),
         )
-        for c in cats:
-            if c not in CATEGORIES:
-                raise EnvConfigError(f"unknown task category {c!r}; one of {', '.join(CATEGORIES)}")
-            if (c == "disc-drilling") != (board == "disc"):
-                raise EnvConfigError(f"category {c!r} does not use the {board} board")
-        if not cats:
-            raise EnvConfigError("categories is empty")
-        if on_unstable not in ("continue", "terminate"):
-            raise EnvConfigError(
-                f"on_unstable must be 'continue' or 'terminate', got {on_unstable!r}"
-            )
-        if unstable_penalty < 0:
-            raise EnvConfigError(f"unstable_penalty must be >= 0, got {unstable_penalty}")
-        if n_pairs < 1:
-            raise EnvConfigError(f"n_pairs must be >= 1, got {n_pairs}")
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise EnvConfigError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
         self.categories = cats
         self.mass = mass
         self.unstable_penalty = float(unstable_penalty)
         self.on_unstable = on_unstable
         self.render_mode = render_mode
-        self.defaults = load_defaults()
         self._board0 = self.defaults.board(board, mass)
         self.space: SlotSpace = slot_space(
-            self._board0, tuple(self.defaults.pose), n_pairs, pair_seed
+            self._board0, tuple(self.defaults.pose), int(n_pairs), int(pair_seed)
         )
         self.pair_slots = self.space.pair_slots
         S = self.space.n_slots
@@ -217,6 +339,68 @@ class BaxterForceSequenceEnv(gym.Env):
             )
         return generate_task(category, self.np_random, self.defaults, mass=self.mass, name=category)
 
+    def _check_options(self, options: Any) -> tuple[Task | None, str | None]:
+        """Validate ``reset(options=...)``: (the task to play or None, the category or None)."""
+        if options is None:
+            return None, None
+        if not isinstance(options, Mapping):
+            raise EnvConfigTypeError(
+                f"reset options must be a mapping with keys 'task' or 'category', got "
+                f"{type(options).__name__}"
+            )
+        bad = sorted(str(k) for k in set(options) - {"task", "category"})
+        if bad:
+            raise EnvConfigError(
+                f"unknown reset option {bad[0]!r}; the options are 'task' and 'category'"
+            )
+        task = options.get("task")
+        category = options.get("category")
+        if task is not None and category is not None:
+            raise EnvConfigError(
+                "reset options 'task' and 'category' exclude each other (a category draws a task)"
+            )
+        if category is not None:
+            if not isinstance(category, str):
+                raise EnvConfigTypeError(
+                    f"reset option category must be a category name, got {category!r}; "
+                    f"one of {list(self.categories)}"
+                )
+            if category not in self.categories:
+                raise EnvConfigError(
+                    f"reset option category {category!r} is not one of this "
+                    f"environment's categories {list(self.categories)}"
+                )
+            return None, category
+        if task is None:
+            return None, None
+        if isinstance(task, Mapping):
+            try:
+                task = task_from_dict(
+                    dict(task), "<reset options task>", default_board=self._board0
+                )
+            except TaskFileError as e:
+                raise EnvConfigError(f"reset option task: {e}") from e
+        elif not isinstance(task, Task):
+            raise EnvConfigTypeError(
+                f"reset option task must be a forceplan.planner.task.Task or a task mapping, got "
+                f"{type(task).__name__}"
+            )
+        b = task.board
+        if b.shape != self._board0.shape or tuple(b.size) != tuple(self._board0.size):
+            raise EnvConfigError(
+                f"reset option task: board {b.shape} {list(b.size)} m differs from this "
+                f"environment's {self._board0.shape} {list(self._board0.size)} m (its grasp slots)"
+            )
+        if not (math.isfinite(b.mass) and 0.0 < b.mass <= MAX_MASS):
+            raise EnvConfigError(
+                f"reset option task: board mass must be in (0, {MAX_MASS:g}] kg, got {b.mass!r}"
+            )
+        if not 1 <= len(task.forces) <= MAX_FORCES:
+            raise EnvConfigError(
+                f"reset option task: has {len(task.forces)} forces, 1 to {MAX_FORCES} are accepted"
+            )
+        return task, None
+
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
@@ -224,31 +408,20 @@ class BaxterForceSequenceEnv(gym.Env):
 
         Args:
             seed: Seeds ``self.np_random`` (the only randomness).
-            options: ``task``: a :class:`planner.task.Task` or a task mapping (SPEC §2) to
-                play; ``category``: the category to draw from when no task is given.
+            options: ``task``: a :class:`forceplan.planner.task.Task` or a task mapping (SPEC §2) to
+                play (the environment's board geometry, 1 to 64 forces, mass in (0, 100] kg);
+                ``category``: the category to draw from (one of the environment's
+                ``categories``), instead of ``task``.
+
+        Raises:
+            EnvConfigError: (a ``ValueError``) an unknown option or a bad value, or
+                ``EnvConfigTypeError`` (also a ``TypeError``) a value of the wrong type;
+                the message names the option.
         """
+        task, category = self._check_options(options)
         super().reset(seed=seed)
-        options = options or {}
-        bad = set(options) - {"task", "category"}
-        if bad:
-            raise EnvConfigError(f"unknown reset option {sorted(bad)[0]!r} (task, category)")
-        task = options.get("task")
         if task is None:
-            task = self._draw_task(options.get("category"))
-        elif isinstance(task, dict):
-            task = task_from_dict(task, "<reset options task>", default_board=self._board0)
-        elif not isinstance(task, Task):
-            raise EnvConfigError(
-                f"reset option task must be a Task or a mapping, got {type(task).__name__}"
-            )
-        b = task.board
-        if b.shape != self._board0.shape or tuple(b.size) != tuple(self._board0.size):
-            raise EnvConfigError(
-                f"task board {b.shape} {list(b.size)} m differs from this environment's "
-                f"{self._board0.shape} {list(self._board0.size)} m (its grasp slots)"
-            )
-        if len(task.forces) > MAX_FORCES:
-            raise EnvConfigError(f"task has {len(task.forces)} forces, at most {MAX_FORCES}")
+            task = self._draw_task(category)
         self._task = task
         self._table = self.space.at_pose(task.pose)
         self._wrenches = _wrenches(task)
@@ -422,7 +595,7 @@ class BaxterForceSequenceEnv(gym.Env):
     def render(self) -> np.ndarray | None:
         """The MuJoCo scene (``rgb_array``): robot at the held slots, board, grasps, the revealed force.
 
-        Uses ``envs.scene.render_rgb(state)`` when the MuJoCo scene provides it, else
+        Uses ``forceplan.envs.scene.render_rgb(state)`` when the MuJoCo scene provides it, else
         matplotlib. Returns an (H, W, 3) uint8 array, or None without a render mode.
         """
         if self.render_mode is None:
@@ -430,7 +603,7 @@ class BaxterForceSequenceEnv(gym.Env):
             return None
         if self._task is None:
             raise EnvConfigError("call reset() before render()")
-        from envs.render import render_state
+        from forceplan.envs.render import render_state
 
         return render_state(self.render_state())
 
@@ -444,7 +617,7 @@ class BaxterForceSequenceEnv(gym.Env):
         i = self._i if self._i < len(self._task.forces) else self._last_force
         joints: dict[str, float] = {}
         if self._cur is not None and self._table is not None:
-            from planner.robot import ARM_JOINTS
+            from forceplan.planner.robot import ARM_JOINTS
 
             for k, arm in enumerate(("left", "right")):
                 states = self._table.reach.by_grasp[arm].get(int(self._cur[k]))

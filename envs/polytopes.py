@@ -39,10 +39,9 @@ from pathlib import Path
 
 import highspy
 import numpy as np
+from forceplan.planner.io import CacheEntryError, disk_cache_path, load_npz, save_npz
+from forceplan.planner.stability import _new_highs
 from scipy.spatial import ConvexHull, QhullError
-
-from planner.io import CacheEntryError, disk_cache_path, load_npz, save_npz
-from planner.stability import _new_highs
 
 log = logging.getLogger(__name__)
 
@@ -272,7 +271,7 @@ _SCHEMA = {
 
 
 def check_polytopes(z: dict[str, np.ndarray]) -> None:
-    """Raise :class:`planner.io.CacheEntryError` unless the arrays are stacked polytopes as
+    """Raise :class:`forceplan.planner.io.CacheEntryError` unless the arrays are stacked polytopes as
     :func:`build_polytopes` writes them: per configuration, facet rows with unit normals and
     finite offsets (outer >= inner) first, then padding rows (zero normals, infinite
     offsets); a built configuration has at least d + 1 facets and a positive finite margin,

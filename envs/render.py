@@ -11,9 +11,9 @@ log = logging.getLogger(__name__)
 
 
 def _scene_renderer():
-    """``envs.scene.render_rgb`` (the MuJoCo scene, headless) if installed, else None."""
+    """``forceplan.envs.scene.render_rgb`` (the MuJoCo scene, headless) if installed, else None."""
     try:
-        from envs.scene.render import render_rgb
+        from forceplan.envs.scene.render import render_rgb
     except ImportError:
         return None
     return render_rgb
@@ -32,7 +32,7 @@ def render_state(state: dict[str, Any], size: tuple[int, int] = (480, 400)) -> n
     """
     fn = _scene_renderer()
     if fn is not None:
-        from planner.geometry import se3_to_pose
+        from forceplan.planner.geometry import se3_to_pose
 
         task = state["task"]
         i = state.get("force_index")

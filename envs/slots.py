@@ -1,6 +1,6 @@
 """Grasp slots and slot pairs: the discrete choices of the environment, with cached checks.
 
-A *grasp slot* is one grasp candidate of the board's :class:`planner.grasps.GraspSet`
+A *grasp slot* is one grasp candidate of the board's :class:`forceplan.planner.grasps.GraspSet`
 (edge point × flip × approach yaw); at an object pose a slot maps to an arm
 state, the first IK solution of that arm for the grasp (or to nothing when the
 arm does not reach it). A *slot pair* (left slot, right slot) is one action of
@@ -9,10 +9,10 @@ the compatible, reachable, collision-free pairs at the reference pose, so the ac
 not change between episodes.
 
 What depends only on (pose, slot pairs) -- arm states, Jacobians, the batched
-:class:`planner.stability_table.StabilityTable` with its per-pair factorisations --
+:class:`forceplan.planner.stability_table.StabilityTable` with its per-pair factorisations --
 is computed once per process and shared by every environment instance
 (:func:`slot_space`, :meth:`SlotSpace.at_pose`), and so are the pairs' stable
-sets within the tasks' wrench families (:mod:`envs.polytopes`, also cached on
+sets within the tasks' wrench families (:mod:`forceplan.envs.polytopes`, also cached on
 disk). What depends on the forces is one batched check of every pair against
 every force of the task at the first mask (:class:`EnvStabilityTable`): a few
 matrix products against the polytopes, the exact stages for what they leave open.
@@ -28,23 +28,26 @@ from collections.abc import Iterator
 from dataclasses import dataclass
 
 import numpy as np
-
-from envs.polytopes import FamilyPolytopes, WrenchFamily, build_polytopes
-from planner.board import Board
-from planner.config import Defaults, load_defaults
-from planner.errors import ForceplanError
-from planner.grasps import GraspSet
-from planner.layer1 import default_grasp_set, pair_cache_for
-from planner.reachability import Reachability, reachability
-from planner.robot import Baxter, load_baxter
-from planner.stability import ConfigurationCheck, Grip
-from planner.stability_table import StabilityTable
+from forceplan.envs.polytopes import FamilyPolytopes, WrenchFamily, build_polytopes
+from forceplan.planner.board import Board
+from forceplan.planner.config import Defaults, load_defaults
+from forceplan.planner.errors import ForceplanError
+from forceplan.planner.grasps import GraspSet
+from forceplan.planner.layer1 import default_grasp_set, pair_cache_for
+from forceplan.planner.reachability import Reachability, reachability
+from forceplan.planner.robot import Baxter, load_baxter
+from forceplan.planner.stability import ConfigurationCheck, Grip
+from forceplan.planner.stability_table import StabilityTable
 
 log = logging.getLogger(__name__)
 
 
-class EnvConfigError(ForceplanError):
+class EnvConfigError(ForceplanError, ValueError):
     """An environment argument or reset option is invalid (the message names it)."""
+
+
+class EnvConfigTypeError(EnvConfigError, TypeError):
+    """An environment argument or reset option has the wrong type (the message names it)."""
 
 
 _BLAS: list[tuple[object, object]] | None = None
@@ -99,7 +102,7 @@ def single_blas_thread() -> Iterator[None]:
 class EnvStabilityTable(StabilityTable):
     """:class:`StabilityTable` for a fixed set of configurations checked many times.
 
-    With wrench families (:mod:`envs.polytopes`), the wrenches of a family are
+    With wrench families (:mod:`forceplan.envs.polytopes`), the wrenches of a family are
     decided by each configuration's precomputed inner and outer polytopes (a few
     small matrix products per force); the undecided rest, and every wrench outside
     the families, by the planner's exact stages (the facets and null-space data it
@@ -284,7 +287,7 @@ class PoseTable:
     def columns(self, wrenches: np.ndarray, families: tuple[WrenchFamily, ...] = ()) -> np.ndarray:
         """Verdicts of every slot pair against many wrenches. Shape (m, 6) -> (P, m) bool.
 
-        ``families`` (:func:`envs.polytopes.board_families`): wrench families whose
+        ``families`` (:func:`forceplan.envs.polytopes.board_families`): wrench families whose
         members are decided by the pairs' precomputed polytopes (same verdicts).
         """
         w = np.atleast_2d(np.asarray(wrenches, dtype=float))

@@ -14,7 +14,7 @@ import logging  # noqa: E402
 import sys  # noqa: E402
 from pathlib import Path  # noqa: E402
 
-from planner.argtypes import (  # noqa: E402
+from forceplan.planner.argtypes import (  # noqa: E402
     check_output_dir,
     check_output_file,
     int_range,
@@ -22,8 +22,8 @@ from planner.argtypes import (  # noqa: E402
     positive_int,
     seed,
 )
-from planner.config import configs_dir  # noqa: E402
-from planner.errors import ForceplanError  # noqa: E402
+from forceplan.planner.config import configs_dir  # noqa: E402
+from forceplan.planner.errors import ForceplanError  # noqa: E402
 
 #: ``tasks --count`` bound: written one by one, but a typo should not fill a disk.
 MAX_TASKS = 1_000_000
@@ -36,12 +36,12 @@ def _cmd_plan(args: argparse.Namespace) -> int:
 
     import numpy as np
 
-    from planner.argtypes import check_output_file, picture_path
-    from planner.io import write_atomic, write_json
-    from planner.plan import plan_dict
-    from planner.planners import plan_stable_sequence
-    from planner.show import plan_figure_png
-    from planner.task import load_task
+    from forceplan.planner.argtypes import check_output_file, picture_path
+    from forceplan.planner.io import write_atomic, write_json
+    from forceplan.planner.plan import plan_dict
+    from forceplan.planner.planners import plan_stable_sequence
+    from forceplan.planner.show import plan_figure_png
+    from forceplan.planner.task import load_task
 
     out = check_output_file(args.out, [args.task])
     png = check_output_file(picture_path(out), [args.task], flag="--out (its picture)")
@@ -49,7 +49,7 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     if args.object:
         from dataclasses import replace
 
-        from planner.config import load_defaults
+        from forceplan.planner.config import load_defaults
 
         d = load_defaults()
         task = replace(task, board=replace(task.board, mass=d.masses[args.object]))
@@ -58,7 +58,7 @@ def _cmd_plan(args: argparse.Namespace) -> int:
         plan = plan_dict(problem, seq, args.planner, args.seed)
     else:
         try:
-            from planner.regrasp.outer import plan_with_motion
+            from forceplan.planner.regrasp.outer import plan_with_motion
         except ImportError as e:  # pragma: no cover
             raise ForceplanError(
                 f"motion planning is not available ({e}); use --no-motion"
@@ -87,13 +87,13 @@ def _cmd_plan(args: argparse.Namespace) -> int:
 
 
 def _cmd_verify(args: argparse.Namespace) -> int:
-    from planner.plan import load_plan
-    from planner.verify import verify_plan
+    from forceplan.planner.plan import load_plan
+    from forceplan.planner.verify import verify_plan
 
     plan = load_plan(args.plan)
     task = None
     if args.task is not None:
-        from planner.task import load_task
+        from forceplan.planner.task import load_task
 
         task = load_task(args.task)
     errors = verify_plan(plan, args.plan, task=task)
@@ -114,9 +114,9 @@ def _cmd_verify(args: argparse.Namespace) -> int:
 def _cmd_tasks(args: argparse.Namespace) -> int:
     import yaml
 
-    from planner.argtypes import check_output_dir
-    from planner.io import write_atomic
-    from planner.taskgen import CATEGORIES, iter_tasks
+    from forceplan.planner.argtypes import check_output_dir
+    from forceplan.planner.io import write_atomic
+    from forceplan.planner.taskgen import CATEGORIES, iter_tasks
 
     if args.category not in CATEGORIES:
         raise ForceplanError(f"unknown category {args.category!r}; one of {', '.join(CATEGORIES)}")
@@ -136,10 +136,10 @@ def _cmd_tasks(args: argparse.Namespace) -> int:
 
 
 def _cmd_show(args: argparse.Namespace) -> int:
-    from planner.argtypes import check_output_file
-    from planner.io import write_atomic
-    from planner.plan import load_plan
-    from planner.show import plan_figure_png
+    from forceplan.planner.argtypes import check_output_file
+    from forceplan.planner.io import write_atomic
+    from forceplan.planner.plan import load_plan
+    from forceplan.planner.show import plan_figure_png
 
     out = check_output_file(args.out, [args.plan])
     strip = check_output_file(
@@ -149,7 +149,7 @@ def _cmd_show(args: argparse.Namespace) -> int:
     write_atomic(out, plan_figure_png(plan))
     print(f"wrote {out}")
     if plan.get("trajectories"):
-        from envs.scene.strip import regrasp_strip_png
+        from forceplan.envs.scene.strip import regrasp_strip_png
 
         write_atomic(strip, regrasp_strip_png(plan))
         print(f"wrote {strip} (the regrasp sequence, Fig. 9)")
@@ -157,10 +157,10 @@ def _cmd_show(args: argparse.Namespace) -> int:
 
 
 def _cmd_bench_regrasps(args: argparse.Namespace) -> int:
-    from planner.bench import BENCH_CATEGORIES, bench_regrasps
+    from forceplan.planner.bench import BENCH_CATEGORIES, bench_regrasps
 
     cats = tuple(args.categories.split(",")) if args.categories else BENCH_CATEGORIES
-    from planner.taskgen import CATEGORIES
+    from forceplan.planner.taskgen import CATEGORIES
 
     bad = [c for c in cats if c not in CATEGORIES]
     if bad or not cats:
@@ -184,7 +184,7 @@ def _cmd_bench_regrasps(args: argparse.Namespace) -> int:
 
 
 def _cmd_bench_stability(args: argparse.Namespace) -> int:
-    from planner.bench import bench_stability
+    from forceplan.planner.bench import bench_stability
 
     res = bench_stability(args.pairs, args.seed, Path(args.out))
     print(json.dumps(res, indent=2))
@@ -192,8 +192,8 @@ def _cmd_bench_stability(args: argparse.Namespace) -> int:
 
 
 def _cmd_bench_growth(args: argparse.Namespace) -> int:
-    from planner.bench import bench_growth
-    from planner.io import write_json
+    from forceplan.planner.bench import bench_growth
+    from forceplan.planner.io import write_json
 
     rows = bench_growth(args.seed)
     write_json(Path(args.out) / "results.json", rows)
@@ -209,11 +209,11 @@ def _cmd_bench_growth(args: argparse.Namespace) -> int:
 def _cmd_bench_coverage(args: argparse.Namespace) -> int:
     import numpy as np
 
-    from planner.config import load_defaults
-    from planner.coverage import measure_coverage
-    from planner.io import write_atomic, write_json
-    from planner.show import coverage_png
-    from planner.task import Task
+    from forceplan.planner.config import load_defaults
+    from forceplan.planner.coverage import measure_coverage
+    from forceplan.planner.io import write_atomic, write_json
+    from forceplan.planner.show import coverage_png
+    from forceplan.planner.task import Task
 
     d = load_defaults()
     out = Path(args.out)
@@ -332,22 +332,22 @@ def build_parser() -> argparse.ArgumentParser:
 
     # the other packages' commands, when installed
     try:
-        from planner.regrasp.cli import add_bench_timing
+        from forceplan.planner.regrasp.cli import add_bench_timing
     except ImportError:
         pass
     else:
         add_bench_timing(b)
     try:
-        from envs.scene.cli import add_bench_agreement
-        from envs.scene.cli import register as scene_register
+        from forceplan.envs.scene.cli import add_bench_agreement
+        from forceplan.envs.scene.cli import register as scene_register
 
         scene_register(sub)
         add_bench_agreement(b)
     except ImportError:
         pass
     try:
-        from training.cli import add_bench_proposer_arguments, bench_proposer
-        from training.cli import register as training_register
+        from forceplan.training.cli import add_bench_proposer_arguments, bench_proposer
+        from forceplan.training.cli import register as training_register
     except ImportError:
         pass
     else:

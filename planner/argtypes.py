@@ -15,7 +15,7 @@ import tempfile
 from collections.abc import Callable, Iterable
 from pathlib import Path
 
-from planner.errors import ForceplanError
+from forceplan.planner.errors import ForceplanError
 
 #: Seeds are handed to ``numpy.random.default_rng``, which takes non-negative integers.
 SEED_MAX = 2**63 - 1

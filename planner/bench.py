@@ -10,9 +10,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-
-from planner.errors import InfeasibleTaskError
-from planner.io import write_atomic, write_json
+from forceplan.planner.errors import InfeasibleTaskError
+from forceplan.planner.io import write_atomic, write_json
 
 log = logging.getLogger(__name__)
 
@@ -34,15 +33,15 @@ BENCH_PLANNERS = ("random", "greedy", "min-regrasp")
 
 def _run_task(args: tuple) -> list[dict[str, Any]]:
     category, ci, ti, task_dict, seed, samples = args
-    from planner.layer1 import Layer1Problem
-    from planner.planners import (
+    from forceplan.planner.layer1 import Layer1Problem
+    from forceplan.planner.planners import (
         GreedyOptions,
         MinRegraspOptions,
         plan_greedy,
         plan_min_regrasp,
         plan_random,
     )
-    from planner.task import task_from_dict
+    from forceplan.planner.task import task_from_dict
 
     task = task_from_dict(task_dict, f"{category}[{ti}]")
     out = []
@@ -106,8 +105,8 @@ def bench_regrasps(
     min-regrasp and greedy, which thus share their samples, k = 0 for random), so
     ``jobs`` changes only the wall time, never a result.
     """
-    from planner.config import load_defaults
-    from planner.taskgen import generate_tasks
+    from forceplan.planner.config import load_defaults
+    from forceplan.planner.taskgen import generate_tasks
 
     n_samples = samples or load_defaults().samples
     work = []
@@ -151,9 +150,9 @@ def density_check(
     Re-plans the first ``n_tasks`` successful tasks of such a category with
     ``factors`` times the samples (same seeds) and returns the mean moves per factor.
     """
-    from planner.layer1 import Layer1Problem
-    from planner.planners import MinRegraspOptions, plan_min_regrasp
-    from planner.task import task_from_dict
+    from forceplan.planner.layer1 import Layer1Problem
+    from forceplan.planner.planners import MinRegraspOptions, plan_min_regrasp
+    from forceplan.planner.task import task_from_dict
 
     out = []
     for cat, paper in PAPER_TABLE1.items():
@@ -303,9 +302,9 @@ def bench_stability(pairs: int, seed: int, out_dir: Path | None = None) -> dict[
     (configuration, force) pairs with both, and compares verdicts one by one.
     The fast figure includes building the table (factorisations cold).
     """
-    from planner.layer1 import Layer1Problem, clear_caches
-    from planner.stability import is_stable_linprog
-    from planner.taskgen import generate_task
+    from forceplan.planner.layer1 import Layer1Problem, clear_caches
+    from forceplan.planner.stability import is_stable_linprog
+    from forceplan.planner.taskgen import generate_task
 
     rng = np.random.default_rng(seed)
     forces = []
@@ -362,9 +361,9 @@ def bench_growth(
     """
     from dataclasses import replace
 
-    from planner.layer1 import Layer1Problem
-    from planner.planners import MinRegraspOptions, plan_min_regrasp
-    from planner.taskgen import generate_task
+    from forceplan.planner.layer1 import Layer1Problem
+    from forceplan.planner.planners import MinRegraspOptions, plan_min_regrasp
+    from forceplan.planner.taskgen import generate_task
 
     rng = np.random.default_rng(seed)
     forces = []

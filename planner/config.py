@@ -9,18 +9,20 @@ from pathlib import Path
 from typing import Any
 
 import yaml
-
-from planner.board import Board
-from planner.ik import IKOptions
-from planner.wrench import WrenchBox
+from forceplan.planner.board import Board
+from forceplan.planner.ik import IKOptions
+from forceplan.planner.wrench import WrenchBox
 
 
 def configs_dir() -> Path:
-    """The configs/ folder (``FORCEPLAN_CONFIGS`` overrides)."""
+    """The shipped configs folder, package data of ``forceplan.configs`` (``FORCEPLAN_CONFIGS``
+    overrides): the repository's ``configs/`` in a checkout, inside the package when installed."""
     env = os.environ.get("FORCEPLAN_CONFIGS")
     if env:
         return Path(env)
-    return Path(__file__).resolve().parents[1] / "configs"
+    from importlib.resources import files
+
+    return Path(str(files("forceplan.configs")))
 
 
 @dataclass(frozen=True)

@@ -11,9 +11,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-
-from planner.layer1 import Layer1Problem
-from planner.task import Force, Task
+from forceplan.planner.layer1 import Layer1Problem
+from forceplan.planner.task import Force, Task
 
 
 @dataclass(frozen=True)

@@ -6,8 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
-
-from planner.board import Board
+from forceplan.planner.board import Board
 
 
 @dataclass(frozen=True)

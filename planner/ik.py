@@ -20,9 +20,8 @@ from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
-
-from planner.geometry import cross3, skew
-from planner.robot import Baxter
+from forceplan.planner.geometry import cross3, skew
+from forceplan.planner.robot import Baxter
 
 log = logging.getLogger(__name__)
 

@@ -6,12 +6,12 @@ import math
 from pathlib import Path
 from typing import Any
 
-from planner import safeload
-from planner.errors import TaskFileError
-from planner.geometry import se3_to_pose
-from planner.layer1 import Layer1Problem, StableSequence
-from planner.robot import ARM_JOINTS, ARMS
-from planner.task import QUAT_TOL
+from forceplan.planner import safeload
+from forceplan.planner.errors import TaskFileError
+from forceplan.planner.geometry import se3_to_pose
+from forceplan.planner.layer1 import Layer1Problem, StableSequence
+from forceplan.planner.robot import ARM_JOINTS, ARMS
+from forceplan.planner.task import QUAT_TOL
 
 FORMAT = "forceplan.plan/1"
 
@@ -63,14 +63,14 @@ def plan_dict(
 def load_plan(path: str | Path) -> dict[str, Any]:
     """Read a plan file and validate every field the verifier and the viewers read.
 
-    The file is read with :mod:`planner.safeload` (size, text, nesting and
+    The file is read with :mod:`forceplan.planner.safeload` (size, text, nesting and
     duplicate-key checks; no NaN / Infinity) and checked with
     :func:`validate_plan`, so that a plan this returns cannot crash them.
 
     Raises:
         TaskFileError: unreadable file, bad JSON or a missing/malformed field.
     """
-    from planner.config import load_defaults
+    from forceplan.planner.config import load_defaults
 
     p = str(path)
     lim = load_defaults().limits
@@ -184,16 +184,16 @@ def validate_plan(d: Any, path: str = "<plan>") -> None:
 
     Every number a consumer reads (configurations, trajectories, ``start``,
     ``gripper_moves``, ``seed``, ``timing_s``) must be a finite number of the
-    right shape, poses must have unit quaternions (within :data:`planner.task.QUAT_TOL`),
-    and the embedded ``task`` must pass :func:`planner.task.task_from_dict`
+    right shape, poses must have unit quaternions (within :data:`forceplan.planner.task.QUAT_TOL`),
+    and the embedded ``task`` must pass :func:`forceplan.planner.task.task_from_dict`
     (its errors are named ``task.<field>``). Claims (joint limits, stability,
     coverage, collisions) are left to ``forceplan verify``.
 
     Raises:
         TaskFileError: the first malformed field.
     """
-    from planner.config import load_defaults
-    from planner.task import task_from_dict
+    from forceplan.planner.config import load_defaults
+    from forceplan.planner.task import task_from_dict
 
     lim = load_defaults().limits
     c = _Checker(path, lim.workspace, lim.text_length)

@@ -15,12 +15,11 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-
-from planner.geometry import pose_to_se3
-from planner.grasps import GraspSet
-from planner.ik import ArmKinematics, IKOptions
-from planner.io import CacheEntryError, disk_cache_path, load_npz, save_npz
-from planner.robot import ARMS, Baxter
+from forceplan.planner.geometry import pose_to_se3
+from forceplan.planner.grasps import GraspSet
+from forceplan.planner.ik import ArmKinematics, IKOptions
+from forceplan.planner.io import CacheEntryError, disk_cache_path, load_npz, save_npz
+from forceplan.planner.robot import ARMS, Baxter
 
 log = logging.getLogger(__name__)
 
@@ -110,7 +109,7 @@ class Reachability:
         )
 
     def _checker(self):
-        from planner.regrasp.scene import collision_checker
+        from forceplan.planner.regrasp.scene import collision_checker
 
         b = self.grasps.board
         return collision_checker(self.robot, b.shape, tuple(b.size))
@@ -208,7 +207,7 @@ def check_solutions(
     ik: IKOptions,
     arrays: dict[str, np.ndarray],
 ) -> None:
-    """Raise :class:`planner.io.CacheEntryError` unless every cached arm state is an IK
+    """Raise :class:`forceplan.planner.io.CacheEntryError` unless every cached arm state is an IK
     solution of its grasp at ``pose``: grasp indices in range, joints finite and within the
     limits, and the gripper (batched forward kinematics, the solver's own) within
     :data:`IK_CHECK_SLACK` times ``ik.tolerance`` of the grasp target in position [m] and

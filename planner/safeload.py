@@ -8,7 +8,7 @@ YAML is composed, so that neither parser recurses deeply). YAML anchors and
 aliases (the "billion laughs" expansion), tags outside YAML's standard ones
 and duplicate mapping keys are refused; so are duplicate JSON object keys and
 JSON's non-standard ``NaN`` / ``Infinity`` constants. Every refusal is a
-:class:`planner.errors.TaskFileError` naming the file and, where there is one,
+:class:`forceplan.planner.errors.TaskFileError` naming the file and, where there is one,
 the field as a dotted path (``forces[3].point``); no message echoes more than
 about 100 characters of the file.
 """
@@ -39,7 +39,7 @@ try:
 except ImportError:  # pragma: no cover - PyYAML without libyaml
     CParser = None
 
-from planner.errors import TaskFileError
+from forceplan.planner.errors import TaskFileError
 
 #: Field name of errors about the file as a whole.
 FILE_FIELD = "<file>"
@@ -163,7 +163,7 @@ def read_text(path: str | Path, max_bytes: int) -> str:
 
 
 def _default_depth() -> int:
-    from planner.config import load_defaults
+    from forceplan.planner.config import load_defaults
 
     return load_defaults().limits.nesting_depth
 

@@ -30,9 +30,8 @@ from dataclasses import dataclass
 import highspy
 import numpy as np
 import pinocchio as pin
+from forceplan.planner.wrench import WrenchBox, grasp_matrix
 from scipy.optimize import linprog
-
-from planner.wrench import WrenchBox, grasp_matrix
 
 log = logging.getLogger(__name__)
 
@@ -116,9 +115,15 @@ class ConfigurationCheck:
         if self.k == 1:
             self._Winv = np.linalg.inv(W)
         elif not lp_only:
-            from planner.zonotope import pair_geometry
+            from forceplan.planner.zonotope import pair_geometry
 
             self._geom = pair_geometry(grips[0].grasp, grips[1].grasp, box)
+
+    def __getstate__(self) -> dict:
+        """Picklable state: without the warm HiGHS model (rebuilt by :meth:`lp` when needed)."""
+        state = self.__dict__.copy()
+        state["_highs"] = None
+        return state
 
     def _torque_ok(self, f: np.ndarray) -> np.ndarray:
         tau = f @ self.A.T
@@ -148,7 +153,7 @@ class ConfigurationCheck:
             return np.array([self.lp(x) for x in w], dtype=bool)
         g = self._geom
         if self._facets is None:
-            from planner.zonotope import pair_facets
+            from forceplan.planner.zonotope import pair_facets
 
             self._facets = pair_facets([g])[0]
         fc = self._facets

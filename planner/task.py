@@ -8,11 +8,10 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-
-from planner.board import Board
-from planner.errors import TaskFileError
-from planner.safeload import load_data, short
-from planner.stability import force_wrench
+from forceplan.planner.board import Board
+from forceplan.planner.errors import TaskFileError
+from forceplan.planner.safeload import load_data, short
+from forceplan.planner.stability import force_wrench
 
 KINDS = ("drill", "cut")
 SHAPES = ("box", "disc")
@@ -180,7 +179,7 @@ def _board(path: str, obj: Any, defaults: Any, lim: Any) -> Board:
 
 def _start(path: str, start: Any) -> dict[str, float]:
     """The ``start`` mapping {joint: rad}, every angle within the URDF joint limits."""
-    from planner.robot import ARM_JOINTS, load_baxter
+    from forceplan.planner.robot import ARM_JOINTS, load_baxter
 
     if not isinstance(start, dict):
         raise TaskFileError(
@@ -253,13 +252,13 @@ def task_from_dict(
     configs/defaults.yaml ``limits`` (board size, thickness and mass, force and
     torque magnitudes, number of forces, pose position, start joints within the
     URDF limits, ``name`` / ``category`` strings of bounded length, ``category``
-    one of :data:`planner.taskgen.CATEGORIES`).
+    one of :data:`forceplan.planner.taskgen.CATEGORIES`).
 
     Raises:
         TaskFileError: naming the file and the field.
     """
-    from planner import config as cfg
-    from planner.taskgen import CATEGORIES
+    from forceplan.planner import config as cfg
+    from forceplan.planner.taskgen import CATEGORIES
 
     if not isinstance(d, dict):
         raise TaskFileError(
@@ -320,13 +319,13 @@ def task_from_dict(
 def load_task(path: str | Path) -> Task:
     """Read a YAML or JSON task file (``.json``: JSON, anything else: YAML).
 
-    The file is read with :mod:`planner.safeload` (size, text, nesting, alias and
+    The file is read with :mod:`forceplan.planner.safeload` (size, text, nesting, alias and
     duplicate-key checks) and validated with :func:`task_from_dict`.
 
     Raises:
         TaskFileError: the file is missing, unreadable or malformed.
     """
-    from planner import config as cfg
+    from forceplan.planner import config as cfg
 
     p = str(path)
     d = load_data(p, cfg.load_defaults().limits.task_file_bytes)

@@ -10,10 +10,9 @@ from __future__ import annotations
 from collections.abc import Iterator
 
 import numpy as np
-
-from planner.board import Board
-from planner.config import Defaults, load_defaults
-from planner.task import Force, Task
+from forceplan.planner.board import Board
+from forceplan.planner.config import Defaults, load_defaults
+from forceplan.planner.task import Force, Task
 
 CATEGORIES = (
     "random-drilling",

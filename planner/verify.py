@@ -21,7 +21,7 @@ as ``forceplan plan --no-motion`` writes it) and is complete as such. A plan
 with the key, even an empty list, claims the whole motion: the trajectories
 must form the chain from the start (q_1 when the task has no start) to the last
 configuration, one per step that moves, each continuous and held as its end
-configurations say (:func:`planner.regrasp.verify.verify_trajectories` with
+configurations say (:func:`forceplan.planner.regrasp.verify.verify_trajectories` with
 ``complete=True``). Their dense interpolation (collisions, grasp, gravity) runs
 only when every other check holds: a malformed plan is refused on the cheap
 checks' messages alone.
@@ -35,12 +35,11 @@ from typing import Any
 
 import numpy as np
 import pinocchio as pin
-
-from planner.errors import TaskFileError
-from planner.geometry import pose_to_se3
-from planner.robot import ARM_JOINTS, ARMS, load_baxter
-from planner.stability import Grip, is_stable_linprog
-from planner.task import Task, task_from_dict
+from forceplan.planner.errors import TaskFileError
+from forceplan.planner.geometry import pose_to_se3
+from forceplan.planner.robot import ARM_JOINTS, ARMS, load_baxter
+from forceplan.planner.stability import Grip, is_stable_linprog
+from forceplan.planner.task import Task, task_from_dict
 
 log = logging.getLogger(__name__)
 
@@ -84,7 +83,7 @@ def task_differences(planned: Task, given: Task) -> list[str]:
                 out.append(f"task.object.{name}: the plan has {a}, the task {b}")
     if not _pose_chosen_by_planner(given) and not _close(planned.pose, given.pose):
         out.append(f"task.pose: the plan has {list(planned.pose)}, the task {list(given.pose)}")
-    from planner.regrasp.verify import start_joints
+    from forceplan.planner.regrasp.verify import start_joints
 
     qp, qg = start_joints(planned), start_joints(given)
     if (qp is None) != (qg is None):
@@ -146,14 +145,14 @@ def _grasp_se3(g: Any) -> pin.SE3 | None:
 def verify_plan(plan: dict[str, Any], path: str = "<plan>", task: Task | None = None) -> list[str]:
     """Every violated claim of a plan, as messages (empty list: the plan holds).
 
-    Never raises on a well-typed plan (as :func:`planner.plan.load_plan` returns it),
+    Never raises on a well-typed plan (as :func:`forceplan.planner.plan.load_plan` returns it),
     however wrong its values: each problem is a message.
 
     Args:
         plan: The plan file's content.
         path: The plan's file, for messages about its embedded task.
         task: The task given separately (``forceplan verify --task``, loaded with
-            :func:`planner.task.load_task`): the plan's embedded task must agree with it
+            :func:`forceplan.planner.task.load_task`): the plan's embedded task must agree with it
             and everything is checked against it (its pose, when the task leaves the pose
             to the planner, is the plan's). None: the plan's own task.
 
@@ -179,7 +178,7 @@ def verify_plan(plan: dict[str, Any], path: str = "<plan>", task: Task | None = 
         return errors  # no pose to check against
     errors += _verify_configurations(plan, task)
     if "trajectories" in plan:
-        from planner.regrasp.verify import verify_trajectories
+        from forceplan.planner.regrasp.verify import verify_trajectories
 
         errors += verify_trajectories(plan, task=task, complete=True, dense=not errors)
     return errors
@@ -187,7 +186,7 @@ def verify_plan(plan: dict[str, Any], path: str = "<plan>", task: Task | None = 
 
 def _verify_configurations(plan: dict[str, Any], task: Task) -> list[str]:
     """The layer-1 checks of every configuration, the coverage of F and the move count."""
-    from planner.config import load_defaults
+    from forceplan.planner.config import load_defaults
 
     robot = load_baxter()
     box = load_defaults().wrench_box

@@ -6,8 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
-
-from planner.geometry import wrench_adjoint
+from forceplan.planner.geometry import wrench_adjoint
 
 
 @dataclass(frozen=True)

@@ -1,6 +1,6 @@
 """Learned parts of forceplan (torch). They only propose; the planner's Eq. 1 check decides.
 
-See :mod:`policies.proposer`.
+See :mod:`forceplan.policies.proposer`.
 """
 
 from __future__ import annotations

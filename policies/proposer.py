@@ -19,38 +19,38 @@ whose failure a one-gripper move can repair, wins ties and may be worth one
 extra move now.
 
 ``stability_j`` is a head trained to predict the Eq. 1 verdict of pair j
-(supervised on the environment's masks, :mod:`training.train`), the keep terms
+(supervised on the environment's masks, :mod:`forceplan.training.train`), the keep terms
 start at a greedy-like prior (moving a gripper costs ``e^-keep``) and PPO tunes
 everything. Its features are [logits (P), context (hidden)]: the policy reads
 the logits as its action logits and the value head reads both.
 
 :class:`LearnedProposer` adapts a checkpoint to the planner's
-:data:`planner.layer1.Proposer` signature. The proposer only proposes; every
+:data:`forceplan.planner.layer1.Proposer` signature. The proposer only proposes; every
 proposal is still checked by the planner.
 """
 
 from __future__ import annotations
 
 import logging
+from importlib.resources import files
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import torch as th
+from forceplan.planner.errors import ForceplanError
+from forceplan.planner.task import Task
 from gymnasium import spaces
 from sb3_contrib.common.maskable.policies import MaskableActorCriticPolicy
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from torch import nn
 
-from planner.errors import ForceplanError
-from planner.task import Task
-
 log = logging.getLogger(__name__)
 
-MAX_FORCES = 64  # envs.force_sequence.MAX_FORCES (the observation's progress scale)
-DEFAULT_CHECKPOINT = Path(__file__).resolve().parent / "checkpoints" / "proposer.zip"
+MAX_FORCES = 64  # forceplan.envs.force_sequence.MAX_FORCES (the observation's progress scale)
+DEFAULT_CHECKPOINT = Path(str(files("forceplan.policies"))) / "checkpoints" / "proposer.zip"
 #: Stability head over 1,024 slot pairs (configs/training_offline.yaml), for seeding min-regrasp.
-OFFLINE_CHECKPOINT = Path(__file__).resolve().parent / "checkpoints" / "proposer_offline.zip"
+OFFLINE_CHECKPOINT = Path(str(files("forceplan.policies"))) / "checkpoints" / "proposer_offline.zip"
 
 
 class ProposerError(ForceplanError):
@@ -175,8 +175,8 @@ def category_inputs(
     A sample of the categories' force distribution for :func:`future_moves`
     (use training seeds, below 1,000,000). Returns (force (N, 9), board (N, 4)).
     """
-    from envs.force_sequence import encode_board, encode_force
-    from planner.taskgen import generate_tasks
+    from forceplan.envs.force_sequence import encode_board, encode_force
+    from forceplan.planner.taskgen import generate_tasks
 
     F, B = [], []
     for ci, c in enumerate(categories):
@@ -330,7 +330,10 @@ def load_model(checkpoint: str | Path | None = None):
             f"proposer checkpoint {path} does not exist (train one with `forceplan train`)"
         )
     try:
-        model = MaskablePPO.load(str(path), device="cpu")
+        # the policy class by reference, not by the module path pickled in the file
+        model = MaskablePPO.load(
+            str(path), device="cpu", custom_objects={"policy_class": ProposerPolicy}
+        )
     except Exception as e:  # zip / pickle errors of every kind
         raise ProposerError(f"cannot load proposer checkpoint {path}: {e}") from e
     if not isinstance(model.policy.features_extractor, GraspProposer):
@@ -342,7 +345,7 @@ def load_model(checkpoint: str | Path | None = None):
 
 
 class LearnedProposer:
-    """The planner's :data:`planner.layer1.Proposer`, sampling from a trained proposer.
+    """The planner's :data:`forceplan.planner.layer1.Proposer`, sampling from a trained proposer.
 
     ``mode="plan"`` (default, :meth:`_planned`): the slot pairs on the cheapest
     stable sequences of the task's forces *as predicted* by the stability head
@@ -351,7 +354,7 @@ class LearnedProposer:
     from ``softmax(stability_logits / temperature)``. Only slot pairs reachable
     and collision-free at the planner's pose are proposed, drawn with the
     planner's ``rng`` (so a seeded planner stays deterministic). Slots map to arm
-    states by the first IK solution of each grasp (:func:`envs.slots.slot_states`).
+    states by the first IK solution of each grasp (:func:`forceplan.envs.slots.slot_states`).
 
     Args:
         checkpoint: MaskablePPO zip; None for the shipped checkpoint.
@@ -405,7 +408,7 @@ class LearnedProposer:
 
     def logits(self, task: Task) -> np.ndarray:
         """Stability logits of every slot pair for every force of ``task``. Shape (m, P)."""
-        from envs.force_sequence import encode_board, encode_force
+        from forceplan.envs.force_sequence import encode_board, encode_force
 
         f = th.as_tensor(np.stack([encode_force(x) for x in task.forces]))
         b = th.as_tensor(np.repeat(encode_board(task.board)[None], len(task.forces), axis=0))
@@ -448,7 +451,7 @@ class LearnedProposer:
         ``softmax(logits / temperature)``. Candidates: the network's slot pairs reachable
         and collision-free at the planner's pose (arm states by first IK solution).
         """
-        from envs.slots import slot_states
+        from forceplan.envs.slots import slot_states
 
         states = slot_states(reach, self.pair_slots)
         ok = np.flatnonzero((states >= 0).all(axis=1))
@@ -510,7 +513,7 @@ class LearnedProposer:
         network's list (first IK solutions) gets its own probabilities, any other
         ``discount`` x the lesser of its two slots' best listed probabilities.
         """
-        from envs.slots import slot_states
+        from forceplan.envs.slots import slot_states
 
         discount = 0.9
         z = self.logits(self.task)  # (m, P)
@@ -555,7 +558,7 @@ class LearnedProposer:
         return cand[np.array(out, dtype=int)].reshape(-1, 2)
 
     def _sampled(self, reach: Any, rng: np.random.Generator, n: int) -> np.ndarray:
-        from envs.slots import slot_states
+        from forceplan.envs.slots import slot_states
 
         states = slot_states(reach, self.pair_slots)
         valid = (states >= 0).all(axis=1)

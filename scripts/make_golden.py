@@ -19,7 +19,7 @@ OUT = ROOT / "tests" / "fixtures" / "golden"
 
 def cases() -> list[dict]:
     """The golden cases: (name, task dict, planner, seed, motion)."""
-    from planner.taskgen import CATEGORIES, generate_tasks
+    from forceplan.planner.taskgen import CATEGORIES, generate_tasks
 
     out = []
     for ci, cat in enumerate(CATEGORIES):
@@ -71,8 +71,8 @@ def main() -> int:
     from test_golden import plan_case, summary
 
     OUT.mkdir(parents=True, exist_ok=True)
-    from planner.errors import InfeasibleTaskError
-    from planner.taskgen import generate_tasks
+    from forceplan.planner.errors import InfeasibleTaskError
+    from forceplan.planner.taskgen import generate_tasks
 
     for c in cases():
         for k in range(1, 50):

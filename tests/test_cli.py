@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 
@@ -97,11 +98,32 @@ def test_plan_with_motion_is_the_same_in_two_processes(tmp_path):
         "  - {kind: drill, point: [0.2, 0.1, 0.01], force: [0, 0, -14]}\n"
         "  - {kind: drill, point: [-0.2, -0.1, 0.01], force: [0, 0, -14]}\n"
     )
+    # each process on its own cold disk cache: the second must not read the first's IK
+    # and tables (that would compare a cache write with its read, not two computations)
     plans = []
     for k in range(2):
         out = tmp_path / f"plan{k}.json"
-        r = run("plan", str(task), "--seed", "3", "--out", str(out))
+        cache = tmp_path / f"cache{k}"
+        env = {**os.environ, "FORCEPLAN_CACHE": str(cache)}
+        env.pop("FORCEPLAN_NO_DISK_CACHE", None)
+        r = subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "forceplan",
+                "plan",
+                str(task),
+                "--seed",
+                "3",
+                "--out",
+                str(out),
+            ],
+            capture_output=True,
+            text=True,
+            env=env,
+        )
         assert r.returncode == 0, r.stderr
+        assert any((cache / "ik").iterdir())  # it wrote its own cache
         p = json.loads(out.read_text())
         p.pop("timing_s")
         plans.append(p)

@@ -5,7 +5,7 @@ Per held-out task:
 - ``uniform``: ``plan_min_regrasp`` with the configs' sample count, uniform sampling.
 - ``learned``: ``plan_min_regrasp`` with ``learned_samples`` (default a fifth)
   samples, a fraction ``1 - mix`` of them proposed by
-  :class:`policies.proposer.LearnedProposer` bound to the task (default
+  :class:`forceplan.policies.proposer.LearnedProposer` bound to the task (default
   checkpoint: ``policies/checkpoints/proposer_offline.zip``, 1,024 slot pairs,
   else the online one; default ``mode="plan"``: the pairs on the cheapest
   stable sequences predicted by the stability head first, then per-force
@@ -26,12 +26,11 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-
-from planner.errors import InfeasibleTaskError
-from planner.layer1 import Layer1Problem
-from planner.planners import MinRegraspOptions, plan_min_regrasp
-from planner.taskgen import generate_tasks
-from training.train import atomic_write_text
+from forceplan.planner.errors import InfeasibleTaskError
+from forceplan.planner.layer1 import Layer1Problem
+from forceplan.planner.planners import MinRegraspOptions, plan_min_regrasp
+from forceplan.planner.taskgen import generate_tasks
+from forceplan.training.train import atomic_write_text
 
 log = logging.getLogger(__name__)
 
@@ -61,7 +60,7 @@ def proposals_uniform(problem: Layer1Problem, rng: np.random.Generator) -> float
 
 def proposals_learned(problem: Layer1Problem, proposer: Any, rng: np.random.Generator) -> float:
     """Mean over forces of the learned sampler's proposals to the first stable pair."""
-    from envs.slots import slot_states
+    from forceplan.envs.slots import slot_states
 
     states = slot_states(problem.reach, proposer.pair_slots)
     out = []
@@ -86,7 +85,7 @@ def bench_proposer(
     mode: str = "plan",
 ) -> str:
     """Run the benchmark and write ``results.json`` and ``summary.md`` into ``out``."""
-    from policies.proposer import OFFLINE_CHECKPOINT, LearnedProposer
+    from forceplan.policies.proposer import OFFLINE_CHECKPOINT, LearnedProposer
 
     if policy is None and OFFLINE_CHECKPOINT.is_file():
         policy = OFFLINE_CHECKPOINT

@@ -1,7 +1,7 @@
 """Command line of the learned proposer: ``forceplan train``, ``forceplan evaluate`` and
 ``forceplan bench proposer`` (:func:`bench_proposer`; the lead wires it under ``bench``).
 
-Also runnable alone: ``python -m training.cli train --config configs/training.yaml --out DIR``.
+Also runnable alone: ``python -m forceplan.training.cli train --config configs/training.yaml --out DIR``.
 """
 
 from __future__ import annotations
@@ -10,15 +10,15 @@ import argparse
 import logging
 import sys
 
-from planner.argtypes import float_range, positive_int, seed
-from planner.errors import ForceplanError
+from forceplan.planner.argtypes import float_range, positive_int, seed
+from forceplan.planner.errors import ForceplanError
 
 log = logging.getLogger(__name__)
 
 
 def _train(args: argparse.Namespace) -> int:
-    from training.config import load_config
-    from training.train import train
+    from forceplan.training.config import load_config
+    from forceplan.training.train import train
 
     cfg = load_config(args.config).with_overrides(seed=args.seed, steps=args.steps)
     r = train(cfg, args.out, resume=args.resume)
@@ -27,7 +27,7 @@ def _train(args: argparse.Namespace) -> int:
 
 
 def _evaluate(args: argparse.Namespace) -> int:
-    from training.evaluate import evaluate
+    from forceplan.training.evaluate import evaluate
 
     s = evaluate(args.policy, args.tasks, args.seed, args.out, categories=args.categories)
     print(s)
@@ -82,7 +82,7 @@ def add_bench_proposer_arguments(p: argparse.ArgumentParser) -> None:
 
 def bench_proposer(args: argparse.Namespace) -> int:
     """``forceplan bench proposer``: min-regrasp seeded by the learned proposer vs uniform."""
-    from training.bench import bench_proposer as run
+    from forceplan.training.bench import bench_proposer as run
 
     s = run(
         policy=getattr(args, "policy", None),
@@ -102,7 +102,7 @@ def bench_proposer(args: argparse.Namespace) -> int:
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Add ``train`` and ``evaluate`` to a ``forceplan`` subparsers object (each sets ``func``)."""
-    from training.config import DEFAULT_CONFIG
+    from forceplan.training.config import DEFAULT_CONFIG
 
     t = subparsers.add_parser(
         "train",
@@ -142,8 +142,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Stand-alone entry point (``python -m training.cli``)."""
-    parser = argparse.ArgumentParser(prog="python -m training.cli")
+    """Stand-alone entry point (``python -m forceplan.training.cli``)."""
+    parser = argparse.ArgumentParser(prog="python -m forceplan.training.cli")
     sub = parser.add_subparsers(dest="command", required=True)
     register(sub)
     b = sub.add_parser("bench-proposer", help="forceplan bench proposer")
@@ -151,7 +151,7 @@ def main(argv: list[str] | None = None) -> int:
     b.set_defaults(func=bench_proposer)
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(message)s")
-    logging.getLogger("planner").setLevel(logging.WARNING)
+    logging.getLogger("forceplan.planner").setLevel(logging.WARNING)
     try:
         return int(args.func(args))
     except ForceplanError as e:

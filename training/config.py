@@ -9,11 +9,11 @@ from pathlib import Path
 from typing import Any
 
 import yaml
+from forceplan.planner.config import configs_dir
+from forceplan.planner.errors import ForceplanError
+from forceplan.planner.taskgen import CATEGORIES
 
-from planner.errors import ForceplanError
-from planner.taskgen import CATEGORIES
-
-DEFAULT_CONFIG = Path(__file__).resolve().parent.parent / "configs" / "training.yaml"
+DEFAULT_CONFIG = configs_dir() / "forceplan.training.yaml"
 
 
 class TrainingConfigError(ForceplanError):
@@ -22,7 +22,7 @@ class TrainingConfigError(ForceplanError):
 
 @dataclass(frozen=True)
 class EnvConfig:
-    """Environment keyword arguments (see ``envs.force_sequence.BaxterForceSequenceEnv``)."""
+    """Environment keyword arguments (see ``forceplan.envs.force_sequence.BaxterForceSequenceEnv``)."""
 
     categories: tuple[str, ...] = (
         "random-drilling",
@@ -82,7 +82,7 @@ class PPOConfig:
 
 @dataclass(frozen=True)
 class FutureConfig:
-    """The predicted-future term of the policy (:func:`policies.proposer.predicted_future`).
+    """The predicted-future term of the policy (:func:`forceplan.policies.proposer.predicted_future`).
 
     Attributes:
         source: ``labels``: the exact verdicts of the pretraining tasks (per category; checks

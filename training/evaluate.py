@@ -9,7 +9,7 @@ environment's actions) with the same exact verdicts:
 - ``greedy``: keep the pair while it resists the force (1 check), else a stable
   pair with the fewest gripper moves, ties at random (every pair checked).
 - ``min-regrasp``: the offline optimum over the same pairs (knows all forces;
-  :func:`planner.graph_search.search_layers`), every pair checked for every force.
+  :func:`forceplan.planner.graph_search.search_layers`), every pair checked for every force.
 - ``random``: the paper's random planner: keep while stable, else uniformly
   random pairs until a stable one.
 
@@ -25,10 +25,9 @@ from typing import Any
 
 import numpy as np
 import torch as th
-
-from planner.graph_search import search_layers
-from planner.taskgen import generate_tasks
-from training.train import atomic_write_text, set_future
+from forceplan.planner.graph_search import search_layers
+from forceplan.planner.taskgen import generate_tasks
+from forceplan.training.train import atomic_write_text, set_future
 
 log = logging.getLogger(__name__)
 
@@ -125,11 +124,10 @@ def evaluate(
     gripper_moves, failed_choices, checks_per_force, forces), ``summary.md`` and
     ``selectors.png`` into ``out``. Returns the summary text.
     """
+    import forceplan.envs  # noqa: F401
     import gymnasium as gym
-
-    import envs  # noqa: F401
-    from envs import ENV_ID
-    from policies.proposer import ProposerError, load_model
+    from forceplan.envs import ENV_ID
+    from forceplan.policies.proposer import ProposerError, load_model
 
     model = load_model(policy)
     kw = dict(getattr(model, "forceplan_env_kwargs", {}))

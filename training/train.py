@@ -2,13 +2,13 @@
 
 Stage 1 labels every slot pair against every force of ``pretrain.tasks``
 training tasks with the environment's exact Eq. 1 check and fits
-:meth:`policies.proposer.GraspProposer.stability_logits` (binary
+:meth:`forceplan.policies.proposer.GraspProposer.stability_logits` (binary
 cross-entropy). Stage 2 runs MaskablePPO on ``forceplan/BaxterForceSequence-v0``.
 Logs: ``pretrain.csv`` and SB3's ``progress.csv`` in the output folder;
 checkpoints every ``checkpoint_every`` steps under ``checkpoints/``; the final
 model is ``proposer.zip`` (written atomically) with ``train_meta.json``.
 Training tasks use seeds below 1,000,000; evaluation uses seeds from 1,000,000
-(:data:`training.evaluate.HELD_OUT_SEED`).
+(:data:`forceplan.training.evaluate.HELD_OUT_SEED`).
 """
 
 from __future__ import annotations
@@ -26,8 +26,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 import torch as th
-
-from training.config import FutureConfig, TrainingConfig
+from forceplan.training.config import FutureConfig, TrainingConfig
 
 log = logging.getLogger(__name__)
 
@@ -51,8 +50,8 @@ class TrainResult:
 
 def make_env(cfg: TrainingConfig, seed: int | None = None) -> gym.Env:
     """One environment of the configuration (``seed`` only seeds its action space)."""
-    import envs  # noqa: F401  (registers the id)
-    from envs import ENV_ID
+    import forceplan.envs  # noqa: F401  (registers the id)
+    from forceplan.envs import ENV_ID
 
     env = gym.make(ENV_ID, **cfg.env.kwargs())
     if seed is not None:
@@ -80,7 +79,7 @@ def collect_labels(
     Returns:
         (force (N, 9), board (N, 4), stable (N, P) bool, checks spent).
     """
-    from envs.force_sequence import encode_board, encode_force
+    from forceplan.envs.force_sequence import encode_board, encode_force
 
     env = make_env(cfg).unwrapped
     F, B, Y = [], [], []
@@ -153,12 +152,12 @@ def pretrain(
 def label_futures(
     Y: np.ndarray, cats: list[str], pair_slots: np.ndarray, cfg: TrainingConfig
 ) -> dict[str, list[list[float]]]:
-    """Per category, :func:`policies.proposer.future_moves` of the exact training verdicts.
+    """Per category, :func:`forceplan.policies.proposer.future_moves` of the exact training verdicts.
 
     At most ``future.max_forces`` forces per category (seeded subsample). Stored in the
     checkpoint (``forceplan_future_tables``) as nested lists.
     """
-    from policies.proposer import future_moves
+    from forceplan.policies.proposer import future_moves
 
     fc = cfg.future
     if fc.weight == 0:
@@ -179,7 +178,7 @@ def set_future(model: Any, cfg: Any, categories: list[str] | tuple[str, ...]) ->
 
     ``cfg`` is a :class:`TrainingConfig` or the ``forceplan_future`` mapping of a checkpoint.
     """
-    from policies.proposer import category_inputs, predicted_future
+    from forceplan.policies.proposer import category_inputs, predicted_future
 
     fc = cfg.future if hasattr(cfg, "future") else FutureConfig(**cfg)
     mass = (
@@ -219,12 +218,11 @@ def train(cfg: TrainingConfig, out: str | Path, resume: str | Path | None = None
         resume: A checkpoint to continue from: pretraining is skipped and PPO runs
             until ``ppo.total_timesteps`` steps in total.
     """
+    from forceplan.policies.proposer import ProposerError, ProposerPolicy
     from sb3_contrib import MaskablePPO
     from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback
     from stable_baselines3.common.logger import configure
     from stable_baselines3.common.utils import set_random_seed
-
-    from policies.proposer import ProposerError, ProposerPolicy
 
     t0 = time.perf_counter()
     out = Path(out)
@@ -236,7 +234,9 @@ def train(cfg: TrainingConfig, out: str | Path, resume: str | Path | None = None
         rp = Path(resume)
         if not rp.is_file():
             raise ProposerError(f"--resume checkpoint {rp} does not exist")
-        model = MaskablePPO.load(str(rp), env=vec, device="cpu")
+        model = MaskablePPO.load(
+            str(rp), env=vec, device="cpu", custom_objects={"policy_class": ProposerPolicy}
+        )
         log.info("resumed %s at %d steps", rp, model.num_timesteps)
     else:
         env0 = vec.envs[0].unwrapped

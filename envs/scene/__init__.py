@@ -2,11 +2,11 @@
 
 Importing this package selects headless OpenGL (``MUJOCO_GL=osmesa``,
 ``PYOPENGL_PLATFORM=osmesa``) unless those variables are already set, before
-MuJoCo is imported. Submodules: :mod:`envs.scene.model` (the scene),
-:mod:`envs.scene.render` (pictures), :mod:`envs.scene.sim` (stability in
-simulation), :mod:`envs.scene.agreement` (LP vs simulation), :mod:`envs.scene.cli`.
+MuJoCo is imported. Submodules: :mod:`forceplan.envs.scene.model` (the scene),
+:mod:`forceplan.envs.scene.render` (pictures), :mod:`forceplan.envs.scene.sim` (stability in
+simulation), :mod:`forceplan.envs.scene.agreement` (LP vs simulation), :mod:`forceplan.envs.scene.cli`.
 """
 
 from __future__ import annotations
 
-from envs.scene import _gl  # noqa: F401
+from forceplan.envs.scene import _gl  # noqa: F401

@@ -2,12 +2,12 @@
 
 :func:`run_agreement` draws (configuration, force) pairs on the default board
 pose, stable and unstable by the LP in equal numbers, simulates each with
-:func:`envs.scene.sim.simulate_configuration` and compares verdicts. The LP is
+:func:`forceplan.envs.scene.sim.simulate_configuration` and compares verdicts. The LP is
 the authority; a disagreement is reported with the pair's *LP margin*: the
 largest scale s such that gravity + s·force is still stable (bisection with
 the LP; s > 1 means the LP calls the pair stable). Disagreements cluster at
 margins near 1, where the simulation's verdict depends on its horizon, servo
-stiffness and the soft constraints (see the module doc of :mod:`envs.scene.sim`).
+stiffness and the soft constraints (see the module doc of :mod:`forceplan.envs.scene.sim`).
 """
 
 from __future__ import annotations
@@ -18,16 +18,15 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
-
-from envs.scene.sim import SimOptions, TaskForce, simulate_configuration
-from planner.board import Board
-from planner.geometry import pose_to_se3, se3_to_pose
-from planner.grasps import GraspSet
-from planner.ik import ArmKinematics
-from planner.io import write_json
-from planner.robot import ARMS, load_baxter
-from planner.stability import ConfigurationCheck, Grip, force_wrench
-from planner.wrench import WrenchBox
+from forceplan.envs.scene.sim import SimOptions, TaskForce, simulate_configuration
+from forceplan.planner.board import Board
+from forceplan.planner.geometry import pose_to_se3, se3_to_pose
+from forceplan.planner.grasps import GraspSet
+from forceplan.planner.ik import ArmKinematics
+from forceplan.planner.io import write_json
+from forceplan.planner.robot import ARMS, load_baxter
+from forceplan.planner.stability import ConfigurationCheck, Grip, force_wrench
+from forceplan.planner.wrench import WrenchBox
 
 log = logging.getLogger(__name__)
 

@@ -3,7 +3,7 @@
 ``register(subparsers)`` adds ``render``, ``animate`` and ``simulate``;
 ``add_bench_agreement(bench_subparsers)`` / ``bench_agreement(args)`` serve
 ``forceplan bench agreement``. Errors are raised as
-:class:`planner.errors.ForceplanError` (bad files as ``TaskFileError``) for the
+:class:`forceplan.planner.errors.ForceplanError` (bad files as ``TaskFileError``) for the
 main CLI to print; every file is written atomically.
 """
 
@@ -14,9 +14,9 @@ import json
 import logging
 from pathlib import Path
 
-from planner.argtypes import float_range, int_range, seed
-from planner.errors import ForceplanError
-from planner.io import write_atomic
+from forceplan.planner.argtypes import float_range, int_range, seed
+from forceplan.planner.errors import ForceplanError
+from forceplan.planner.io import write_atomic
 
 log = logging.getLogger(__name__)
 
@@ -78,8 +78,8 @@ def add_bench_agreement(bench_subparsers) -> argparse.ArgumentParser:
 
 def cmd_render(args) -> int:
     """``forceplan render PLAN.json --out DIR``."""
-    from envs.scene.plan import load_plan
-    from envs.scene.render import render_plan
+    from forceplan.envs.scene.plan import load_plan
+    from forceplan.envs.scene.render import render_plan
 
     plan = load_plan(args.plan)
     paths = render_plan(plan, args.out, width=args.width, height=args.height)
@@ -90,8 +90,8 @@ def cmd_render(args) -> int:
 
 def cmd_animate(args) -> int:
     """``forceplan animate PLAN.json --out plan.gif``."""
-    from envs.scene.plan import load_plan
-    from envs.scene.render import animate_plan
+    from forceplan.envs.scene.plan import load_plan
+    from forceplan.envs.scene.render import animate_plan
 
     plan = load_plan(args.plan)
     print(animate_plan(plan, args.out, fps=args.fps))
@@ -103,8 +103,8 @@ def simulate_plan(plan: dict, horizon: float = 2.0) -> list[dict]:
 
     Each force is simulated alone with gravity, at its configuration.
     """
-    from envs.scene.plan import board_of, forces_of, holding_arms
-    from envs.scene.sim import SimOptions, simulate_configuration
+    from forceplan.envs.scene.plan import board_of, forces_of, holding_arms
+    from forceplan.envs.scene.sim import SimOptions, simulate_configuration
 
     board = board_of(plan)
     forces = forces_of(plan)
@@ -134,7 +134,7 @@ def simulate_plan(plan: dict, horizon: float = 2.0) -> list[dict]:
 
 def cmd_simulate(args) -> int:
     """``forceplan simulate PLAN.json [--out report.json]``; 1 if any force fails."""
-    from envs.scene.plan import load_plan
+    from forceplan.envs.scene.plan import load_plan
 
     if args.horizon <= 0:
         raise ForceplanError(f"--horizon must be positive, got {args.horizon}")
@@ -160,7 +160,7 @@ def cmd_simulate(args) -> int:
 
 def bench_agreement(args) -> int:
     """``forceplan bench agreement --pairs N --seed S --out DIR``."""
-    from envs.scene.agreement import run_agreement
+    from forceplan.envs.scene.agreement import run_agreement
 
     if args.pairs < 2:
         raise ForceplanError(f"--pairs must be at least 2, got {args.pairs}")
@@ -173,7 +173,7 @@ def bench_agreement(args) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Stand-alone entry (``python -m envs.scene.cli``) for testing the hooks."""
+    """Stand-alone entry (``python -m forceplan.envs.scene.cli``) for testing the hooks."""
     import sys
 
     parser = argparse.ArgumentParser(prog="forceplan-scene")

@@ -15,7 +15,7 @@ a manifest of sha256 hashes that is checked before the cache is used.
   normal), a box or a disc;
 * for each arm, a *grip* body under the gripper frame carrying the paper's
   virtual joints (three slides then three hinges along gripper x, y, z) and a
-  weld equality that ties it to the board (see :mod:`envs.scene.sim`).
+  weld equality that ties it to the board (see :mod:`forceplan.envs.scene.sim`).
 
 Robot bodies carry ``gravcomp=1``: the LP of Eq. 1 bounds ``Jᵀ f`` alone, not
 the arm's own weight, and the simulation is built to test that model.
@@ -38,9 +38,8 @@ from pathlib import Path
 # envs/scene/__init__.py has set MUJOCO_GL before this import
 import mujoco
 import numpy as np
-
-from planner.io import cache_root, write_atomic
-from planner.robot import ARM_JOINTS, ARMS, GRIPPER_FRAME, baxter_paths
+from forceplan.planner.io import cache_root, write_atomic
+from forceplan.planner.robot import ARM_JOINTS, ARMS, GRIPPER_FRAME, baxter_paths
 
 log = logging.getLogger(__name__)
 

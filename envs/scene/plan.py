@@ -6,10 +6,9 @@ import math
 from pathlib import Path
 
 import numpy as np
-
-from planner.board import Board
-from planner.errors import TaskFileError
-from planner.robot import ARMS
+from forceplan.planner.board import Board
+from forceplan.planner.errors import TaskFileError
+from forceplan.planner.robot import ARMS
 
 DEFAULT_SIZES = {"box": (0.60, 0.40, 0.02), "disc": (0.25, 0.02)}
 DEFAULT_MASS = 0.1  # [kg] the light board of configs/defaults.yaml
@@ -22,7 +21,7 @@ def load_plan(path: Path | str) -> dict:
     Raises:
         TaskFileError: Missing file, not JSON, or a malformed field.
     """
-    from planner.plan import load_plan as read_plan
+    from forceplan.planner.plan import load_plan as read_plan
 
     plan = read_plan(path)
     validate_plan(plan, str(path))
@@ -100,8 +99,8 @@ def board_of(plan: dict, path: str = "<plan>") -> Board:
 
 
 def forces_of(plan: dict, path: str = "<plan>") -> list:
-    """The task forces of a plan (``task.forces``) as :class:`envs.scene.sim.TaskForce`."""
-    from envs.scene.sim import TaskForce
+    """The task forces of a plan (``task.forces``) as :class:`forceplan.envs.scene.sim.TaskForce`."""
+    from forceplan.envs.scene.sim import TaskForce
 
     task = plan.get("task") or {}
     forces = task.get("forces", []) if isinstance(task, dict) else []

@@ -1,6 +1,6 @@
 """Pictures of the scene: one frame, one PNG per plan configuration, a GIF of a plan.
 
-Rendering is offscreen through OSMesa by default (see :mod:`envs.scene`), so it
+Rendering is offscreen through OSMesa by default (see :mod:`forceplan.envs.scene`), so it
 works on a machine without a GPU. Forces are drawn as red arrows ending at
 their application point (length ``ARROW_M_PER_N`` per newton); grasp points as
 small spheres (blue: left, green: right).
@@ -15,13 +15,17 @@ from pathlib import Path
 
 import mujoco
 import numpy as np
+from forceplan.envs.scene.model import (
+    options_for_board,
+    scene_model,
+    set_board_pose,
+    set_joint_positions,
+)
+from forceplan.envs.scene.plan import board_of, forces_of, holding_arms
+from forceplan.planner.board import Board
+from forceplan.planner.geometry import pose_to_se3
+from forceplan.planner.io import write_atomic
 from PIL import Image
-
-from envs.scene.model import options_for_board, scene_model, set_board_pose, set_joint_positions
-from envs.scene.plan import board_of, forces_of, holding_arms
-from planner.board import Board
-from planner.geometry import pose_to_se3
-from planner.io import write_atomic
 
 log = logging.getLogger(__name__)
 
@@ -134,7 +138,7 @@ class SceneRenderer:
             joint_positions: Arm joint angles {name: rad}; missing joints are 0.
             object_pose: Board pose in ``base`` [x y z qx qy qz qw].
             forces: Forces to draw, each with ``point`` and ``force`` in the object
-                frame (:class:`envs.scene.sim.TaskForce` or a dict).
+                frame (:class:`forceplan.envs.scene.sim.TaskForce` or a dict).
             grasps: {arm: pose_in_object [x y z qx qy qz qw]} grasp markers.
 
         Returns:
@@ -184,7 +188,7 @@ def render_rgb(
         joint_positions: Arm joint angles {name: rad}; missing joints are 0.
         object_pose: Board pose in ``base`` [x y z qx qy qz qw].
         forces: Forces to draw: dicts ``{"point": (3,), "force": (3,)}`` in the
-            object frame [m, N] (or :class:`envs.scene.sim.TaskForce`).
+            object frame [m, N] (or :class:`forceplan.envs.scene.sim.TaskForce`).
         board: The board (default: 0.60 x 0.40 x 0.02 m box).
         grasps: {arm: pose_in_object [x y z qx qy qz qw]} grasp markers.
         width: [px].

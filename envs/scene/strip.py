@@ -11,8 +11,7 @@ import io
 from typing import Any
 
 import numpy as np
-
-from envs.scene import _gl  # noqa: F401  (headless GL before mujoco)
+from forceplan.envs.scene import _gl  # noqa: F401  (headless GL before mujoco)
 
 
 def _label(seg: dict[str, Any], x: list[float], wp: dict[str, Any]) -> str:
@@ -32,10 +31,9 @@ def regrasp_strip_png(
     plan: dict[str, Any], width: int = 320, height: int = 240, cols: int = 5
 ) -> bytes:
     """PNG bytes of the strip; raises ValueError when the plan has no trajectories."""
+    from forceplan.envs.scene.render import SceneRenderer
+    from forceplan.planner.task import task_from_dict
     from PIL import Image, ImageDraw
-
-    from envs.scene.render import SceneRenderer
-    from planner.task import task_from_dict
 
     trajs = plan.get("trajectories") or []
     if not trajs:

@@ -2,9 +2,9 @@
 
 from __future__ import annotations
 
-from planner.planners.greedy import GreedyOptions, plan_greedy
-from planner.planners.min_regrasp import MinRegraspOptions, plan_min_regrasp
-from planner.planners.random_baseline import RandomOptions, plan_random
+from forceplan.planner.planners.greedy import GreedyOptions, plan_greedy
+from forceplan.planner.planners.min_regrasp import MinRegraspOptions, plan_min_regrasp
+from forceplan.planner.planners.random_baseline import RandomOptions, plan_random
 
 PLANNERS = ("min-regrasp", "greedy", "random")
 
@@ -23,8 +23,7 @@ __all__ = [
 def plan_stable_sequence(task, planner: str, seed: int, samples: int | None = None, proposer=None):
     """Run one layer-1 planner by name. Returns (StableSequence, Layer1Problem)."""
     import numpy as np
-
-    from planner.layer1 import Layer1Problem
+    from forceplan.planner.layer1 import Layer1Problem
 
     problem = Layer1Problem(task)
     rng = np.random.default_rng(seed)

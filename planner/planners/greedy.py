@@ -5,9 +5,14 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-
-from planner.errors import InfeasibleTaskError
-from planner.layer1 import Layer1Problem, SelectedConfiguration, StableSequence, count_moves, timed
+from forceplan.planner.errors import InfeasibleTaskError
+from forceplan.planner.layer1 import (
+    Layer1Problem,
+    SelectedConfiguration,
+    StableSequence,
+    count_moves,
+    timed,
+)
 
 
 @dataclass(frozen=True)
@@ -57,7 +62,7 @@ def plan_greedy(
         best = cand[cost == cost.min()]
         cur = int(best[rng.integers(best.size)])
         nodes.append(cur)
-    from planner.planners.min_regrasp import compress
+    from forceplan.planner.planners.min_regrasp import compress
 
     seq = compress(np.array(nodes), pairs)
     return StableSequence(

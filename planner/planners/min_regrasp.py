@@ -5,9 +5,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-
-from planner.graph_search import search_layers
-from planner.layer1 import (
+from forceplan.planner.graph_search import search_layers
+from forceplan.planner.layer1 import (
     Layer1Problem,
     Proposer,
     SelectedConfiguration,

@@ -6,10 +6,15 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-
-from planner.errors import InfeasibleTaskError
-from planner.layer1 import Layer1Problem, SelectedConfiguration, StableSequence, count_moves, timed
-from planner.stability import ConfigurationCheck
+from forceplan.planner.errors import InfeasibleTaskError
+from forceplan.planner.layer1 import (
+    Layer1Problem,
+    SelectedConfiguration,
+    StableSequence,
+    count_moves,
+    timed,
+)
+from forceplan.planner.stability import ConfigurationCheck
 
 
 @dataclass(frozen=True)

@@ -6,15 +6,15 @@ import argparse
 import logging
 from pathlib import Path
 
-from planner.argtypes import positive_float, positive_int, seed
-from planner.errors import ForceplanError
+from forceplan.planner.argtypes import positive_float, positive_int, seed
+from forceplan.planner.errors import ForceplanError
 
 log = logging.getLogger(__name__)
 
 
 def _cmd_bench_timing(args: argparse.Namespace) -> int:
-    """Run :func:`planner.regrasp.bench.bench_timing`; exit code 0 when it ran (see summary.md)."""
-    from planner.regrasp.bench import PAPER_TABLE_II, bench_timing
+    """Run :func:`forceplan.planner.regrasp.bench.bench_timing`; exit code 0 when it ran (see summary.md)."""
+    from forceplan.planner.regrasp.bench import PAPER_TABLE_II, bench_timing
 
     if args.tasks < 1:
         raise ForceplanError(f"--tasks must be at least 1, got {args.tasks}")
@@ -23,7 +23,7 @@ def _cmd_bench_timing(args: argparse.Namespace) -> int:
     if args.time_limit <= 0:
         raise ForceplanError(f"--time-limit must be positive, got {args.time_limit}")
     cats = tuple(args.categories.split(",")) if args.categories else tuple(PAPER_TABLE_II)
-    from planner.taskgen import CATEGORIES
+    from forceplan.planner.taskgen import CATEGORIES
 
     bad = [c for c in cats if c not in CATEGORIES]
     if bad:

@@ -29,10 +29,9 @@ from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
-
-from planner.geometry import skew
-from planner.ik import ArmKinematics
-from planner.regrasp.common import dls
+from forceplan.planner.geometry import skew
+from forceplan.planner.ik import ArmKinematics
+from forceplan.planner.regrasp.common import dls
 
 log = logging.getLogger(__name__)
 

@@ -4,13 +4,12 @@ from __future__ import annotations
 
 import numpy as np
 import pinocchio as pin
-
-from planner.board import Board
-from planner.geometry import cross3, pose_to_se3, wrench_adjoint
-from planner.ik import ArmKinematics
-from planner.robot import ARM_JOINTS, Baxter
-from planner.stability import ConfigurationCheck, Grip, is_stable_linprog
-from planner.wrench import WrenchBox
+from forceplan.planner.board import Board
+from forceplan.planner.geometry import cross3, pose_to_se3, wrench_adjoint
+from forceplan.planner.ik import ArmKinematics
+from forceplan.planner.robot import ARM_JOINTS, Baxter
+from forceplan.planner.stability import ConfigurationCheck, Grip, is_stable_linprog
+from forceplan.planner.wrench import WrenchBox
 
 #: Largest joint change [rad] (max over joints) between two emitted waypoints.
 WAYPOINT_STEP_RAD = 0.03
@@ -219,7 +218,7 @@ def dls_batch(
     Returns:
         (q, ok): solutions clipped to the joint limits (B, 7) [rad] and which converged (B,).
     """
-    from planner.ik import _rotvec
+    from forceplan.planner.ik import _rotvec
 
     B = targets.shape[0]
     q = np.broadcast_to(np.asarray(q0, dtype=float), (B, 7)).copy()
@@ -267,14 +266,14 @@ class Stability:
 
     One gripper: the exact closed form f = -W⁻¹w. Two grippers: the
     box-weighted least-norm solution of W f = -w as a certificate, else an exact
-    LP (warm HiGHS via :class:`planner.stability.ConfigurationCheck`, or the
+    LP (warm HiGHS via :class:`forceplan.planner.stability.ConfigurationCheck`, or the
     ``linprog`` reference when ``reference`` is set).
 
     Args:
         robot: For effort limits.
         board: Mass and centre of mass.
         box: Grasp wrench box.
-        reference: Use :func:`planner.stability.is_stable_linprog` for undecided cases.
+        reference: Use :func:`forceplan.planner.stability.is_stable_linprog` for undecided cases.
     """
 
     def __init__(
@@ -355,5 +354,5 @@ class Stability:
 
 
 def object_pose_of(pose: list[float] | np.ndarray) -> pin.SE3:
-    """Alias of :func:`planner.geometry.pose_to_se3` for readability."""
+    """Alias of :func:`forceplan.planner.geometry.pose_to_se3` for readability."""
     return pose_to_se3(pose)

@@ -2,7 +2,7 @@
 
 A heavy board held by one gripper stays up only when its weight puts (almost) no
 moment on the grip: gravity must point along one of the holder's
-:meth:`~planner.regrasp.motion.RegraspPlanner.holding_directions` u (gripper frame).
+:meth:`~forceplan.planner.regrasp.motion.RegraspPlanner.holding_directions` u (gripper frame).
 Sampling object poses with that property and then solving IK for both arms fails
 often: at most such poses the free arm cannot reach its grasp at all. Instead we
 solve for the arms' joints directly, starting from the current bimanual state,
@@ -21,11 +21,11 @@ and project onto the set where
   violated).
 
 Minimum-norm Newton steps (damped, each at most 0.2 rad) with an active set at the
-joint limits, as :func:`planner.regrasp.common.dls`, so the result is close to the
+joint limits, as :func:`forceplan.planner.regrasp.common.dls`, so the result is close to the
 start in joint space: the closed chain to it is short and stays on the arms' current
 IK branches. This is our own because it is the point of the in-the-air regrasp: no
 library projects onto this manifold (the closure Jacobian is
-:func:`planner.regrasp.closed_chain.closure_jacobian`'s).
+:func:`forceplan.planner.regrasp.closed_chain.closure_jacobian`'s).
 """
 
 from __future__ import annotations
@@ -33,10 +33,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-
-from planner.geometry import skew
-from planner.ik import ArmKinematics
-from planner.regrasp.closed_chain import closure_residual
+from forceplan.planner.geometry import skew
+from forceplan.planner.ik import ArmKinematics
+from forceplan.planner.regrasp.closed_chain import closure_residual
 
 _DOWN = np.array([0.0, 0.0, -1.0])
 

@@ -8,7 +8,7 @@ Motions inside one grasp manifold (Sec. III-E):
   state checked again (joint limits, collisions, two-grip gravity stability) and
   rejected if a joint jumps by more than 0.1 rad. When the line cannot be tracked,
   CBiRRT plans in both arms' joint space on the grasp-closure manifold
-  (:mod:`planner.regrasp.closed_chain`), so the chain may change IK branch and reach
+  (:mod:`forceplan.planner.regrasp.closed_chain`), so the chain may change IK branch and reach
   release poses whose IK came from random restarts. The closed chain into the
   target configuration q_t is planned backwards from q_t, so it ends exactly at
   q_t's joints. (OMPL RRTConnect over the object pose, IK in every validity check,
@@ -21,10 +21,10 @@ Motions inside one grasp manifold (Sec. III-E):
   -z (approach axis) by ``approach_depth`` from the old grasp, OMPL RRTConnect
   in its joint space between the two pre-grasp postures, and the straight
   approach into the new grasp. Only on the retreat/approach lines may its
-  fingers touch the board (:func:`planner.regrasp.scene.in_approach_corridor`).
+  fingers touch the board (:func:`forceplan.planner.regrasp.scene.in_approach_corridor`).
 
 Every OMPL path is simplified (``simplifySolution``) and densified to the
-waypoint resolution (:data:`planner.regrasp.common.WAYPOINT_STEP_RAD`), and
+waypoint resolution (:data:`forceplan.planner.regrasp.common.WAYPOINT_STEP_RAD`), and
 every emitted waypoint is re-checked.
 """
 
@@ -37,14 +37,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import pinocchio as pin
-
-from planner.board import GRAVITY, Board
-from planner.errors import PlanningTimeout
-from planner.geometry import se3_to_pose
-from planner.grasps import GraspSet
-from planner.ik import ArmKinematics, IKOptions
-from planner.regrasp.closed_chain import CBiRRTOptions, cbirrt, follow_left
-from planner.regrasp.common import (
+from forceplan.planner.board import GRAVITY, Board
+from forceplan.planner.errors import PlanningTimeout
+from forceplan.planner.geometry import se3_to_pose
+from forceplan.planner.grasps import GraspSet
+from forceplan.planner.ik import ArmKinematics, IKOptions
+from forceplan.planner.regrasp.closed_chain import CBiRRTOptions, cbirrt, follow_left
+from forceplan.planner.regrasp.common import (
     APPROACH_DEPTH_M,
     FINE_STEP_RAD,
     SIDE_POSTURE,
@@ -57,11 +56,11 @@ from planner.regrasp.common import (
     other,
     se3_steps,
 )
-from planner.regrasp.graph import GraspGraph, Node
-from planner.regrasp.holding_projection import ArmClearance, project_to_holding
-from planner.regrasp.scene import CollisionChecker
-from planner.robot import ARMS, Baxter
-from planner.wrench import WrenchBox
+from forceplan.planner.regrasp.graph import GraspGraph, Node
+from forceplan.planner.regrasp.holding_projection import ArmClearance, project_to_holding
+from forceplan.planner.regrasp.scene import CollisionChecker
+from forceplan.planner.robot import ARMS, Baxter
+from forceplan.planner.wrench import WrenchBox
 
 log = logging.getLogger(__name__)
 
@@ -107,7 +106,7 @@ class RegraspOptions:
         max_barren_releases: Release poses tried in a row without finding any state at the
             next grasp before Connect gives up on that grasp-graph edge.
         limit_avoidance: Null-space gain toward the joint ranges' middle while tracking a
-            closed chain (:func:`planner.regrasp.common.dls`).
+            closed chain (:func:`forceplan.planner.regrasp.common.dls`).
         release_penalty: Cost, in gripper moves, that the outer loop's layered search adds
             to a regrasp whose holding gripper cannot hold the object alone at x (it needs an
             intermediate pose). 1.01: one more gripper move is worth one direct regrasp
@@ -808,7 +807,7 @@ class RegraspPlanner:
         tracked by seeded DLS (steps within ``max_joint_jump``), then the self-motion to
         q_goal; the holder's joints along the way, or None.
 
-        With ``level``, the line is :func:`~planner.regrasp.common.interpolate_level` of the
+        With ``level``, the line is :func:`~forceplan.planner.regrasp.common.interpolate_level` of the
         holder's gripper poses instead (gravity's direction in the grip frame on the great
         circle between its ends, the yaw about the vertical apart): a heavy board held alone
         stays held on the way where the straight line in SE(3) tilts it out."""
@@ -961,7 +960,7 @@ class RegraspPlanner:
         g: dict[str, int],
     ) -> list[State] | None:
         """Closed chain from (q, X0) to the joints q_goal at X1 by CBiRRT in joint space
-        (:func:`planner.regrasp.closed_chain.cbirrt`); every waypoint re-checked."""
+        (:func:`forceplan.planner.regrasp.closed_chain.cbirrt`); every waypoint re-checked."""
         o = self.options
         GL = self.grasp_se3(g["left"])
         GLi = GL.inverse()
@@ -996,7 +995,7 @@ class RegraspPlanner:
     ) -> list[State] | None:
         """A joint path [left (7), right (7)] near the closure manifold from q to q_goal,
         densified and made exact with the left arm leading
-        (:func:`planner.regrasp.closed_chain.follow_left`), every waypoint checked."""
+        (:func:`forceplan.planner.regrasp.closed_chain.follow_left`), every waypoint checked."""
         GLi = self.grasp_se3(g["left"]).inverse()
         C = (GLi * self.grasp_se3(g["right"])).homogeneous
         kl, kr = self.kin["left"], self.kin["right"]
@@ -1093,7 +1092,7 @@ class RegraspPlanner:
         n: int = 6,
     ) -> Iterator[tuple[State, np.ndarray | None, list[np.ndarray]]]:
         """Release states near ``state`` in joint space where the holder's grip alone holds
-        the board (:func:`planner.regrasp.holding_projection.project_to_holding`).
+        the board (:func:`forceplan.planner.regrasp.holding_projection.project_to_holding`).
 
         Each is the bimanual state (q, X) projected onto the set where gravity points
         along one of the holder's :meth:`holding_directions` (the first: the one needing
@@ -1833,7 +1832,7 @@ def segment_to_dict(seg: Segment, grasps: GraspSet) -> dict:
     def gp(g: int) -> dict:
         return {"pose_in_object": se3_to_pose(grasps.grasps[g].se3)}
 
-    from planner.regrasp.common import joints_dict
+    from forceplan.planner.regrasp.common import joints_dict
 
     return {
         "holding": seg.holding,

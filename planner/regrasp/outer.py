@@ -3,7 +3,7 @@
 Layer 1 (the lead's API) gives the stable sequence Q = (q_1 … q_p) at the
 object pose x. Prepending the start q_0 (the task's ``start`` joints, or
 :data:`DEFAULT_START`), every consecutive pair is regrasped with
-:class:`planner.regrasp.motion.RegraspPlanner`. When a regrasp q_{i-1} -> q_i
+:class:`forceplan.planner.regrasp.motion.RegraspPlanner`. When a regrasp q_{i-1} -> q_i
 fails, configuration q_i is removed from the layered graph
 (``search_layers(..., allowed=mask)``) and the sequence is searched again, so a
 complete plan is found whenever one exists among the samples (within the time
@@ -44,20 +44,19 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import pinocchio as pin
-
-from planner.errors import InfeasibleTaskError, PlanningTimeout, RegraspFailedError
-from planner.geometry import pose_to_se3, se3_to_pose
-from planner.graph_search import search_layers
-from planner.io import disk_cache_path, load_npz, save_npz
-from planner.layer1 import (
+from forceplan.planner.errors import InfeasibleTaskError, PlanningTimeout, RegraspFailedError
+from forceplan.planner.geometry import pose_to_se3, se3_to_pose
+from forceplan.planner.graph_search import search_layers
+from forceplan.planner.io import disk_cache_path, load_npz, save_npz
+from forceplan.planner.layer1 import (
     Layer1Problem,
     SelectedConfiguration,
     StableSequence,
     count_moves,
     raise_uncovered,
 )
-from planner.regrasp.common import SIDE_POSTURE, joints_arrays, joints_dict, other
-from planner.regrasp.motion import (
+from forceplan.planner.regrasp.common import SIDE_POSTURE, joints_arrays, joints_dict, other
+from forceplan.planner.regrasp.motion import (
     ConnectFailed,
     RegraspOptions,
     RegraspPlanner,
@@ -67,9 +66,9 @@ from planner.regrasp.motion import (
     reversed_regrasp,
     segment_to_dict,
 )
-from planner.regrasp.scene import collision_checker
-from planner.robot import ARMS
-from planner.task import Task
+from forceplan.planner.regrasp.scene import collision_checker
+from forceplan.planner.robot import ARMS
+from forceplan.planner.task import Task
 
 log = logging.getLogger(__name__)
 
@@ -163,7 +162,7 @@ def reuse_postures(
 
     Never adds a gripper move; merges configurations that become identical.
     """
-    from planner.stability import ConfigurationCheck
+    from forceplan.planner.stability import ConfigurationCheck
 
     out: list[SelectedConfiguration] = [confs[0]]
     st = problem.reach.states
@@ -193,7 +192,7 @@ def holdable_at_pose(problem: Layer1Problem, X: pin.SE3) -> dict[str, np.ndarray
     Returns:
         arm -> shape (n_states,) bool, indexed like ``problem.reach.states[arm]``.
     """
-    from planner.regrasp.common import Stability
+    from forceplan.planner.regrasp.common import Stability
 
     st = Stability(problem.robot, problem.task.board, problem.box)
     return {
@@ -282,7 +281,7 @@ def _pose_table(
     ``mass_matters``), the pose, every arm state's grasp and joints, the grasps, the wrench
     box, the regrasp options, the scene and :data:`TABLE_CACHE_VERSION`. About 7 s of a cold
     start of the heavy board's plan. A disk entry is used only when it holds this version's
-    bool vector of the right length per arm (:func:`planner.io.load_npz`).
+    bool vector of the right length per arm (:func:`forceplan.planner.io.load_npz`).
     """
     bk = _board_key(problem)
     key = (kind, bk if mass_matters else bk[:2], tuple(problem.task.pose))
@@ -339,7 +338,7 @@ def _verify_regrasp(
     q0: dict[str, np.ndarray] | None,
 ) -> str | None:
     """The verifier's first message on trajectory i -> i+1 alone, or None when it passes."""
-    from planner.regrasp.verify import verify_trajectories
+    from forceplan.planner.regrasp.verify import verify_trajectories
 
     segs = res.segments if isinstance(res, RegraspResult) else tuple(res)
     mp = MotionPlan(seq, problem, [], {}, [], 0)
@@ -442,7 +441,7 @@ def plan_with_motion(
         options: Regrasp layer options.
         max_sequence_attempts: Layered-graph searches at most.
         verify_each: Check each planned regrasp with
-            :func:`planner.regrasp.verify.verify_trajectories` (the independent verifier) and
+            :func:`forceplan.planner.regrasp.verify.verify_trajectories` (the independent verifier) and
             treat a failure as a failed regrasp.
 
     Returns:
@@ -479,7 +478,7 @@ def plan_with_motion(
         raise_uncovered(task, S, len(pairs), "that hold the board against its weight alone")
         row = {(int(a), int(b)): i for i, (a, b) in enumerate(pairs)}
     elif planner in ("greedy", "random"):
-        from planner.planners import plan_stable_sequence
+        from forceplan.planner.planners import plan_stable_sequence
 
         seq0, problem = plan_stable_sequence(task, planner, seed, samples)
         pairs = np.array([[c.left, c.right] for c in seq0.configurations])
@@ -569,7 +568,7 @@ def plan_with_motion(
                     -1,
                     -1,
                 )
-            from planner.planners.min_regrasp import compress
+            from forceplan.planner.planners.min_regrasp import compress
 
             confs = reuse_postures(problem, compress(path.nodes, pairs))
             seq = StableSequence(confs, count_moves(confs), checks, len(pairs), None, {})

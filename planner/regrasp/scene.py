@@ -24,10 +24,9 @@ import coal
 import numpy as np
 import pinocchio as pin
 import yaml
-
-from planner.board import Board
-from planner.config import configs_dir
-from planner.robot import ARM_JOINTS, Baxter
+from forceplan.planner.board import Board
+from forceplan.planner.config import configs_dir
+from forceplan.planner.robot import ARM_JOINTS, Baxter
 
 log = logging.getLogger(__name__)
 

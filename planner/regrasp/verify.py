@@ -1,7 +1,7 @@
 """Independent checks of a plan's ``trajectories``, not using the planner's code paths.
 
 Indexing. ``from``/``to`` index the chain Q = (q_0, q_1 … q_p): q_0 is the start
-(the task's ``start`` joints over :data:`planner.regrasp.common.SIDE_POSTURE`, no
+(the task's ``start`` joints over :data:`forceplan.planner.regrasp.common.SIDE_POSTURE`, no
 gripper on the board, the object at the task's pose) and q_k for k >= 1 is
 ``configurations[k - 1]``. Without a task ``start`` the chain begins at q_1 (the
 board is already held there) and index 0 is out of range.
@@ -38,7 +38,7 @@ than ``resolution`` [rad], and each state is checked for
 * collisions (robot self-collision without the SRDF's disabled pairs, robot vs
   board, robot and board vs the scene of configs/scene.yaml); the fingers of a
   holding gripper, and of a free gripper on the approach line of one of the
-  segment's ``free_grasps`` (:func:`planner.regrasp.scene.in_approach_corridor`),
+  segment's ``free_grasps`` (:func:`forceplan.planner.regrasp.scene.in_approach_corridor`),
   may touch the board;
 * the rigid grasp: each holding gripper at its ``pose_in_object`` on the
   object, within ``grasp_tol_m`` / ``grasp_tol_rad``;
@@ -59,18 +59,17 @@ from typing import Any
 
 import numpy as np
 import pinocchio as pin
-
-from planner.geometry import pose_to_se3
-from planner.regrasp.common import (
+from forceplan.planner.geometry import pose_to_se3
+from forceplan.planner.regrasp.common import (
     APPROACH_DEPTH_M,
     FINE_STEP_RAD,
     SIDE_POSTURE,
     Stability,
     interpolate_se3,
 )
-from planner.regrasp.scene import collision_checker, in_approach_corridor
-from planner.robot import ARM_JOINTS, ARMS, load_baxter
-from planner.task import Task, task_from_dict
+from forceplan.planner.regrasp.scene import collision_checker, in_approach_corridor
+from forceplan.planner.robot import ARM_JOINTS, ARMS, load_baxter
+from forceplan.planner.task import Task, task_from_dict
 
 log = logging.getLogger(__name__)
 
@@ -443,7 +442,7 @@ def verify_trajectories(
         interpolation fraction after it) and why. When any index check fails, only
         those messages (the motion is not interpolated).
     """
-    from planner.config import load_defaults
+    from forceplan.planner.config import load_defaults
 
     if task is None:
         task = task_from_dict(plan["task"], "<plan.task>")

@@ -19,14 +19,13 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
-
-from planner import io as fio
-from planner import reachability as reach_mod
-from planner.config import load_defaults
-from planner.ik import IKOptions
-from planner.io import load_npz, save_npz, write_atomic
-from planner.layer1 import grasp_set_for
-from planner.robot import ARMS, load_baxter
+from forceplan.planner import io as fio
+from forceplan.planner import reachability as reach_mod
+from forceplan.planner.config import load_defaults
+from forceplan.planner.ik import IKOptions
+from forceplan.planner.io import load_npz, save_npz, write_atomic
+from forceplan.planner.layer1 import grasp_set_for
+from forceplan.planner.robot import ARMS, load_baxter
 
 REPO = Path(__file__).resolve().parents[2]
 #: The small IK problem: grasp set arguments of grasp_set_for and the IK options.
@@ -215,9 +214,9 @@ def test_a_missing_entry_is_no_warning(tmp_path, caplog) -> None:
 def tables(cache, monkeypatch):
     """(stand-in problem over the small IK's arm states, stand-in regrasp planner, compute,
     calls to compute)."""
-    from planner.regrasp import outer
-    from planner.regrasp.motion import RegraspOptions
-    from planner.task import task_from_dict
+    from forceplan.planner.regrasp import outer
+    from forceplan.planner.regrasp.motion import RegraspOptions
+    from forceplan.planner.task import task_from_dict
 
     monkeypatch.setattr(outer, "_POSE_TABLES", {})
     r = _solve()
@@ -296,7 +295,7 @@ def test_pose_table_of_another_shape_or_version_is_dropped(
 def _cube_problem(C: int = 2):
     """C configurations whose two grippers each add any wrench in [-1, 1]^6: in the
     drilling family the stable set is the cube [-2, 2]^3."""
-    from envs.polytopes import board_families
+    from forceplan.envs.polytopes import board_families
 
     W = np.tile(np.hstack([np.eye(6), np.eye(6)]), (C, 1, 1))
     A = np.zeros((C, 14, 12))
@@ -307,7 +306,7 @@ def _cube_problem(C: int = 2):
 
 
 def test_envmask_heals_and_checks_content(cache, caplog) -> None:
-    from envs.polytopes import CACHE_VERSION, build_polytopes
+    from forceplan.envs.polytopes import CACHE_VERSION, build_polytopes
 
     args = _cube_problem()
     cold = build_polytopes(*args)
@@ -353,7 +352,7 @@ def test_envmask_heals_and_checks_content(cache, caplog) -> None:
 
 # ------------------------------------------------------------------------------ MuJoCo model
 def test_damaged_mujoco_model_is_rebuilt(cache, caplog, monkeypatch) -> None:
-    from envs.scene import model as M
+    from forceplan.envs.scene import model as M
 
     monkeypatch.setattr(M, "_VERIFIED", set())
     xml = M.baxter_mjcf()
@@ -416,8 +415,8 @@ _TWO_SOLVERS = textwrap.dedent(
     sys.path.insert(0, {tests!r})
     from pathlib import Path
     from test_cache import _solve, _states
-    from planner import reachability
-    from planner.robot import load_baxter
+    from forceplan.planner import reachability
+    from forceplan.planner.robot import load_baxter
     load_baxter()
     solves = []
     solve = reachability.ArmKinematics.solve
@@ -474,7 +473,7 @@ _WRITER = textwrap.dedent(
     """
     import sys, numpy as np
     from pathlib import Path
-    from planner.io import save_npz
+    from forceplan.planner.io import save_npz
     k = int(sys.argv[2])
     for i in range(150):
         save_npz(Path(sys.argv[1]), {"a": np.full(200_000, k * 1000 + i, dtype=np.int64)}, 7)

@@ -20,15 +20,15 @@ CASES = sorted(GOLDEN.glob("*.json"))
 
 def plan_case(case: dict[str, Any]) -> dict[str, Any]:
     """Plan one golden case; the plan file's dict."""
-    from planner.plan import plan_dict
-    from planner.planners import plan_stable_sequence
-    from planner.task import task_from_dict
+    from forceplan.planner.plan import plan_dict
+    from forceplan.planner.planners import plan_stable_sequence
+    from forceplan.planner.task import task_from_dict
 
     task = task_from_dict(case["task"])
     if not case["motion"]:
         seq, problem = plan_stable_sequence(task, case["planner"], case["seed"])
         return plan_dict(problem, seq, case["planner"], case["seed"])
-    from planner.regrasp.outer import plan_with_motion
+    from forceplan.planner.regrasp.outer import plan_with_motion
 
     mp = plan_with_motion(task, case["planner"], case["seed"], time_limit=600.0)
     return mp.to_plan_dict()

@@ -6,8 +6,7 @@ import heapq
 
 import numpy as np
 import pytest
-
-from planner.graph_search import move_cost, search_layers
+from forceplan.planner.graph_search import move_cost, search_layers
 
 
 def dijkstra(stable, keys, weights):
@@ -35,7 +34,7 @@ def test_exact_costs_on_a_hand_made_graph():
     # make (1,1) resist only f3: the cheapest is still 2, and f2 needs (0,1) or (1,1)
     stable[2, 2] = False
     p = search_layers(stable, keys, np.array([1.0, 1.0]))
-    assert p.cost == 2 and list(p.nodes) == [0, 1, 1, 2] or list(p.nodes) == [0, 0, 1, 2]
+    assert p.cost == 2 and list(p.nodes) in ([0, 1, 1, 2], [0, 0, 1, 2])
     # weights: a right move costs 5, left 1 -> every path needs one right move and one left
     p = search_layers(stable, keys, np.array([1.0, 5.0]))
     assert p.cost == 6
@@ -198,3 +197,124 @@ def test_leave_cost_steers_away_from_a_blocked_retreat():
         stable, keys, np.array([1.0, 1.0]), holdable=holdable, release_penalty=1.01, leave_cost=lc
     )
     assert list(p.nodes) == [0, 2] and p.cost == pytest.approx(1.0)
+
+
+def hold_link_cost(keys, w, hc, a, b, lc=None, ec=None):
+    """Link cost with graded hold costs, every way the link can be made, the cheapest.
+
+    Keeping gripper k (its state in a and b is the same) while the other, j, moves costs
+    w_j + hc[b, k] (the holder's cost) + leave / enter costs of j; moving both costs Σw +
+    the cheaper of the two release orders (hold with 0 of a then 1 of b, or the reverse).
+    """
+    if a == b:
+        return 0.0
+    lc = np.zeros(keys.shape) if lc is None else lc
+    ec = np.zeros(keys.shape) if ec is None else ec
+    options = [w.sum() + lc[a].sum() + ec[b].sum() + min(hc[a, 0] + hc[b, 1], hc[a, 1] + hc[b, 0])]
+    for k in range(2):
+        if keys[a, k] == keys[b, k]:
+            j = 1 - k
+            options.append(w[j] + hc[b, k] + lc[a, j] + ec[b, j])
+    return min(options)
+
+
+def test_hold_cost_exact_costs_on_a_hand_made_graph():
+    w = np.array([1.0, 1.0])
+    # f0 needs (0,0); f1 needs (1,0) (the left moves, the right holds in its state 0) or
+    # (0,1) (the right moves, the left holds in its state 0)
+    keys = np.array([[0, 0], [1, 0], [0, 1]])
+    stable = np.array([[1, 0], [0, 1], [0, 1]], dtype=bool)
+    # per arm state: [left state 0, 1], [right state 0, 1]
+    p = search_layers(stable, keys, w, hold_cost=_per_state(keys, np.array([[0.5, 0], [0.2, 0]])))
+    assert list(p.nodes) == [0, 1] and p.cost == pytest.approx(1.2)  # the right holds: 0.2
+    p = search_layers(stable, keys, w, hold_cost=_per_state(keys, np.array([[0.1, 0], [0.2, 0]])))
+    assert list(p.nodes) == [0, 2] and p.cost == pytest.approx(1.1)  # the left holds: 0.1
+    # graded: a holder at half the penalty beats one at the full penalty
+    p = search_layers(stable, keys, w, hold_cost=_per_state(keys, np.array([[1.0, 0], [0.5, 0]])))
+    assert list(p.nodes) == [0, 1] and p.cost == pytest.approx(1.5)
+    # all zero: a plain minimum-move search
+    p = search_layers(stable, keys, w, hold_cost=np.zeros((3, 2)))
+    assert p.cost == 1.0
+    # both grippers move: the cheaper release order, (right of a, then left of b) here
+    keys = np.array([[0, 0], [1, 1]])
+    stable = np.array([[1, 0], [0, 1]], dtype=bool)
+    hc = np.array([[0.5, 0.1], [0.0, 0.3]])  # (left, right) holders of a and of b
+    p = search_layers(stable, keys, w, hold_cost=hc)
+    assert list(p.nodes) == [0, 1] and p.cost == pytest.approx(2.0 + min(0.5 + 0.3, 0.1 + 0.0))
+    # among the minimum-move sequences, the one with the cheaper holders
+    keys = np.array([[0, 0], [1, 0], [0, 1], [1, 1]])
+    stable = np.array([[1, 0, 0], [0, 1, 0], [0, 1, 0], [0, 0, 1]], dtype=bool)
+    hc = _per_state(keys, np.array([[0.3, 0.0], [0.1, 0.4]]))
+    p = search_layers(stable, keys, w, hold_cost=hc)
+    # (0,0) -> (1,0) -> (1,1): right 0 holds (0.1), then left 1 (0.0); via (0,1): 0.3 + 0.4
+    assert list(p.nodes) == [0, 1, 3] and p.cost == pytest.approx(2.1)
+    with pytest.raises(ValueError, match="hold_cost"):
+        search_layers(stable, keys, w, hold_cost=np.zeros((4, 3)))
+    with pytest.raises(ValueError, match="hold_cost"):
+        search_layers(stable, keys[:, :1], np.array([1.0]), hold_cost=np.zeros((4, 2)))
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_hold_cost_matches_dijkstra_on_random_graphs(seed):
+    rng = np.random.default_rng(300 + seed)
+    m = 6
+    keys, stable = _random_layers(rng, 22, m, 4, 0.35)
+    w = np.array([1.0, 1.0]) if seed % 2 == 0 else np.array([1.0, 2.0])
+    # graded per arm state as the outer loop makes them (0, half or all of a penalty), and
+    # on odd seeds costs above a move, where moving both can beat keeping one
+    pen = 0.1 if seed % 2 == 0 else 1.7
+    hc = _per_state(keys, pen * rng.choice([0.0, 0.5, 1.0], size=(2, 4)))
+    lc = 0.4 * _per_state(keys, rng.random((2, 4)) < 0.3)
+    ec = 0.2 * _per_state(keys, rng.random((2, 4)) < 0.3)
+    p = search_layers(stable, keys, w, hold_cost=hc, leave_cost=lc, enter_cost=ec)
+    want = dijkstra_cost(stable, lambda a, b: hold_link_cost(keys, w, hc, a, b, lc, ec))
+    assert p.cost == pytest.approx(want)
+    assert all(stable[c, i] for i, c in enumerate(p.nodes))
+    got = sum(
+        hold_link_cost(keys, w, hc, a, b, lc, ec)
+        for a, b in zip(p.nodes[:-1], p.nodes[1:], strict=True)
+    )
+    assert got == pytest.approx(p.cost)
+
+
+def test_allowed_exact_costs_on_a_hand_made_graph():
+    keys = np.array([[0, 0], [0, 1], [1, 1], [2, 2]])
+    stable = np.array([[1, 1, 0, 0], [0, 1, 1, 0], [0, 0, 1, 1], [1, 1, 1, 1]], dtype=bool)
+    w = np.array([1.0, 1.0])
+    ones = np.ones(4, dtype=bool)
+    assert search_layers(stable, keys, w, allowed=ones).cost == 0
+    # dropping (2,2), which resists everything: (0,0) -> (0,1) -> (1,1) or straight to (1,1)
+    p = search_layers(stable, keys, w, allowed=np.array([1, 1, 1, 0], dtype=bool))
+    assert p.cost == 2 and p.nodes[0] == 0 and p.nodes[-1] == 2 and 3 not in p.nodes
+    # also dropping (1,1): nothing resists f3
+    assert search_layers(stable, keys, w, allowed=np.array([1, 1, 0, 0], dtype=bool)) is None
+    # dropping (0,0): f0 is resisted by (2,2) only, then f3 too: stay there
+    p = search_layers(stable, keys, w, allowed=np.array([0, 1, 1, 1], dtype=bool))
+    assert p.cost == 0 and list(p.nodes) == [3, 3, 3, 3]
+    # the mask does not modify the caller's matrix
+    assert stable[3].all()
+    # with hold costs (as the outer loop calls it): via (0,1), keeping the left (state 0,
+    # cost 0.3) then the right (state 1, cost 0.2), costs 2.5; moving both from (0,0) to
+    # (1,1) costs 2 + min(0.3 + 0.2, 0.1 + 0.1) = 2.2 (hold with the right of (0,0) first)
+    hc = _per_state(keys, np.array([[0.3, 0.1, 0.0], [0.1, 0.2, 0.0]]))
+    p = search_layers(stable, keys, w, allowed=np.array([1, 1, 1, 0], dtype=bool), hold_cost=hc)
+    assert list(p.nodes) == [0, 0, 2, 2] and p.cost == pytest.approx(2.2)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_allowed_matches_dijkstra_on_the_remaining_graph(seed):
+    rng = np.random.default_rng(400 + seed)
+    m = 6
+    keys, stable = _random_layers(rng, 25, m, 5, 0.35)
+    allowed = rng.random(len(keys)) < 0.7
+    w = np.array([1.0, 1.0]) if seed % 2 == 0 else np.array([1.0, 2.5])
+    sub = stable & allowed[:, None]
+    p = search_layers(stable, keys, w, allowed=allowed)
+    want = dijkstra(sub, keys, w) if sub.any(axis=0).all() else None
+    if want is None:
+        assert p is None
+        return
+    assert p.cost == pytest.approx(want)
+    assert allowed[p.nodes].all() and all(stable[c, i] for i, c in enumerate(p.nodes))
+    # the same as removing the nodes' stability outright
+    assert search_layers(sub, keys, w).cost == pytest.approx(p.cost)

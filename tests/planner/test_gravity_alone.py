@@ -6,11 +6,10 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-
-from planner.board import GRAVITY
-from planner.layer1 import Layer1Problem, force_no_pair_holds
-from planner.task import Force
-from planner.taskgen import generate_tasks
+from forceplan.planner.board import GRAVITY
+from forceplan.planner.layer1 import Layer1Problem, force_no_pair_holds
+from forceplan.planner.task import Force
+from forceplan.planner.taskgen import generate_tasks
 
 #: Largest moment two grippers can exert about any axis [N·m]: each at most
 #: |Mx| + |My| + |Mz| = 0.3 + 0.05 + 0.1 of the wrench box.

@@ -4,9 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pinocchio as pin
-
-from planner.ik import ArmKinematics, IKOptions
-from planner.robot import load_baxter
+from forceplan.planner.ik import ArmKinematics, IKOptions
+from forceplan.planner.robot import load_baxter
 
 
 def test_model_limits_from_urdf():

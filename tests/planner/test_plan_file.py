@@ -9,9 +9,8 @@ import math
 from typing import Any
 
 import pytest
-
-from planner.errors import TaskFileError
-from planner.plan import load_plan, plan_dict
+from forceplan.planner.errors import TaskFileError
+from forceplan.planner.plan import load_plan, plan_dict
 
 TASK = {
     "forces": [
@@ -24,8 +23,8 @@ TASK = {
 @pytest.fixture(scope="module")
 def plan() -> dict[str, Any]:
     """A real layer-1 plan plus a hand-made timed trajectory between its configurations."""
-    from planner.planners import plan_stable_sequence
-    from planner.task import task_from_dict
+    from forceplan.planner.planners import plan_stable_sequence
+    from forceplan.planner.task import task_from_dict
 
     seq, problem = plan_stable_sequence(task_from_dict(TASK), "greedy", 0, samples=200)
     p = plan_dict(problem, seq, "greedy", 0)
@@ -258,7 +257,7 @@ def test_file_level_refusals(tmp_path, plan, monkeypatch):
     p.write_bytes(b"\xff" + text.encode())
     refused(p, "<file>")
 
-    import planner.config as cfg
+    import forceplan.planner.config as cfg
 
     d = cfg.load_defaults()
     small = dataclasses.replace(d, limits=dataclasses.replace(d.limits, plan_file_bytes=1000))

@@ -4,11 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
-from planner.errors import InfeasibleTaskError
-from planner.layer1 import Layer1Problem
-from planner.plan import plan_dict
-from planner.planners import (
+from forceplan.planner.errors import InfeasibleTaskError
+from forceplan.planner.layer1 import Layer1Problem
+from forceplan.planner.plan import plan_dict
+from forceplan.planner.planners import (
     GreedyOptions,
     MinRegraspOptions,
     plan_greedy,
@@ -16,9 +15,9 @@ from planner.planners import (
     plan_random,
     plan_stable_sequence,
 )
-from planner.task import Force
-from planner.taskgen import CATEGORIES, generate_task, generate_tasks
-from planner.verify import verify_plan
+from forceplan.planner.task import Force
+from forceplan.planner.taskgen import CATEGORIES, generate_task, generate_tasks
+from forceplan.planner.verify import verify_plan
 
 
 @pytest.fixture(scope="module")
@@ -112,8 +111,8 @@ def test_generators_follow_the_paper(category):
 
 
 def test_arm_clearance_bound_never_skips_a_collision(tick_task):
-    from planner.geometry import pose_to_se3
-    from planner.reachability import ARM_CLEARANCE
+    from forceplan.planner.geometry import pose_to_se3
+    from forceplan.planner.reachability import ARM_CLEARANCE
 
     r = Layer1Problem(tick_task).reach
     rng = np.random.default_rng(1)

@@ -6,9 +6,8 @@ import os
 import time
 
 import pytest
-
-from planner import safeload
-from planner.errors import TaskFileError
+from forceplan.planner import safeload
+from forceplan.planner.errors import TaskFileError
 
 
 def refused(fn, *args, field: str | None = None, match: str | None = None) -> TaskFileError:

@@ -5,13 +5,12 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 import pytest
-
-from planner.board import Board
-from planner.grasps import grasp_rotation
-from planner.stability import ConfigurationCheck, Grip, force_wrench, is_stable_linprog
-from planner.stability_table import StabilityTable
-from planner.wrench import WrenchBox
-from planner.zonotope import facet_normals, pair_facets, pair_geometry
+from forceplan.planner.board import Board
+from forceplan.planner.grasps import grasp_rotation
+from forceplan.planner.stability import ConfigurationCheck, Grip, force_wrench, is_stable_linprog
+from forceplan.planner.stability_table import StabilityTable
+from forceplan.planner.wrench import WrenchBox
+from forceplan.planner.zonotope import facet_normals, pair_facets, pair_geometry
 
 BOX = WrenchBox()
 BIG = np.full(7, 1e6)  # effort limits that never bind

@@ -5,9 +5,8 @@ from __future__ import annotations
 import json
 
 import pytest
-
-from planner.errors import TaskFileError
-from planner.task import load_task
+from forceplan.planner.errors import TaskFileError
+from forceplan.planner.task import load_task
 
 GOOD = {
     "object": {"shape": "box", "size": [0.6, 0.4, 0.02], "mass": 0.1, "com": [0, 0, 0]},
@@ -218,9 +217,8 @@ def test_shipped_and_generated_tasks_still_load(tmp_path):
     import dataclasses
 
     import yaml
-
-    from planner.config import configs_dir
-    from planner.taskgen import CATEGORIES, generate_tasks
+    from forceplan.planner.config import configs_dir
+    from forceplan.planner.taskgen import CATEGORIES, generate_tasks
 
     shipped = sorted((configs_dir() / "tasks").glob("*.yaml"))
     assert shipped

@@ -13,10 +13,9 @@ from collections.abc import Callable
 from pathlib import Path
 
 import pytest
-
-from planner.plan import load_plan
-from planner.task import Task, load_task
-from planner.verify import verify_plan
+from forceplan.planner.plan import load_plan
+from forceplan.planner.task import Task, load_task
+from forceplan.planner.verify import verify_plan
 
 FIXTURES = Path(__file__).resolve().parents[1] / "fixtures"
 PLAN = FIXTURES / "light_drills_with_start.plan.json"

@@ -6,18 +6,17 @@ import gymnasium as gym
 import numpy as np
 import pytest
 import torch as th
-
-from envs import ENV_ID
-from planner.layer1 import Layer1Problem
-from planner.planners import MinRegraspOptions, plan_min_regrasp
-from planner.taskgen import generate_task
-from policies.proposer import GraspProposer, LearnedProposer, ProposerError
+from forceplan.envs import ENV_ID
+from forceplan.planner.layer1 import Layer1Problem
+from forceplan.planner.planners import MinRegraspOptions, plan_min_regrasp
+from forceplan.planner.taskgen import generate_task
+from forceplan.policies.proposer import GraspProposer, LearnedProposer, ProposerError
 
 
 @pytest.fixture(scope="module")
 def smoke_checkpoint(tmp_path_factory):
-    from training.config import load_config
-    from training.train import train
+    from forceplan.training.config import load_config
+    from forceplan.training.train import train
 
     out = tmp_path_factory.mktemp("smoke")
     return train(
@@ -78,7 +77,7 @@ def test_adapter_sample_mode_and_ranking(smoke_checkpoint):
 
 
 def test_future_moves_dynamic_programming():
-    from policies.proposer import future_moves
+    from forceplan.policies.proposer import future_moves
 
     slots = np.array([[0, 0], [0, 1], [1, 1]])
     # force a: only pair 0 resists; force b: pairs 1 and 2 resist
@@ -114,7 +113,7 @@ def test_through_moves_by_hand():
     c2 = (2, 2) resists forces 0, 1, 2 (a sequence with no move), c3 = (3, 3) force 1 only
     (through it: c2 -> c3 -> c2, 4 moves), c4 = (4, 4) resists nothing (inf).
     """
-    from policies.proposer import through_moves
+    from forceplan.policies.proposer import through_moves
 
     S = np.array(
         [[1, 1, 0], [0, 0, 1], [1, 1, 1], [0, 1, 0], [0, 0, 0]],
@@ -129,9 +128,9 @@ def test_plan_mode_proposes_the_predicted_sequence_first(smoke_checkpoint):
     """The first proposals of ``mode="plan"`` are the configurations of a cheapest
     sequence over the predicted verdicts (threshold 0), and all are distinct, reachable,
     collision-free pairs; the planner stays complete with mix > 0."""
-    from envs.slots import slot_states
-    from planner.graph_search import search_layers
-    from policies.proposer import through_moves
+    from forceplan.envs.slots import slot_states
+    from forceplan.planner.graph_search import search_layers
+    from forceplan.policies.proposer import through_moves
 
     task = generate_task("random-drilling", np.random.default_rng(3))
     problem = Layer1Problem(task)

@@ -4,9 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
-from training.config import TrainingConfigError, load_config
-from training.train import train
+from forceplan.training.config import TrainingConfigError, load_config
+from forceplan.training.train import train
 
 
 def _params(path):

@@ -5,22 +5,19 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import mujoco  # a required dependency: tests/conftest.py selects headless OpenGL before it
 import numpy as np
 import pinocchio as pin
 import pytest
-
-pytest.importorskip("envs.scene")  # selects headless OpenGL before mujoco is imported
-mujoco = pytest.importorskip("mujoco")
-
-from envs.scene.agreement import lp_margin, make_configuration  # noqa: E402
-from envs.scene.model import build_model, set_joint_positions  # noqa: E402
-from envs.scene.render import render_plan, render_rgb  # noqa: E402
-from envs.scene.sim import TaskForce, simulate_configuration  # noqa: E402
-from planner.board import Board  # noqa: E402
-from planner.geometry import se3_to_pose  # noqa: E402
-from planner.grasps import grasp_rotation  # noqa: E402
-from planner.robot import load_baxter  # noqa: E402
-from planner.stability import force_wrench  # noqa: E402
+from forceplan.envs.scene.agreement import lp_margin, make_configuration
+from forceplan.envs.scene.model import build_model, set_joint_positions
+from forceplan.envs.scene.render import render_plan, render_rgb
+from forceplan.envs.scene.sim import TaskForce, simulate_configuration
+from forceplan.planner.board import Board
+from forceplan.planner.geometry import se3_to_pose
+from forceplan.planner.grasps import grasp_rotation
+from forceplan.planner.robot import load_baxter
+from forceplan.planner.stability import force_wrench
 
 POSE = [0.70, 0.0, 0.05, 0.0, 0.0, 0.0, 1.0]
 
@@ -163,7 +160,7 @@ def test_plan_renders_to_png(config, tmp_path: Path):
 
 
 def test_cli_simulate_and_bad_file(config, tmp_path: Path, capsys):
-    from envs.scene.cli import main
+    from forceplan.envs.scene.cli import main
 
     jp, _, _ = config
     plan = tmp_path / "plan.json"
@@ -182,12 +179,35 @@ def test_cli_simulate_and_bad_file(config, tmp_path: Path, capsys):
     assert not (tmp_path / "x").exists()
 
 
+#: The README's figure: the simulation agrees with the LP on 99.0% of 300 pairs.
+CLAIMED_AGREEMENT = 0.99
+
+
+def min_agreements(n: int, p: float, false_alarm: float = 1e-3) -> int:
+    """The most agreements k such that, if the true rate is p, fewer than k of n pairs
+    agree with probability at most ``false_alarm`` (one-sided binomial bound)."""
+    from scipy.stats import binom
+
+    return max(k for k in range(n + 1) if binom.cdf(k - 1, n, p) <= false_alarm)
+
+
+def test_min_agreements_bound():
+    assert min_agreements(10, 0.99) == 8  # P(X <= 7) = 1.1e-4, P(X <= 8) = 4.3e-3
+    assert min_agreements(50, 0.99) == 46
+    assert min_agreements(300, 0.99) == 290
+
+
 @pytest.mark.slow
 def test_agreement_benchmark_small(tmp_path: Path):
-    from envs.scene.agreement import run_agreement
+    """The claimed agreement, on as many pairs as fit in ~12 s: at 99% on 50 pairs, fewer
+    than 46 agreements happen with probability below 1e-3."""
+    from forceplan.envs.scene.agreement import run_agreement
 
-    s = run_agreement(10, 3, tmp_path)
-    assert s["pairs"] == 10
-    assert s["agreement"] >= 0.8
+    n = 50
+    s = run_agreement(n, 3, tmp_path)
+    assert s["pairs"] == n
     rec = json.loads((tmp_path / "agreement.json").read_text())
-    assert len(rec["records"]) == 10 and sum(r["lp_stable"] for r in rec["records"]) == 5
+    assert len(rec["records"]) == n and sum(r["lp_stable"] for r in rec["records"]) == n // 2
+    agree = sum(r["lp_stable"] == r["sim_stable"] for r in rec["records"])
+    assert s["agreement"] == pytest.approx(agree / n)
+    assert agree >= min_agreements(n, CLAIMED_AGREEMENT), (agree, s["disagreements"])

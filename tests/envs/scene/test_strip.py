@@ -4,13 +4,12 @@ from __future__ import annotations
 
 import io
 
+import forceplan.envs.scene  # noqa: F401  (headless GL first)
 import pytest
-
-import envs.scene  # noqa: F401  (headless GL first)
-from envs.scene.strip import regrasp_strip_png
-from planner.plan import plan_dict
-from planner.planners import plan_stable_sequence
-from planner.taskgen import generate_tasks
+from forceplan.envs.scene.strip import regrasp_strip_png
+from forceplan.planner.plan import plan_dict
+from forceplan.planner.planners import plan_stable_sequence
+from forceplan.planner.taskgen import generate_tasks
 
 
 def test_strip_has_one_frame_per_segment_end_and_refuses_plans_without_motion():

@@ -6,15 +6,14 @@ import argparse
 
 import numpy as np
 import pytest
-
-from planner.geometry import pose_to_se3, se3_to_pose
-from planner.layer1 import Layer1Problem
-from planner.regrasp.cli import add_bench_timing
-from planner.regrasp.common import joints_dict
-from planner.regrasp.motion import RegraspPlanner, reversed_regrasp, segment_to_dict
-from planner.regrasp.scene import collision_checker
-from planner.regrasp.verify import verify_trajectories
-from planner.task import task_from_dict
+from forceplan.planner.geometry import pose_to_se3, se3_to_pose
+from forceplan.planner.layer1 import Layer1Problem
+from forceplan.planner.regrasp.cli import add_bench_timing
+from forceplan.planner.regrasp.common import joints_dict
+from forceplan.planner.regrasp.motion import RegraspPlanner, reversed_regrasp, segment_to_dict
+from forceplan.planner.regrasp.scene import collision_checker
+from forceplan.planner.regrasp.verify import verify_trajectories
+from forceplan.planner.task import task_from_dict
 
 
 def _conf(problem: Layer1Problem, left: int, right: int) -> dict:
@@ -146,7 +145,7 @@ def _fake_one(category, i, task, mass, seed, time_limit):
 def test_bench_timing_fixed_shares_per_process(tmp_path, monkeypatch) -> None:
     """With --jobs 2 each process runs a fixed share of the tasks in order (OMPL's stream
     carries over within a process), and the records keep the tasks' order."""
-    import planner.regrasp.bench as bench
+    import forceplan.planner.regrasp.bench as bench
 
     monkeypatch.setattr(bench, "_one", _fake_one)
     recs = bench.bench_timing(

@@ -5,9 +5,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
-from planner.ik import ArmKinematics
-from planner.regrasp.closed_chain import (
+from forceplan.planner.ik import ArmKinematics
+from forceplan.planner.regrasp.closed_chain import (
     CBiRRTOptions,
     cbirrt,
     closure_error,
@@ -15,7 +14,7 @@ from planner.regrasp.closed_chain import (
     follow_left,
     newton_project,
 )
-from planner.robot import load_baxter
+from forceplan.planner.robot import load_baxter
 
 
 @pytest.fixture(scope="module")

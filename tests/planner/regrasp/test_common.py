@@ -1,14 +1,13 @@
-"""Seeded DLS (continuation IK) at the joint limits: the active set of planner.regrasp.common."""
+"""Seeded DLS (continuation IK) at the joint limits: the active set of forceplan.planner.regrasp.common."""
 
 from __future__ import annotations
 
 import numpy as np
 import pinocchio as pin
 import pytest
-
-from planner.ik import ArmKinematics
-from planner.regrasp.common import dls, dls_batch
-from planner.robot import Baxter
+from forceplan.planner.ik import ArmKinematics
+from forceplan.planner.regrasp.common import dls, dls_batch
+from forceplan.planner.robot import Baxter
 
 
 @pytest.fixture(scope="module")
@@ -92,7 +91,7 @@ def test_level_path_turns_gravity_on_its_great_circle_and_yaws_apart() -> None:
     # and turned by pi/2 about the vertical. Along the level path gravity's direction in
     # the frame tilts by 0.3 t about x (the yaw about the vertical does not move it); the
     # SE(3) geodesic mixes the two and takes it off that great circle.
-    from planner.regrasp.common import interpolate_level, interpolate_se3, level_steps
+    from forceplan.planner.regrasp.common import interpolate_level, interpolate_se3, level_steps
 
     a = pin.SE3(np.eye(3), np.zeros(3))
     Rb = pin.exp3(np.array([0.0, 0.0, np.pi / 2])) @ pin.exp3(np.array([0.3, 0.0, 0.0]))
@@ -111,7 +110,7 @@ def test_level_path_turns_gravity_on_its_great_circle_and_yaws_apart() -> None:
 
 
 def test_level_path_ends_at_both_poses_and_keeps_gravity_on_the_arc() -> None:
-    from planner.regrasp.common import interpolate_level
+    from forceplan.planner.regrasp.common import interpolate_level
 
     rng = np.random.default_rng(3)
     for _ in range(50):

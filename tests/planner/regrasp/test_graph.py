@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from planner.regrasp.graph import GraspGraph
+from forceplan.planner.regrasp.graph import GraspGraph
 
 
 def _compatible(a: int, b: int) -> bool:

@@ -5,14 +5,13 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
-from planner.board import Board
-from planner.config import load_defaults
-from planner.geometry import pose_to_se3
-from planner.layer1 import default_grasp_set
-from planner.regrasp.motion import RegraspPlanner
-from planner.regrasp.scene import collision_checker
-from planner.robot import load_baxter
+from forceplan.planner.board import Board
+from forceplan.planner.config import load_defaults
+from forceplan.planner.geometry import pose_to_se3
+from forceplan.planner.layer1 import default_grasp_set
+from forceplan.planner.regrasp.motion import RegraspPlanner
+from forceplan.planner.regrasp.scene import collision_checker
+from forceplan.planner.robot import load_baxter
 
 SIZE = (0.60, 0.40, 0.02)
 X = pose_to_se3(np.array([0.62, 0.0, 0.15, 0.0, 0.0, 0.0, 1.0]))  # horizontal board
@@ -29,8 +28,8 @@ def _planner(mass: float) -> RegraspPlanner:
 
 def _bimanual_states(n: int) -> list[tuple[dict[str, np.ndarray], dict[str, int]]]:
     """The first n layer-1 pairs (seed 0) of a one-drill task at X: (joints, grasps) each."""
-    from planner.layer1 import Layer1Problem
-    from planner.task import task_from_dict
+    from forceplan.planner.layer1 import Layer1Problem
+    from forceplan.planner.task import task_from_dict
 
     task = task_from_dict(
         {"forces": [{"kind": "drill", "point": [0.0, 0.0, 0.01], "force": [0, 0, -10.0]}]}
@@ -105,10 +104,10 @@ def test_moving_arm_check_equals_the_full_check() -> None:
 
 
 def test_batched_corridor_check_agrees_with_the_one_by_one_corridor() -> None:
-    from planner.layer1 import Layer1Problem
-    from planner.regrasp.common import joints_arrays
-    from planner.regrasp.outer import DEFAULT_START
-    from planner.task import task_from_dict
+    from forceplan.planner.layer1 import Layer1Problem
+    from forceplan.planner.regrasp.common import joints_arrays
+    from forceplan.planner.regrasp.outer import DEFAULT_START
+    from forceplan.planner.task import task_from_dict
 
     task = task_from_dict(
         {"forces": [{"kind": "drill", "point": [0.0, 0.0, 0.01], "force": [0, 0, -10.0]}]}
@@ -134,7 +133,7 @@ def test_batched_corridor_check_agrees_with_the_one_by_one_corridor() -> None:
 def test_release_is_ok_at_once_where_the_holder_holds_alone() -> None:
     # the light board held by the right gripper alone at mid-edge, as above: releasing the
     # other gripper needs no intermediate pose, so the filter passes without sampling
-    from planner.ik import IKOptions
+    from forceplan.planner.ik import IKOptions
 
     rp = _planner(0.1)
     g = _mid_long_edge(rp)
@@ -172,7 +171,7 @@ def test_turning_about_the_vertical_keeps_a_heavy_board_held_on_the_way() -> Non
     # frame: from a pose where one grip holds the 0.4 kg board alone, the first quarter of
     # the candidate poses (turned about the vertical through the grip, shifted) hold it
     # too, and so does every pose of the straight line to them
-    from planner.regrasp.common import interpolate_se3
+    from forceplan.planner.regrasp.common import interpolate_se3
 
     rp = _planner(0.4)
     g = _mid_long_edge(rp)

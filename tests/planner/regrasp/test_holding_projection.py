@@ -1,4 +1,4 @@
-"""Projection onto the single-grip holding manifold (planner.regrasp.holding_projection).
+"""Projection onto the single-grip holding manifold (forceplan.planner.regrasp.holding_projection).
 
 Hand cases on one arm: the "free arm" is a copy of the holder's own arm, so that its
 closure (reach the holder's gripper pose, or a pose 5 cm behind it) is feasible by
@@ -10,11 +10,10 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 import pytest
-
-from planner.ik import ArmKinematics
-from planner.regrasp.common import SIDE_POSTURE
-from planner.regrasp.holding_projection import ArmClearance, project_to_holding
-from planner.robot import Baxter
+from forceplan.planner.ik import ArmKinematics
+from forceplan.planner.regrasp.common import SIDE_POSTURE
+from forceplan.planner.regrasp.holding_projection import ArmClearance, project_to_holding
+from forceplan.planner.robot import Baxter
 
 DOWN = np.array([0.0, 0.0, -1.0])
 

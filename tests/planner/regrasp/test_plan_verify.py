@@ -6,11 +6,10 @@ import copy
 
 import numpy as np
 import pytest
-
-from planner.regrasp.outer import DEFAULT_START, plan_with_motion
-from planner.regrasp.verify import verify_trajectories
-from planner.task import task_from_dict
-from planner.verify import verify_plan
+from forceplan.planner.regrasp.outer import DEFAULT_START, plan_with_motion
+from forceplan.planner.regrasp.verify import verify_trajectories
+from forceplan.planner.task import task_from_dict
+from forceplan.planner.verify import verify_plan
 
 
 @pytest.fixture(scope="module")

@@ -6,13 +6,12 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
-
-from planner.layer1 import Layer1Problem
-from planner.regrasp import outer
-from planner.regrasp.motion import RegraspOptions
-from planner.regrasp.scene import load_scene
-from planner.robot import ARMS
-from planner.task import task_from_dict
+from forceplan.planner.layer1 import Layer1Problem
+from forceplan.planner.regrasp import outer
+from forceplan.planner.regrasp.motion import RegraspOptions
+from forceplan.planner.regrasp.scene import load_scene
+from forceplan.planner.robot import ARMS
+from forceplan.planner.task import task_from_dict
 
 
 @pytest.fixture

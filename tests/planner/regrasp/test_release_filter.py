@@ -5,8 +5,7 @@ from __future__ import annotations
 from types import SimpleNamespace
 
 import numpy as np
-
-from planner.regrasp.outer import _release_filter
+from forceplan.planner.regrasp.outer import _release_filter
 
 
 def _conf(left: int, right: int, forces: tuple[int, ...]) -> SimpleNamespace:

@@ -5,10 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 import pytest
-
-from planner.board import Board
-from planner.regrasp.scene import CollisionChecker
-from planner.robot import Baxter
+from forceplan.planner.board import Board
+from forceplan.planner.regrasp.scene import CollisionChecker
+from forceplan.planner.robot import Baxter
 
 
 @pytest.fixture(scope="module")

@@ -5,9 +5,9 @@ from __future__ import annotations
 
 import numpy as np
 import pinocchio as pin
+from forceplan.planner.geometry import pose_to_se3
+from forceplan.planner.regrasp.common import dls, interpolate_se3
 
-from planner.geometry import pose_to_se3
-from planner.regrasp.common import dls, interpolate_se3
 from tests.planner.regrasp.test_holding import _mid_long_edge, _planner
 
 X = pose_to_se3(np.array([0.62, 0.0, 0.15, 0.0, 0.0, 0.0, 1.0]))
@@ -66,7 +66,7 @@ def test_level_tracked_transfer_follows_the_level_path_of_the_gripper() -> None:
     # the heavy board held alone: from a holding pose, turned 0.6 rad about the vertical,
     # 5 cm up, gravity moved 0.02 rad in the grip frame; the level transfer's gripper poses
     # lie on interpolate_level's path (gravity's direction on its great circle)
-    from planner.regrasp.common import interpolate_level
+    from forceplan.planner.regrasp.common import interpolate_level
 
     rp = _planner(0.4)
     g = _mid_long_edge(rp)
@@ -100,7 +100,7 @@ def test_rrt_transfers_only_where_the_grip_holds_for_a_fair_share_of_directions(
     # the 0.4 kg board's grips hold it for under 2% of gravity directions (a band a
     # joint-space RRT cannot follow): its transfers skip RRTConnect; the 0.1 kg board's
     # hold it for 3-25% and use it when the straight and level lines fail
-    from planner.regrasp import motion
+    from forceplan.planner.regrasp import motion
 
     for mass, expect_rrt in ((0.4, False), (0.1, True)):
         rp = _planner(mass)
