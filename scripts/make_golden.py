@@ -68,24 +68,30 @@ def cases() -> list[dict]:
 
 def main() -> int:
     sys.path.insert(0, str(ROOT / "tests" / "planner"))
-    from test_golden import plan_case, summary
+    from test_golden import _plan_in_a_fresh_process, plan_case, summary
 
     OUT.mkdir(parents=True, exist_ok=True)
     from forceplan.planner.errors import InfeasibleTaskError
     from forceplan.planner.taskgen import generate_tasks
 
     for c in cases():
-        for k in range(1, 50):
-            try:
-                plan = plan_case(c)
-                break
-            except InfeasibleTaskError:  # some cuts no configuration resists: the next task
-                cat = c["task"]["category"]
-                c["task"] = generate_tasks(cat, 1, 100 + 1000 * k)[0].to_dict()
+        if c["motion"]:  # one process each, as the test plans them
+            tmp = OUT / f".{c['name']}.json"
+            tmp.write_text(json.dumps(c))
+            expected = _plan_in_a_fresh_process(tmp)
+            tmp.unlink()
+        else:
+            for k in range(1, 50):
+                try:
+                    expected = summary(plan_case(c))
+                    break
+                except InfeasibleTaskError:  # a cut no configuration resists: the next task
+                    cat = c["task"]["category"]
+                    c["task"] = generate_tasks(cat, 1, 100 + 1000 * k)[0].to_dict()
         (OUT / f"{c['name']}.json").write_text(
-            json.dumps({**c, "expected": summary(plan)}, indent=1) + "\n"
+            json.dumps({**c, "expected": expected}, indent=1) + "\n"
         )
-        print(c["name"], plan["gripper_moves"], "moves")
+        print(c["name"], expected["gripper_moves"], "moves")
     return 0
 
 

@@ -8,6 +8,8 @@ motion, every segment's holding arm(s), grasps and waypoints. Timing is left out
 from __future__ import annotations
 
 import json
+import subprocess
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -90,8 +92,25 @@ def test_golden_cases_are_present():
     assert {"motion-light-tick-drilling", "motion-heavy-drilling-cutting"} <= names
 
 
+def _plan_in_a_fresh_process(path: Path) -> dict[str, Any]:
+    """Plans with motion draw from OMPL's process-wide generator, seeded once per process:
+    each is planned in a process of its own, as `forceplan plan` does."""
+    code = (
+        "import json, sys; sys.path.insert(0, sys.argv[1]); from test_golden import plan_case, "
+        "summary; print(json.dumps(summary(plan_case(json.load(open(sys.argv[2]))))))"
+    )
+    r = subprocess.run(
+        [sys.executable, "-c", code, str(Path(__file__).parent), str(path)],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert r.returncode == 0, r.stderr[-2000:]
+    return json.loads(r.stdout.strip().splitlines()[-1])
+
+
 @pytest.mark.parametrize("path", CASES, ids=[p.stem for p in CASES])
 def test_plan_is_the_golden_plan(path: Path):
     case = json.loads(path.read_text())
-    plan = plan_case(case)
-    _assert_same(summary(plan), case["expected"], case["name"])
+    got = _plan_in_a_fresh_process(path) if case["motion"] else summary(plan_case(case))
+    _assert_same(got, case["expected"], case["name"])
