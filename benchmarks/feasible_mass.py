@@ -27,6 +27,7 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import _args  # noqa: E402  (benchmarks/_args.py, next to this script)
 import numpy as np  # noqa: E402
+
 from forceplan.planner.geometry import pose_to_se3  # noqa: E402
 from forceplan.planner.layer1 import Layer1Problem  # noqa: E402
 from forceplan.planner.regrasp.bench import proved_infeasible  # noqa: E402

@@ -25,6 +25,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
 import pinocchio as pin  # noqa: E402
+
 from forceplan.planner.ik import ArmKinematics, IKOptions  # noqa: E402
 from forceplan.planner.robot import load_baxter  # noqa: E402
 

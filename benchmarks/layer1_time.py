@@ -16,6 +16,7 @@ os.environ["FORCEPLAN_NO_DISK_CACHE"] = "1"
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
+
 from forceplan.planner.layer1 import Layer1Problem, clear_caches  # noqa: E402
 from forceplan.planner.planners import MinRegraspOptions, plan_min_regrasp  # noqa: E402
 from forceplan.planner.taskgen import generate_tasks  # noqa: E402

@@ -26,6 +26,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import _args  # noqa: E402  (benchmarks/_args.py, next to this script)
+
 from forceplan.planner.regrasp.bench import run_tasks  # noqa: E402
 from forceplan.planner.taskgen import generate_tasks  # noqa: E402
 

@@ -12,6 +12,7 @@ import time
 
 import gymnasium as gym
 import numpy as np
+
 from forceplan.envs import ENV_ID
 
 

@@ -16,6 +16,8 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
+from gymnasium import spaces
+
 from forceplan.envs.polytopes import board_families
 from forceplan.envs.slots import (
     EnvConfigError,
@@ -29,7 +31,6 @@ from forceplan.planner.config import Defaults, load_defaults
 from forceplan.planner.errors import TaskFileError
 from forceplan.planner.task import Force, Task, task_from_dict
 from forceplan.planner.taskgen import CATEGORIES, generate_task
-from gymnasium import spaces
 
 log = logging.getLogger(__name__)
 

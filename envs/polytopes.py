@@ -39,9 +39,10 @@ from pathlib import Path
 
 import highspy
 import numpy as np
+from scipy.spatial import ConvexHull, QhullError
+
 from forceplan.planner.io import CacheEntryError, disk_cache_path, load_npz, save_npz
 from forceplan.planner.stability import _new_highs
-from scipy.spatial import ConvexHull, QhullError
 
 log = logging.getLogger(__name__)
 

@@ -28,6 +28,7 @@ from collections.abc import Iterator
 from dataclasses import dataclass
 
 import numpy as np
+
 from forceplan.envs.polytopes import FamilyPolytopes, WrenchFamily, build_polytopes
 from forceplan.planner.board import Board
 from forceplan.planner.config import Defaults, load_defaults

@@ -10,6 +10,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
 from forceplan.planner.errors import InfeasibleTaskError
 from forceplan.planner.io import write_atomic, write_json
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+
 from forceplan.planner.geometry import pose_to_se3
 
 GRAVITY = 9.81  # [m/s^2] along -z of `base`

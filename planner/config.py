@@ -9,6 +9,7 @@ from pathlib import Path
 from typing import Any
 
 import yaml
+
 from forceplan.planner.board import Board
 from forceplan.planner.ik import IKOptions
 from forceplan.planner.wrench import WrenchBox

@@ -11,6 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+
 from forceplan.planner.layer1 import Layer1Problem
 from forceplan.planner.task import Force, Task
 

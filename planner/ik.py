@@ -20,6 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
+
 from forceplan.planner.geometry import cross3, skew
 from forceplan.planner.robot import Baxter
 

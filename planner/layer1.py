@@ -15,6 +15,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
+
 from forceplan.planner.config import Defaults, load_defaults
 from forceplan.planner.errors import InfeasibleTaskError
 from forceplan.planner.grasps import GraspSet

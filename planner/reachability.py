@@ -15,6 +15,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+
 from forceplan.planner.geometry import pose_to_se3
 from forceplan.planner.grasps import GraspSet
 from forceplan.planner.ik import ArmKinematics, IKOptions

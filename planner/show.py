@@ -10,6 +10,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+
 from forceplan.planner.geometry import pose_to_se3  # noqa: E402
 from forceplan.planner.task import task_from_dict  # noqa: E402
 

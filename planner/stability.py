@@ -30,8 +30,9 @@ from dataclasses import dataclass
 import highspy
 import numpy as np
 import pinocchio as pin
-from forceplan.planner.wrench import WrenchBox, grasp_matrix
 from scipy.optimize import linprog
+
+from forceplan.planner.wrench import WrenchBox, grasp_matrix
 
 log = logging.getLogger(__name__)
 

@@ -18,6 +18,7 @@ import logging
 
 import numpy as np
 import pinocchio as pin
+
 from forceplan.planner.stability import TOL, CheckCounters, ConfigurationCheck, Grip
 from forceplan.planner.wrench import WrenchBox
 from forceplan.planner.zonotope import Facets, PairGeometry, pair_facets, pair_geometry

@@ -8,6 +8,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
 from forceplan.planner.board import Board
 from forceplan.planner.errors import TaskFileError
 from forceplan.planner.safeload import load_data, short

@@ -10,6 +10,7 @@ from __future__ import annotations
 from collections.abc import Iterator
 
 import numpy as np
+
 from forceplan.planner.board import Board
 from forceplan.planner.config import Defaults, load_defaults
 from forceplan.planner.task import Force, Task

@@ -35,6 +35,7 @@ from typing import Any
 
 import numpy as np
 import pinocchio as pin
+
 from forceplan.planner.errors import TaskFileError
 from forceplan.planner.geometry import pose_to_se3
 from forceplan.planner.robot import ARM_JOINTS, ARMS, load_baxter

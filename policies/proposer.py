@@ -38,12 +38,13 @@ from typing import Any
 
 import numpy as np
 import torch as th
-from forceplan.planner.errors import ForceplanError
-from forceplan.planner.task import Task
 from gymnasium import spaces
 from sb3_contrib.common.maskable.policies import MaskableActorCriticPolicy
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from torch import nn
+
+from forceplan.planner.errors import ForceplanError
+from forceplan.planner.task import Task
 
 log = logging.getLogger(__name__)
 

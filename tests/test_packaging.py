@@ -32,7 +32,8 @@ def _folder_packages() -> set[str]:
 
 def test_every_package_folder_is_in_the_wheel_and_only_forceplan_is_top_level():
     listed = set(PROJECT["tool"]["setuptools"]["packages"])
-    assert listed == _folder_packages()
+    data_only = {"forceplan.configs.tasks", "forceplan.policies.checkpoints"}
+    assert listed == _folder_packages() | data_only
     assert {p.split(".")[0] for p in listed} == {"forceplan"}
 
 
@@ -66,5 +67,5 @@ def test_package_data_is_found_through_the_package():
     assert (configs_dir() / "tasks" / "drilling-cutting.yaml").is_file()
     assert DEFAULT_CHECKPOINT.is_file() and OFFLINE_CHECKPOINT.is_file()
     data = PROJECT["tool"]["setuptools"]["package-data"]
-    assert "checkpoints/*.zip" in data["forceplan.policies"]
+    assert "*.zip" in data["forceplan.policies.checkpoints"]
     assert (ROOT / "planner" / "py.typed").is_file()

@@ -26,6 +26,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
 from forceplan.planner.errors import InfeasibleTaskError
 from forceplan.planner.layer1 import Layer1Problem
 from forceplan.planner.planners import MinRegraspOptions, plan_min_regrasp

@@ -9,6 +9,7 @@ from pathlib import Path
 from typing import Any
 
 import yaml
+
 from forceplan.planner.config import configs_dir
 from forceplan.planner.errors import ForceplanError
 from forceplan.planner.taskgen import CATEGORIES

@@ -25,6 +25,7 @@ from typing import Any
 
 import numpy as np
 import torch as th
+
 from forceplan.planner.graph_search import search_layers
 from forceplan.planner.taskgen import generate_tasks
 from forceplan.training.train import atomic_write_text, set_future
@@ -124,8 +125,9 @@ def evaluate(
     gripper_moves, failed_choices, checks_per_force, forces), ``summary.md`` and
     ``selectors.png`` into ``out``. Returns the summary text.
     """
-    import forceplan.envs  # noqa: F401
     import gymnasium as gym
+
+    import forceplan.envs  # noqa: F401
     from forceplan.envs import ENV_ID
     from forceplan.policies.proposer import ProposerError, load_model
 

@@ -26,6 +26,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 import torch as th
+
 from forceplan.training.config import FutureConfig, TrainingConfig
 
 log = logging.getLogger(__name__)
@@ -218,11 +219,12 @@ def train(cfg: TrainingConfig, out: str | Path, resume: str | Path | None = None
         resume: A checkpoint to continue from: pretraining is skipped and PPO runs
             until ``ppo.total_timesteps`` steps in total.
     """
-    from forceplan.policies.proposer import ProposerError, ProposerPolicy
     from sb3_contrib import MaskablePPO
     from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback
     from stable_baselines3.common.logger import configure
     from stable_baselines3.common.utils import set_random_seed
+
+    from forceplan.policies.proposer import ProposerError, ProposerPolicy
 
     t0 = time.perf_counter()
     out = Path(out)

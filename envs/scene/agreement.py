@@ -18,6 +18,7 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
+
 from forceplan.envs.scene.sim import SimOptions, TaskForce, simulate_configuration
 from forceplan.planner.board import Board
 from forceplan.planner.geometry import pose_to_se3, se3_to_pose

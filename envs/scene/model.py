@@ -38,6 +38,7 @@ from pathlib import Path
 # envs/scene/__init__.py has set MUJOCO_GL before this import
 import mujoco
 import numpy as np
+
 from forceplan.planner.io import cache_root, write_atomic
 from forceplan.planner.robot import ARM_JOINTS, ARMS, GRIPPER_FRAME, baxter_paths
 

@@ -6,6 +6,7 @@ import math
 from pathlib import Path
 
 import numpy as np
+
 from forceplan.planner.board import Board
 from forceplan.planner.errors import TaskFileError
 from forceplan.planner.robot import ARMS

@@ -15,6 +15,8 @@ from pathlib import Path
 
 import mujoco
 import numpy as np
+from PIL import Image
+
 from forceplan.envs.scene.model import (
     options_for_board,
     scene_model,
@@ -25,7 +27,6 @@ from forceplan.envs.scene.plan import board_of, forces_of, holding_arms
 from forceplan.planner.board import Board
 from forceplan.planner.geometry import pose_to_se3
 from forceplan.planner.io import write_atomic
-from PIL import Image
 
 log = logging.getLogger(__name__)
 

@@ -37,6 +37,7 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 import pinocchio as pin
+
 from forceplan.envs.scene.model import (
     BOARD_BODY,
     SceneOptions,

@@ -11,6 +11,7 @@ import io
 from typing import Any
 
 import numpy as np
+
 from forceplan.envs.scene import _gl  # noqa: F401  (headless GL before mujoco)
 
 
@@ -31,9 +32,10 @@ def regrasp_strip_png(
     plan: dict[str, Any], width: int = 320, height: int = 240, cols: int = 5
 ) -> bytes:
     """PNG bytes of the strip; raises ValueError when the plan has no trajectories."""
+    from PIL import Image, ImageDraw
+
     from forceplan.envs.scene.render import SceneRenderer
     from forceplan.planner.task import task_from_dict
-    from PIL import Image, ImageDraw
 
     trajs = plan.get("trajectories") or []
     if not trajs:

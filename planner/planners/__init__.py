@@ -23,6 +23,7 @@ __all__ = [
 def plan_stable_sequence(task, planner: str, seed: int, samples: int | None = None, proposer=None):
     """Run one layer-1 planner by name. Returns (StableSequence, Layer1Problem)."""
     import numpy as np
+
     from forceplan.planner.layer1 import Layer1Problem
 
     problem = Layer1Problem(task)

@@ -6,6 +6,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+
 from forceplan.planner.errors import InfeasibleTaskError
 from forceplan.planner.layer1 import (
     Layer1Problem,

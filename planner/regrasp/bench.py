@@ -7,6 +7,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+
 from forceplan.planner.errors import ForceplanError, InfeasibleTaskError
 from forceplan.planner.io import write_atomic, write_json
 from forceplan.planner.layer1 import Layer1Problem, force_no_pair_holds

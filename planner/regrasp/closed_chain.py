@@ -29,6 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
+
 from forceplan.planner.geometry import skew
 from forceplan.planner.ik import ArmKinematics
 from forceplan.planner.regrasp.common import dls

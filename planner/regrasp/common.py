@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pinocchio as pin
+
 from forceplan.planner.board import Board
 from forceplan.planner.geometry import cross3, pose_to_se3, wrench_adjoint
 from forceplan.planner.ik import ArmKinematics

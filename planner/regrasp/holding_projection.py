@@ -33,6 +33,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+
 from forceplan.planner.geometry import skew
 from forceplan.planner.ik import ArmKinematics
 from forceplan.planner.regrasp.closed_chain import closure_residual

@@ -37,6 +37,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import pinocchio as pin
+
 from forceplan.planner.board import GRAVITY, Board
 from forceplan.planner.errors import PlanningTimeout
 from forceplan.planner.geometry import se3_to_pose

@@ -44,6 +44,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import pinocchio as pin
+
 from forceplan.planner.errors import InfeasibleTaskError, PlanningTimeout, RegraspFailedError
 from forceplan.planner.geometry import pose_to_se3, se3_to_pose
 from forceplan.planner.graph_search import search_layers

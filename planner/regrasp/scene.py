@@ -24,6 +24,7 @@ import coal
 import numpy as np
 import pinocchio as pin
 import yaml
+
 from forceplan.planner.board import Board
 from forceplan.planner.config import configs_dir
 from forceplan.planner.robot import ARM_JOINTS, Baxter

@@ -59,6 +59,7 @@ from typing import Any
 
 import numpy as np
 import pinocchio as pin
+
 from forceplan.planner.geometry import pose_to_se3
 from forceplan.planner.regrasp.common import (
     APPROACH_DEPTH_M,

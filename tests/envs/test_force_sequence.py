@@ -4,14 +4,15 @@ from __future__ import annotations
 
 import warnings
 
-import forceplan.envs
 import gymnasium as gym
 import numpy as np
 import pytest
+from gymnasium.utils.env_checker import check_env
+
+import forceplan.envs
 from forceplan.envs import ENV_ID
 from forceplan.envs.slots import EnvConfigError
 from forceplan.planner.stability import ConfigurationCheck
-from gymnasium.utils.env_checker import check_env
 
 KW = {"n_pairs": 48, "categories": ["random-drilling"]}
 

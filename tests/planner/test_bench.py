@@ -6,6 +6,7 @@ import json
 from pathlib import Path
 
 import pytest
+
 from forceplan.planner.bench import (
     BENCH_PLANNERS,
     PAPER_TABLE1,

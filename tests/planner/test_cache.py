@@ -19,6 +19,7 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
+
 from forceplan.planner import io as fio
 from forceplan.planner import reachability as reach_mod
 from forceplan.planner.config import load_defaults

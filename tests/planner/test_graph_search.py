@@ -6,6 +6,7 @@ import heapq
 
 import numpy as np
 import pytest
+
 from forceplan.planner.graph_search import move_cost, search_layers
 
 

@@ -6,6 +6,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+
 from forceplan.planner.board import GRAVITY
 from forceplan.planner.layer1 import Layer1Problem, force_no_pair_holds
 from forceplan.planner.task import Force

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pinocchio as pin
+
 from forceplan.planner.ik import ArmKinematics, IKOptions
 from forceplan.planner.robot import load_baxter
 

@@ -9,6 +9,7 @@ import math
 from typing import Any
 
 import pytest
+
 from forceplan.planner.errors import TaskFileError
 from forceplan.planner.plan import load_plan, plan_dict
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+
 from forceplan.planner.errors import InfeasibleTaskError
 from forceplan.planner.layer1 import Layer1Problem
 from forceplan.planner.plan import plan_dict

@@ -6,6 +6,7 @@ import os
 import time
 
 import pytest
+
 from forceplan.planner import safeload
 from forceplan.planner.errors import TaskFileError
 

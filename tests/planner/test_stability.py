@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 import pytest
+
 from forceplan.planner.board import Board
 from forceplan.planner.grasps import grasp_rotation
 from forceplan.planner.stability import ConfigurationCheck, Grip, force_wrench, is_stable_linprog

@@ -21,6 +21,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 import pinocchio as pin
 import pytest
+
 from forceplan.envs.polytopes import board_families
 from forceplan.envs.slots import EnvStabilityTable
 from forceplan.planner.board import Board

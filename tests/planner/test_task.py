@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 
 import pytest
+
 from forceplan.planner.errors import TaskFileError
 from forceplan.planner.task import load_task
 
@@ -217,6 +218,7 @@ def test_shipped_and_generated_tasks_still_load(tmp_path):
     import dataclasses
 
     import yaml
+
     from forceplan.planner.config import configs_dir
     from forceplan.planner.taskgen import CATEGORIES, generate_tasks
 

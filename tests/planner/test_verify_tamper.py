@@ -13,6 +13,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 import pytest
+
 from forceplan.planner.plan import load_plan
 from forceplan.planner.task import Task, load_task
 from forceplan.planner.verify import verify_plan

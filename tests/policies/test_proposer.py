@@ -6,6 +6,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 import torch as th
+
 from forceplan.envs import ENV_ID
 from forceplan.planner.layer1 import Layer1Problem
 from forceplan.planner.planners import MinRegraspOptions, plan_min_regrasp

@@ -6,6 +6,7 @@ import json
 from pathlib import Path
 
 import numpy as np
+
 from forceplan.planner.layer1 import Layer1Problem
 from forceplan.planner.planners import MinRegraspOptions, plan_min_regrasp
 from forceplan.planner.taskgen import generate_tasks

@@ -7,6 +7,7 @@ import json
 from pathlib import Path
 
 import numpy as np
+
 from forceplan.envs.force_sequence import BOX_CATEGORIES
 from forceplan.planner.graph_search import search_layers
 from forceplan.training.evaluate import (

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+
 from forceplan.training.config import TrainingConfigError, load_config
 from forceplan.training.train import train
 

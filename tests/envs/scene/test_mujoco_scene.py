@@ -9,6 +9,7 @@ import mujoco  # a required dependency: tests/conftest.py selects headless OpenG
 import numpy as np
 import pinocchio as pin
 import pytest
+
 from forceplan.envs.scene.agreement import lp_margin, make_configuration
 from forceplan.envs.scene.model import build_model, set_joint_positions
 from forceplan.envs.scene.render import render_plan, render_rgb

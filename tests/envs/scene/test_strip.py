@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import io
 
-import forceplan.envs.scene  # noqa: F401  (headless GL first)
 import pytest
+
+import forceplan.envs.scene  # noqa: F401  (headless GL first)
 from forceplan.envs.scene.strip import regrasp_strip_png
 from forceplan.planner.plan import plan_dict
 from forceplan.planner.planners import plan_stable_sequence

@@ -6,6 +6,7 @@ import argparse
 
 import numpy as np
 import pytest
+
 from forceplan.planner.geometry import pose_to_se3, se3_to_pose
 from forceplan.planner.layer1 import Layer1Problem
 from forceplan.planner.regrasp.cli import add_bench_timing

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+
 from forceplan.planner.ik import ArmKinematics
 from forceplan.planner.regrasp.closed_chain import (
     CBiRRTOptions,

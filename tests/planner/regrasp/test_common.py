@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 import pytest
+
 from forceplan.planner.ik import ArmKinematics
 from forceplan.planner.regrasp.common import dls, dls_batch
 from forceplan.planner.robot import Baxter

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+
 from forceplan.planner.board import Board
 from forceplan.planner.config import load_defaults
 from forceplan.planner.geometry import pose_to_se3

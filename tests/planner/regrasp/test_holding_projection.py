@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 import pytest
+
 from forceplan.planner.ik import ArmKinematics
 from forceplan.planner.regrasp.common import SIDE_POSTURE
 from forceplan.planner.regrasp.holding_projection import ArmClearance, project_to_holding

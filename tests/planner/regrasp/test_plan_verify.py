@@ -6,6 +6,7 @@ import copy
 
 import numpy as np
 import pytest
+
 from forceplan.planner.regrasp.outer import DEFAULT_START, plan_with_motion
 from forceplan.planner.regrasp.verify import verify_trajectories
 from forceplan.planner.task import task_from_dict

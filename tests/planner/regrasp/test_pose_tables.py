@@ -6,6 +6,7 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
+
 from forceplan.planner.layer1 import Layer1Problem
 from forceplan.planner.regrasp import outer
 from forceplan.planner.regrasp.motion import RegraspOptions

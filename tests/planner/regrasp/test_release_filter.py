@@ -5,6 +5,7 @@ from __future__ import annotations
 from types import SimpleNamespace
 
 import numpy as np
+
 from forceplan.planner.regrasp.outer import _release_filter
 
 

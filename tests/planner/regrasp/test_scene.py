@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 import pytest
+
 from forceplan.planner.board import Board
 from forceplan.planner.regrasp.scene import CollisionChecker
 from forceplan.planner.robot import Baxter
