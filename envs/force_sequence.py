@@ -197,7 +197,7 @@ def encode_board(board: Board) -> np.ndarray:
 class BaxterForceSequenceEnv(gym.Env):
     """A bimanual Baxter holds a board while forces are applied to it one at a time.
 
-    One episode is one task (SPEC §2): the forces of the task are revealed in
+    One episode is one task: the forces of the task are revealed in
     order, and at each step the agent chooses the grasp pair that must resist
     the force just revealed (together with the board's weight). Keeping the
     current pair is one of the choices. The step checks the choice with the
@@ -409,7 +409,7 @@ class BaxterForceSequenceEnv(gym.Env):
 
         Args:
             seed: Seeds ``self.np_random`` (the only randomness).
-            options: ``task``: a :class:`forceplan.planner.task.Task` or a task mapping (SPEC §2) to
+            options: ``task``: a :class:`forceplan.planner.task.Task` or a task mapping to
                 play (the environment's board geometry, 1 to 64 forces, mass in (0, 100] kg);
                 ``category``: the category to draw from (one of the environment's
                 ``categories``), instead of ``task``.

@@ -1,4 +1,4 @@
-"""The `forceplan` command line: a thin layer over the packages (SPEC §4)."""
+"""The `forceplan` command line: a thin layer over the packages."""
 
 from __future__ import annotations
 

@@ -289,7 +289,7 @@ def summary_regrasps(records: list[dict[str, Any]], tasks: int, seed: int, sampl
     lines += [
         "",
         "Gripper moves count, per arm, each change of grasp or of arm posture between consecutive "
-        "configurations (SPEC §3); the first grasp is not a regrasp.",
+        "configurations; the first grasp is not a regrasp.",
         "",
     ]
     return "\n".join(lines)

@@ -1,4 +1,4 @@
-"""The object: a box board or a disc board, with its grasp candidates (SPEC §1)."""
+"""The object: a box board or a disc board, with its grasp candidates."""
 
 from __future__ import annotations
 

@@ -28,7 +28,7 @@ def configs_dir() -> Path:
 
 @dataclass(frozen=True)
 class GraspOptions:
-    """Grasp candidates (SPEC §1)."""
+    """Grasp candidates."""
 
     spacing: float = 0.03
     corner_margin: float = 0.04

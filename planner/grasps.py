@@ -1,4 +1,4 @@
-"""Grasp candidates on the board's edge (SPEC §1)."""
+"""Grasp candidates on the board's edge."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""The plan file (SPEC §3): building it from a stable sequence and reading it back."""
+"""The plan file: building it from a stable sequence and reading it back."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""The stability check of Eq. 1 (SPEC §1).
+"""The stability check of Eq. 1.
 
 A configuration is stable against an external wrench w (object frame, about
 the object origin, weight included) if gripper wrenches f exist with

@@ -1,4 +1,4 @@
-"""Reading the parts of a plan file (SPEC §3) that the scene needs, with clear errors."""
+"""Reading the parts of a plan file that the scene needs, with clear errors."""
 
 from __future__ import annotations
 

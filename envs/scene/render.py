@@ -216,7 +216,7 @@ def render_plan(plan: dict, out_dir: Path, width: int = 640, height: int = 480) 
     """One PNG per configuration of a plan: robot, board, grasps and that configuration's forces.
 
     Args:
-        plan: A plan dict (SPEC §3).
+        plan: A plan dict.
         out_dir: Folder for ``config_000.png``, ``config_001.png``, ... (created).
         width: [px].
         height: [px].
@@ -305,7 +305,7 @@ def animate_plan(
     with linear interpolation between them.
 
     Args:
-        plan: A plan dict (SPEC §3).
+        plan: A plan dict.
         out: The GIF file (written atomically).
         width: [px].
         height: [px].

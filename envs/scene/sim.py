@@ -342,7 +342,7 @@ def simulate_configuration(
 def configuration_from_plan(
     plan: dict, index: int
 ) -> tuple[Board, list[float], dict[str, float], tuple[str, ...], list[TaskForce]]:
-    """The simulation inputs of configuration ``index`` of a plan dict (SPEC §3).
+    """The simulation inputs of configuration ``index`` of a plan dict.
 
     Returns:
         (board, object_pose, joint_positions, holding arms, task forces of the configuration).

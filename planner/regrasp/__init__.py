@@ -1,4 +1,4 @@
-"""In-the-air bimanual regrasp planning (issue 3; Alg. 1 layers 2-4 of the paper).
+"""In-the-air bimanual regrasp planning (Alg. 1, layers 2-4 of the paper).
 
 * :mod:`forceplan.planner.regrasp.graph`: layer 2, the grasp graph (PlanRegrasp).
 * :mod:`forceplan.planner.regrasp.motion`: layers 3-4, SampleIntersection and Connect.

@@ -105,7 +105,7 @@ def bench_timing(
         objects: Board masses to run (``light``, ``heavy``).
 
     Returns:
-        The records (see module doc of SPEC §4: category, task, planner, seed, object,
+        The records (keys: category, task, planner, seed, object,
         gripper_moves, success, timing_s, intermediate_poses).
     """
     out_dir = Path(out_dir)

@@ -163,7 +163,7 @@ class RegraspOptions:
 
 @dataclass
 class Segment:
-    """One segment under construction (see SPEC §3 ``segments``).
+    """One segment under construction (see the plan file's ``segments``).
 
     Attributes:
         holding: ``both``, ``left``, ``right`` or ``none`` (object held externally at its pose).
@@ -1828,7 +1828,7 @@ def reversed_regrasp(res: RegraspResult) -> RegraspResult:
 
 
 def segment_to_dict(seg: Segment, grasps: GraspSet) -> dict:
-    """SPEC §3 form of a segment (plus ``free_grasps``: corridors of a free gripper)."""
+    """The plan-file form of a segment (plus ``free_grasps``: corridors of a free gripper)."""
 
     def gp(g: int) -> dict:
         return {"pose_in_object": se3_to_pose(grasps.grasps[g].se3)}

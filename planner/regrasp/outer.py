@@ -85,7 +85,7 @@ class MotionPlan:
     Attributes:
         sequence: The stable sequence Q actually used (after removals).
         problem: Layer-1 problem (arm states, grasps).
-        trajectories: SPEC §3 ``trajectories`` list.
+        trajectories: the plan file's ``trajectories`` list.
         timing_s: ``stable_sequence``, ``sample_intersections``, ``connect`` [s].
         regrasps: Per trajectory: ``from``, ``to``, ``intermediate_pose`` (the object left x),
             ``grasp_path`` (grasp sequence G), ``graph_attempts``.
@@ -106,7 +106,7 @@ class MotionPlan:
     seed: int = 0
 
     def configurations(self) -> list[dict]:
-        """SPEC §3 ``configurations``."""
+        """The plan file's ``configurations``."""
         out = []
         g = self.problem.grasps
         for c in self.sequence.configurations:
@@ -126,7 +126,7 @@ class MotionPlan:
         return out
 
     def to_plan(self, planner: str, seed: int) -> dict:
-        """The whole SPEC §3 plan dict (``start`` added: q_0, only when the task gave one)."""
+        """The whole plan-file dict (``start`` added: q_0, only when the task gave one)."""
         out = {
             "format": "forceplan.plan/1",
             "task": self.problem.task.to_dict(),
