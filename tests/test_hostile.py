@@ -361,8 +361,9 @@ def test_a_moved_joint_is_always_rejected(tmp_path_factory, capsys, data, delta)
     capsys.readouterr()
 
 
-def test_a_force_dropped_consistently_is_caught_with_the_task(tmp_path, capsys):
-    plan = copy.deepcopy(_plan_base_for(tmp_path, capsys))
+def test_a_force_dropped_consistently_is_caught_with_the_task(tmp_path, tmp_path_factory, capsys):
+    plan = copy.deepcopy(_plan_base(tmp_path_factory))
+    capsys.readouterr()
     case = json.loads(GOLDEN_L1.read_text())
     (tmp_path / "task.json").write_text(json.dumps(case["task"]))
     # drop the last force from the embedded task and from its configuration
@@ -375,27 +376,6 @@ def test_a_force_dropped_consistently_is_caught_with_the_task(tmp_path, capsys):
     p.write_text(json.dumps(plan))
     assert main(["verify", str(p), "--task", str(tmp_path / "task.json")]) == 1
     assert "force" in capsys.readouterr().err
-
-
-def _plan_base_for(tmp_path, capsys) -> dict:
-    case = json.loads(GOLDEN_L1.read_text())
-    (tmp_path / "t.json").write_text(json.dumps(case["task"]))
-    assert (
-        main(
-            [
-                "plan",
-                str(tmp_path / "t.json"),
-                "--no-motion",
-                "--seed",
-                "3",
-                "--out",
-                str(tmp_path / "p.json"),
-            ]
-        )
-        == 0
-    )
-    capsys.readouterr()
-    return json.loads((tmp_path / "p.json").read_text())
 
 
 HOSTILE_FILES = {
