@@ -6,7 +6,7 @@ Usage: python benchmarks/feasible_mass.py [--masses 0.1,0.3,0.5,0.7,1.0] [--task
 For each mass [kg] and category, generates the tasks ``forceplan bench timing`` plans and
 counts those proved infeasible for planning with motion: some force is resisted by no
 compatible pair of reachable arm states that also holds the board against its weight alone
-at x (:func:`forceplan.planner.layer1.force_no_pair_holds`, every pair checked, not samples; collisions
+at x (:func:`forceplan.planner.sequence.problem.force_no_pair_holds`, every pair checked, not samples; collisions
 ignored, so the count can only err towards "feasible"). No motion is planned. It also prints,
 per mass, the share of arm states whose gripper alone holds the board at x (a release there
 needs no intermediate pose).
@@ -28,9 +28,9 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 import _args  # noqa: E402  (benchmarks/_args.py, next to this script)
 import numpy as np  # noqa: E402
 
-from forceplan.planner.geometry import pose_to_se3  # noqa: E402
-from forceplan.planner.layer1 import Layer1Problem  # noqa: E402
+from forceplan.planner.model.geometry import pose_to_se3  # noqa: E402
 from forceplan.planner.regrasp.bench import proved_infeasible  # noqa: E402
+from forceplan.planner.sequence.problem import Layer1Problem  # noqa: E402
 from forceplan.planner.taskgen import generate_tasks  # noqa: E402
 
 

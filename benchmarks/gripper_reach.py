@@ -26,8 +26,8 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 import numpy as np  # noqa: E402
 import pinocchio as pin  # noqa: E402
 
-from forceplan.planner.ik import ArmKinematics, IKOptions  # noqa: E402
-from forceplan.planner.robot import load_baxter  # noqa: E402
+from forceplan.planner.model.ik import ArmKinematics, IKOptions  # noqa: E402
+from forceplan.planner.model.robot import load_baxter  # noqa: E402
 
 XS = (0.35, 0.45, 0.60, 0.75)
 ZS = np.round(np.arange(-0.3, 0.81, 0.1), 2)

@@ -17,8 +17,8 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
 
-from forceplan.planner.layer1 import Layer1Problem, clear_caches  # noqa: E402
-from forceplan.planner.planners import MinRegraspOptions, plan_min_regrasp  # noqa: E402
+from forceplan.planner.sequence import MinRegraspOptions, plan_min_regrasp  # noqa: E402
+from forceplan.planner.sequence.problem import Layer1Problem, clear_caches  # noqa: E402
 from forceplan.planner.taskgen import generate_tasks  # noqa: E402
 
 

@@ -1,4 +1,4 @@
-# Scene obstacles of the regrasp motion planner (planner/regrasp/scene.py) and of
+# Scene obstacles of the regrasp motion planner (planner/model/collision.py) and of
 # the MuJoCo renderer. Frame: the robot's `base` (SI units).
 # Each obstacle is an axis-aligned box: centre [x y z] and full size [sx sy sz].
 # The table the robot stands at: its top is at z = -0.10, 0.15 m below the

@@ -2,7 +2,7 @@
 
 The online setting of the greedy planner (Sec. III-A of the paper) as a
 Gymnasium environment. Every verdict is the planner's exact Eq. 1 check
-(:class:`forceplan.planner.stability_table.StabilityTable`), or the same verdict read off
+(:class:`forceplan.planner.stability.table.StabilityTable`), or the same verdict read off
 the slot pairs' precomputed stable polytopes (:mod:`forceplan.envs.polytopes`); nothing
 is learned or assumed inside the environment.
 """
@@ -26,9 +26,9 @@ from forceplan.envs.slots import (
     SlotSpace,
     slot_space,
 )
-from forceplan.planner.board import Board
 from forceplan.planner.config import Defaults, load_defaults
 from forceplan.planner.errors import TaskFileError
+from forceplan.planner.model.board import Board
 from forceplan.planner.task import Force, Task, task_from_dict
 from forceplan.planner.taskgen import CATEGORIES, generate_task
 
@@ -204,7 +204,7 @@ class BaxterForceSequenceEnv(gym.Env):
     planner's exact LP stability test (Eq. 1) at the task's object pose.
 
     **Grasp slots.** A slot is a grasp candidate of the board (edge point ×
-    flip × approach yaw, ``forceplan.planner.grasps.GraspSet``; 216 for the default
+    flip × approach yaw, ``forceplan.planner.model.grasps.GraspSet``; 216 for the default
     0.60 × 0.40 m box). At the task pose a slot maps to the first IK solution
     of the arm. The actions are a fixed list of ``n_pairs`` compatible
     reachable (left slot, right slot) pairs at the reference pose, drawn once
@@ -618,7 +618,7 @@ class BaxterForceSequenceEnv(gym.Env):
         i = self._i if self._i < len(self._task.forces) else self._last_force
         joints: dict[str, float] = {}
         if self._cur is not None and self._table is not None:
-            from forceplan.planner.robot import ARM_JOINTS
+            from forceplan.planner.model.robot import ARM_JOINTS
 
             for k, arm in enumerate(("left", "right")):
                 states = self._table.reach.by_grasp[arm].get(int(self._cur[k]))

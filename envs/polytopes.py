@@ -42,7 +42,7 @@ import numpy as np
 from scipy.spatial import ConvexHull, QhullError
 
 from forceplan.planner.io import CacheEntryError, disk_cache_path, load_npz, save_npz
-from forceplan.planner.stability import _new_highs
+from forceplan.planner.stability.lp import _new_highs
 
 log = logging.getLogger(__name__)
 

@@ -32,7 +32,7 @@ def render_state(state: dict[str, Any], size: tuple[int, int] = (480, 400)) -> n
     """
     fn = _scene_renderer()
     if fn is not None:
-        from forceplan.planner.geometry import se3_to_pose
+        from forceplan.planner.model.geometry import se3_to_pose
 
         task = state["task"]
         i = state.get("force_index")

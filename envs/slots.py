@@ -1,6 +1,6 @@
 """Grasp slots and slot pairs: the discrete choices of the environment, with cached checks.
 
-A *grasp slot* is one grasp candidate of the board's :class:`forceplan.planner.grasps.GraspSet`
+A *grasp slot* is one grasp candidate of the board's :class:`forceplan.planner.model.grasps.GraspSet`
 (edge point × flip × approach yaw); at an object pose a slot maps to an arm
 state, the first IK solution of that arm for the grasp (or to nothing when the
 arm does not reach it). A *slot pair* (left slot, right slot) is one action of
@@ -9,7 +9,7 @@ the compatible, reachable, collision-free pairs at the reference pose, so the ac
 not change between episodes.
 
 What depends only on (pose, slot pairs) -- arm states, Jacobians, the batched
-:class:`forceplan.planner.stability_table.StabilityTable` with its per-pair factorisations --
+:class:`forceplan.planner.stability.table.StabilityTable` with its per-pair factorisations --
 is computed once per process and shared by every environment instance
 (:func:`slot_space`, :meth:`SlotSpace.at_pose`), and so are the pairs' stable
 sets within the tasks' wrench families (:mod:`forceplan.envs.polytopes`, also cached on
@@ -30,15 +30,15 @@ from dataclasses import dataclass
 import numpy as np
 
 from forceplan.envs.polytopes import FamilyPolytopes, WrenchFamily, build_polytopes
-from forceplan.planner.board import Board
 from forceplan.planner.config import Defaults, load_defaults
 from forceplan.planner.errors import ForceplanError
-from forceplan.planner.grasps import GraspSet
-from forceplan.planner.layer1 import default_grasp_set, pair_cache_for
-from forceplan.planner.reachability import Reachability, reachability
-from forceplan.planner.robot import Baxter, load_baxter
-from forceplan.planner.stability import ConfigurationCheck, Grip
-from forceplan.planner.stability_table import StabilityTable
+from forceplan.planner.model.board import Board
+from forceplan.planner.model.grasps import GraspSet
+from forceplan.planner.model.reachability import Reachability, reachability
+from forceplan.planner.model.robot import Baxter, load_baxter
+from forceplan.planner.sequence.problem import default_grasp_set, pair_cache_for
+from forceplan.planner.stability.lp import ConfigurationCheck, Grip
+from forceplan.planner.stability.table import StabilityTable
 
 log = logging.getLogger(__name__)
 

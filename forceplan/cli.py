@@ -39,7 +39,7 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     from forceplan.planner.argtypes import check_output_file, picture_path
     from forceplan.planner.io import write_atomic, write_json
     from forceplan.planner.plan import plan_dict
-    from forceplan.planner.planners import plan_stable_sequence
+    from forceplan.planner.sequence import plan_stable_sequence
     from forceplan.planner.show import plan_figure_png
     from forceplan.planner.task import load_task
 
@@ -210,8 +210,8 @@ def _cmd_bench_coverage(args: argparse.Namespace) -> int:
     import numpy as np
 
     from forceplan.planner.config import load_defaults
-    from forceplan.planner.coverage import measure_coverage
     from forceplan.planner.io import write_atomic, write_json
+    from forceplan.planner.sequence.coverage import measure_coverage
     from forceplan.planner.show import coverage_png
     from forceplan.planner.task import Task
 

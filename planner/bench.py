@@ -34,14 +34,14 @@ BENCH_PLANNERS = ("random", "greedy", "min-regrasp")
 
 def _run_task(args: tuple) -> list[dict[str, Any]]:
     category, ci, ti, task_dict, seed, samples = args
-    from forceplan.planner.layer1 import Layer1Problem
-    from forceplan.planner.planners import (
+    from forceplan.planner.sequence import (
         GreedyOptions,
         MinRegraspOptions,
         plan_greedy,
         plan_min_regrasp,
         plan_random,
     )
+    from forceplan.planner.sequence.problem import Layer1Problem
     from forceplan.planner.task import task_from_dict
 
     task = task_from_dict(task_dict, f"{category}[{ti}]")
@@ -151,8 +151,8 @@ def density_check(
     Re-plans the first ``n_tasks`` successful tasks of such a category with
     ``factors`` times the samples (same seeds) and returns the mean moves per factor.
     """
-    from forceplan.planner.layer1 import Layer1Problem
-    from forceplan.planner.planners import MinRegraspOptions, plan_min_regrasp
+    from forceplan.planner.sequence import MinRegraspOptions, plan_min_regrasp
+    from forceplan.planner.sequence.problem import Layer1Problem
     from forceplan.planner.task import task_from_dict
 
     out = []
@@ -303,8 +303,8 @@ def bench_stability(pairs: int, seed: int, out_dir: Path | None = None) -> dict[
     (configuration, force) pairs with both, and compares verdicts one by one.
     The fast figure includes building the table (factorisations cold).
     """
-    from forceplan.planner.layer1 import Layer1Problem, clear_caches
-    from forceplan.planner.stability import is_stable_linprog
+    from forceplan.planner.sequence.problem import Layer1Problem, clear_caches
+    from forceplan.planner.stability.lp import is_stable_linprog
     from forceplan.planner.taskgen import generate_task
 
     rng = np.random.default_rng(seed)
@@ -362,8 +362,8 @@ def bench_growth(
     """
     from dataclasses import replace
 
-    from forceplan.planner.layer1 import Layer1Problem
-    from forceplan.planner.planners import MinRegraspOptions, plan_min_regrasp
+    from forceplan.planner.sequence import MinRegraspOptions, plan_min_regrasp
+    from forceplan.planner.sequence.problem import Layer1Problem
     from forceplan.planner.taskgen import generate_task
 
     rng = np.random.default_rng(seed)

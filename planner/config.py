@@ -10,9 +10,9 @@ from typing import Any
 
 import yaml
 
-from forceplan.planner.board import Board
-from forceplan.planner.ik import IKOptions
-from forceplan.planner.wrench import WrenchBox
+from forceplan.planner.model.board import Board
+from forceplan.planner.model.ik import IKOptions
+from forceplan.planner.model.wrench import WrenchBox
 
 
 def configs_dir() -> Path:

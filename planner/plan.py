@@ -8,9 +8,9 @@ from typing import Any
 
 from forceplan.planner import safeload
 from forceplan.planner.errors import TaskFileError
-from forceplan.planner.geometry import se3_to_pose
-from forceplan.planner.layer1 import Layer1Problem, StableSequence
-from forceplan.planner.robot import ARM_JOINTS, ARMS
+from forceplan.planner.model.geometry import se3_to_pose
+from forceplan.planner.model.robot import ARM_JOINTS, ARMS
+from forceplan.planner.sequence.problem import Layer1Problem, StableSequence
 from forceplan.planner.task import QUAT_TOL
 
 FORMAT = "forceplan.plan/1"

@@ -11,7 +11,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from forceplan.planner.geometry import pose_to_se3  # noqa: E402
+from forceplan.planner.model.geometry import pose_to_se3  # noqa: E402
 from forceplan.planner.task import task_from_dict  # noqa: E402
 
 

@@ -9,10 +9,10 @@ from typing import Any
 
 import numpy as np
 
-from forceplan.planner.board import Board
 from forceplan.planner.errors import TaskFileError
+from forceplan.planner.model.board import Board
 from forceplan.planner.safeload import load_data, short
-from forceplan.planner.stability import force_wrench
+from forceplan.planner.stability.lp import force_wrench
 
 KINDS = ("drill", "cut")
 SHAPES = ("box", "disc")
@@ -180,7 +180,7 @@ def _board(path: str, obj: Any, defaults: Any, lim: Any) -> Board:
 
 def _start(path: str, start: Any) -> dict[str, float]:
     """The ``start`` mapping {joint: rad}, every angle within the URDF joint limits."""
-    from forceplan.planner.robot import ARM_JOINTS, load_baxter
+    from forceplan.planner.model.robot import ARM_JOINTS, load_baxter
 
     if not isinstance(start, dict):
         raise TaskFileError(

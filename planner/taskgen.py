@@ -11,8 +11,8 @@ from collections.abc import Iterator
 
 import numpy as np
 
-from forceplan.planner.board import Board
 from forceplan.planner.config import Defaults, load_defaults
+from forceplan.planner.model.board import Board
 from forceplan.planner.task import Force, Task
 
 CATEGORIES = (

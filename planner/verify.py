@@ -37,9 +37,9 @@ import numpy as np
 import pinocchio as pin
 
 from forceplan.planner.errors import TaskFileError
-from forceplan.planner.geometry import pose_to_se3
-from forceplan.planner.robot import ARM_JOINTS, ARMS, load_baxter
-from forceplan.planner.stability import Grip, is_stable_linprog
+from forceplan.planner.model.geometry import pose_to_se3
+from forceplan.planner.model.robot import ARM_JOINTS, ARMS, load_baxter
+from forceplan.planner.stability.lp import Grip, is_stable_linprog
 from forceplan.planner.task import Task, task_from_dict
 
 log = logging.getLogger(__name__)

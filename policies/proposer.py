@@ -25,7 +25,7 @@ everything. Its features are [logits (P), context (hidden)]: the policy reads
 the logits as its action logits and the value head reads both.
 
 :class:`LearnedProposer` adapts a checkpoint to the planner's
-:data:`forceplan.planner.layer1.Proposer` signature. The proposer only proposes; every
+:data:`forceplan.planner.sequence.problem.Proposer` signature. The proposer only proposes; every
 proposal is still checked by the planner.
 """
 
@@ -346,7 +346,7 @@ def load_model(checkpoint: str | Path | None = None):
 
 
 class LearnedProposer:
-    """The planner's :data:`forceplan.planner.layer1.Proposer`, sampling from a trained proposer.
+    """The planner's :data:`forceplan.planner.sequence.problem.Proposer`, sampling from a trained proposer.
 
     ``mode="plan"`` (default, :meth:`_planned`): the slot pairs on the cheapest
     stable sequences of the task's forces *as predicted* by the stability head

@@ -28,8 +28,8 @@ from typing import Any
 import numpy as np
 
 from forceplan.planner.errors import InfeasibleTaskError
-from forceplan.planner.layer1 import Layer1Problem
-from forceplan.planner.planners import MinRegraspOptions, plan_min_regrasp
+from forceplan.planner.sequence import MinRegraspOptions, plan_min_regrasp
+from forceplan.planner.sequence.problem import Layer1Problem
 from forceplan.planner.taskgen import generate_tasks
 from forceplan.training.train import atomic_write_text
 

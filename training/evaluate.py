@@ -9,7 +9,7 @@ environment's actions) with the same exact verdicts:
 - ``greedy``: keep the pair while it resists the force (1 check), else a stable
   pair with the fewest gripper moves, ties at random (every pair checked).
 - ``min-regrasp``: the offline optimum over the same pairs (knows all forces;
-  :func:`forceplan.planner.graph_search.search_layers`), every pair checked for every force.
+  :func:`forceplan.planner.sequence.search.search_layers`), every pair checked for every force.
 - ``random``: the paper's random planner: keep while stable, else uniformly
   random pairs until a stable one.
 
@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 import torch as th
 
-from forceplan.planner.graph_search import search_layers
+from forceplan.planner.sequence.search import search_layers
 from forceplan.planner.taskgen import generate_tasks
 from forceplan.training.train import atomic_write_text, set_future
 

@@ -20,14 +20,14 @@ from pathlib import Path
 import numpy as np
 
 from forceplan.envs.scene.sim import SimOptions, TaskForce, simulate_configuration
-from forceplan.planner.board import Board
-from forceplan.planner.geometry import pose_to_se3, se3_to_pose
-from forceplan.planner.grasps import GraspSet
-from forceplan.planner.ik import ArmKinematics
 from forceplan.planner.io import write_json
-from forceplan.planner.robot import ARMS, load_baxter
-from forceplan.planner.stability import ConfigurationCheck, Grip, force_wrench
-from forceplan.planner.wrench import WrenchBox
+from forceplan.planner.model.board import Board
+from forceplan.planner.model.geometry import pose_to_se3, se3_to_pose
+from forceplan.planner.model.grasps import GraspSet
+from forceplan.planner.model.ik import ArmKinematics
+from forceplan.planner.model.robot import ARMS, load_baxter
+from forceplan.planner.model.wrench import WrenchBox
+from forceplan.planner.stability.lp import ConfigurationCheck, Grip, force_wrench
 
 log = logging.getLogger(__name__)
 

@@ -40,7 +40,7 @@ import mujoco
 import numpy as np
 
 from forceplan.planner.io import cache_root, write_atomic
-from forceplan.planner.robot import ARM_JOINTS, ARMS, GRIPPER_FRAME, baxter_paths
+from forceplan.planner.model.robot import ARM_JOINTS, ARMS, GRIPPER_FRAME, baxter_paths
 
 log = logging.getLogger(__name__)
 

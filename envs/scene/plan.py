@@ -7,9 +7,9 @@ from pathlib import Path
 
 import numpy as np
 
-from forceplan.planner.board import Board
 from forceplan.planner.errors import TaskFileError
-from forceplan.planner.robot import ARMS
+from forceplan.planner.model.board import Board
+from forceplan.planner.model.robot import ARMS
 
 DEFAULT_SIZES = {"box": (0.60, 0.40, 0.02), "disc": (0.25, 0.02)}
 DEFAULT_MASS = 0.1  # [kg] the light board of configs/defaults.yaml

@@ -24,9 +24,9 @@ from forceplan.envs.scene.model import (
     set_joint_positions,
 )
 from forceplan.envs.scene.plan import board_of, forces_of, holding_arms
-from forceplan.planner.board import Board
-from forceplan.planner.geometry import pose_to_se3
 from forceplan.planner.io import write_atomic
+from forceplan.planner.model.board import Board
+from forceplan.planner.model.geometry import pose_to_se3
 
 log = logging.getLogger(__name__)
 

@@ -3,7 +3,7 @@
 Each holding gripper is tied to the board through six *virtual joints* in the
 gripper frame (slides along x, y, z, then hinges about x, y, z) and a weld.
 Each virtual joint transmits at most its side of the grasp wrench box
-(:class:`forceplan.planner.wrench.WrenchBox`): the joints are rigid-plastic, a MuJoCo
+(:class:`forceplan.planner.model.wrench.WrenchBox`): the joints are rigid-plastic, a MuJoCo
 ``frictionloss`` equal to the symmetric limit (|Fx| <= 13 N, |Fy| <= 40 N,
 |Fz| <= 13 N, |Mx| <= 0.3, |My| <= 0.05, |Mz| <= 0.1 N·m); the palm, which
 bears up to 100 N when the load pushes the board into it (+z of the gripper's
@@ -48,10 +48,10 @@ from forceplan.envs.scene.model import (
     set_joint_positions,
     virtual_joints,
 )
-from forceplan.planner.board import Board
-from forceplan.planner.geometry import pose_to_se3
-from forceplan.planner.robot import ARM_JOINTS, ARMS, load_baxter
-from forceplan.planner.wrench import WrenchBox
+from forceplan.planner.model.board import Board
+from forceplan.planner.model.geometry import pose_to_se3
+from forceplan.planner.model.robot import ARM_JOINTS, ARMS, load_baxter
+from forceplan.planner.model.wrench import WrenchBox
 
 log = logging.getLogger(__name__)
 

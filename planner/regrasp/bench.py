@@ -10,9 +10,9 @@ import numpy as np
 
 from forceplan.planner.errors import ForceplanError, InfeasibleTaskError
 from forceplan.planner.io import write_atomic, write_json
-from forceplan.planner.layer1 import Layer1Problem, force_no_pair_holds
 from forceplan.planner.regrasp.outer import plan_with_motion
 from forceplan.planner.regrasp.verify import verify_trajectories
+from forceplan.planner.sequence.problem import Layer1Problem, force_no_pair_holds
 from forceplan.planner.taskgen import generate_tasks
 
 log = logging.getLogger(__name__)
@@ -77,7 +77,7 @@ def _one(category: str, i: int, task, mass: str, seed: int, time_limit: float) -
 
 def proved_infeasible(task) -> bool:
     """Whether some force of the task is resisted by no reachable pair that also holds the
-    board against its weight alone (:func:`forceplan.planner.layer1.force_no_pair_holds`)."""
+    board against its weight alone (:func:`forceplan.planner.sequence.problem.force_no_pair_holds`)."""
     try:
         return force_no_pair_holds(Layer1Problem(task)) is not None
     except InfeasibleTaskError:  # no reachable pair at all

@@ -30,8 +30,8 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from forceplan.planner.geometry import skew
-from forceplan.planner.ik import ArmKinematics
+from forceplan.planner.model.geometry import skew
+from forceplan.planner.model.ik import ArmKinematics
 from forceplan.planner.regrasp.common import dls
 
 log = logging.getLogger(__name__)

@@ -5,12 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from forceplan.planner.board import Board
-from forceplan.planner.geometry import cross3, pose_to_se3, wrench_adjoint
-from forceplan.planner.ik import ArmKinematics
-from forceplan.planner.robot import ARM_JOINTS, Baxter
-from forceplan.planner.stability import ConfigurationCheck, Grip, is_stable_linprog
-from forceplan.planner.wrench import WrenchBox
+from forceplan.planner.model.geometry import cross3, pose_to_se3
+from forceplan.planner.model.ik import ArmKinematics
+from forceplan.planner.model.robot import ARM_JOINTS
 
 #: Largest joint change [rad] (max over joints) between two emitted waypoints.
 WAYPOINT_STEP_RAD = 0.03
@@ -219,7 +216,7 @@ def dls_batch(
     Returns:
         (q, ok): solutions clipped to the joint limits (B, 7) [rad] and which converged (B,).
     """
-    from forceplan.planner.ik import _rotvec
+    from forceplan.planner.model.ik import _rotvec
 
     B = targets.shape[0]
     q = np.broadcast_to(np.asarray(q0, dtype=float), (B, 7)).copy()
@@ -262,98 +259,6 @@ def dls_batch(
     return q, ok
 
 
-class Stability:
-    """Gravity stability of a board held by one or two grippers (Eq. 1, weight only).
-
-    One gripper: the exact closed form f = -W⁻¹w. Two grippers: the
-    box-weighted least-norm solution of W f = -w as a certificate, else an exact
-    LP (warm HiGHS via :class:`forceplan.planner.stability.ConfigurationCheck`, or the
-    ``linprog`` reference when ``reference`` is set).
-
-    Args:
-        robot: For effort limits.
-        board: Mass and centre of mass.
-        box: Grasp wrench box.
-        reference: Use :func:`forceplan.planner.stability.is_stable_linprog` for undecided cases.
-    """
-
-    def __init__(
-        self, robot: Baxter, board: Board, box: WrenchBox, reference: bool = False
-    ) -> None:
-        self.robot = robot
-        self.board = board
-        self.box = box
-        self.reference = reference
-        self._lo = box.lower
-        self._hi = box.upper
-        self._single_cache: dict[bytes, np.ndarray] = {}
-        self._pair_cache: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}
-
-    def _single(self, grasp: pin.SE3) -> np.ndarray:
-        """Inverse wrench adjoint of one grasp (cached: the grasp set is fixed). Shape (6, 6)."""
-        key = grasp.homogeneous.tobytes()
-        m = self._single_cache.get(key)
-        if m is None:
-            m = self._single_cache[key] = np.linalg.inv(wrench_adjoint(grasp))
-        return m
-
-    def _pair(self, grasps: list[pin.SE3]) -> tuple[np.ndarray, np.ndarray]:
-        """(W, P) of a grasp pair, cached: the grasp map W (6, 12) and P = D Wᵀ (W D Wᵀ)⁻¹
-        (12, 6) of the box-weighted least-norm solution, D the squared box half-widths."""
-        key = b"".join(g.homogeneous.tobytes() for g in grasps)
-        m = self._pair_cache.get(key)
-        if m is None:
-            W = np.hstack([wrench_adjoint(g) for g in grasps])
-            D = np.diag(np.tile((self._hi - self._lo) / 2, len(grasps)) ** 2)
-            m = self._pair_cache[key] = (W, D @ W.T @ np.linalg.inv(W @ D @ W.T))
-        return m
-
-    def box_ok(self, object_pose: pin.SE3, grasp: pin.SE3) -> bool:
-        """One grip's wrench box alone against gravity (necessary for single-grip stability)."""
-        f = -self._single(grasp) @ self.board.weight_wrench(object_pose.rotation)
-        return bool(np.all(f >= self._lo - 1e-9) and np.all(f <= self._hi + 1e-9))
-
-    def stable(self, object_pose: pin.SE3, grips: dict[str, tuple[pin.SE3, np.ndarray]]) -> bool:
-        """Whether the holding grippers hold the board against gravity.
-
-        Args:
-            object_pose: Board pose in ``base``.
-            grips: {arm: (object_T_gripper, arm joints (7,))} of each holding gripper.
-        """
-        w = self.board.weight_wrench(object_pose.rotation)
-        arms = list(grips)
-        tol = 1e-9
-        if len(arms) == 1:
-            a = arms[0]
-            f = -self._single(grips[a][0]) @ w
-            return bool(
-                np.all(f >= self._lo - tol)
-                and np.all(f <= self._hi + tol)
-                and np.all(
-                    np.abs(self.robot.gripper_jacobian(a, grips[a][1]).T @ f)
-                    <= self.robot.arms[a].effort + tol
-                )
-            )
-        W, P = self._pair([grips[a][0] for a in arms])
-        mid = np.tile((self._hi + self._lo) / 2, len(arms))
-        f = mid - P @ (w + W @ mid)
-        lo, hi = np.tile(self._lo, len(arms)), np.tile(self._hi, len(arms))
-        Js: list[np.ndarray] = []
-        if np.all(f >= lo - tol) and np.all(f <= hi + tol):
-            Js = [self.robot.gripper_jacobian(a, grips[a][1]) for a in arms]
-            if all(
-                np.all(np.abs(J.T @ f[6 * i : 6 * i + 6]) <= self.robot.arms[a].effort + tol)
-                for i, (J, a) in enumerate(zip(Js, arms, strict=True))
-            ):
-                return True
-        Js = Js or [self.robot.gripper_jacobian(a, grips[a][1]) for a in arms]
-        eff = [self.robot.arms[a].effort for a in arms]
-        gl = [Grip(grips[a][0], J, e) for a, J, e in zip(arms, Js, eff, strict=True)]
-        if self.reference:
-            return is_stable_linprog(gl, w, self.box)
-        return bool(ConfigurationCheck(gl, self.box, lp_only=True).lp(w))
-
-
 def object_pose_of(pose: list[float] | np.ndarray) -> pin.SE3:
-    """Alias of :func:`forceplan.planner.geometry.pose_to_se3` for readability."""
+    """Alias of :func:`forceplan.planner.model.geometry.pose_to_se3` for readability."""
     return pose_to_se3(pose)

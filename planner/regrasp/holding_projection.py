@@ -34,8 +34,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from forceplan.planner.geometry import skew
-from forceplan.planner.ik import ArmKinematics
+from forceplan.planner.model.geometry import skew
+from forceplan.planner.model.ik import ArmKinematics
 from forceplan.planner.regrasp.closed_chain import closure_residual
 
 _DOWN = np.array([0.0, 0.0, -1.0])

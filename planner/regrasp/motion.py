@@ -21,7 +21,7 @@ Motions inside one grasp manifold (Sec. III-E):
   -z (approach axis) by ``approach_depth`` from the old grasp, OMPL RRTConnect
   in its joint space between the two pre-grasp postures, and the straight
   approach into the new grasp. Only on the retreat/approach lines may its
-  fingers touch the board (:func:`forceplan.planner.regrasp.scene.in_approach_corridor`).
+  fingers touch the board (:func:`forceplan.planner.model.collision.in_approach_corridor`).
 
 Every OMPL path is simplified (``simplifySolution``) and densified to the
 waypoint resolution (:data:`forceplan.planner.regrasp.common.WAYPOINT_STEP_RAD`), and
@@ -38,18 +38,20 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
-from forceplan.planner.board import GRAVITY, Board
 from forceplan.planner.errors import PlanningTimeout
-from forceplan.planner.geometry import se3_to_pose
-from forceplan.planner.grasps import GraspSet
-from forceplan.planner.ik import ArmKinematics, IKOptions
+from forceplan.planner.model.board import GRAVITY, Board
+from forceplan.planner.model.collision import CollisionChecker
+from forceplan.planner.model.geometry import se3_to_pose
+from forceplan.planner.model.grasps import GraspSet
+from forceplan.planner.model.ik import ArmKinematics, IKOptions
+from forceplan.planner.model.robot import ARMS, Baxter
+from forceplan.planner.model.wrench import WrenchBox
 from forceplan.planner.regrasp.closed_chain import CBiRRTOptions, cbirrt, follow_left
 from forceplan.planner.regrasp.common import (
     APPROACH_DEPTH_M,
     FINE_STEP_RAD,
     SIDE_POSTURE,
     WAYPOINT_STEP_RAD,
-    Stability,
     dls,
     dls_batch,
     interpolate_se3,
@@ -59,9 +61,7 @@ from forceplan.planner.regrasp.common import (
 )
 from forceplan.planner.regrasp.graph import GraspGraph, Node
 from forceplan.planner.regrasp.holding_projection import ArmClearance, project_to_holding
-from forceplan.planner.regrasp.scene import CollisionChecker
-from forceplan.planner.robot import ARMS, Baxter
-from forceplan.planner.wrench import WrenchBox
+from forceplan.planner.stability.gravity import GravityStability
 
 log = logging.getLogger(__name__)
 
@@ -415,7 +415,7 @@ class RegraspPlanner:
         #: projections and batched IK in the same units (:data:`_WORK_IK_PROBLEM`).
         self.checks = 0
         self._regrasp_check_limit = 0
-        self.stability = Stability(robot, board, box)
+        self.stability = GravityStability(robot, board, box)
         self.kin = {arm: ArmKinematics(robot, arm) for arm in ARMS}
         self.lower = {arm: robot.arms[arm].lower for arm in ARMS}
         self.upper = {arm: robot.arms[arm].upper for arm in ARMS}

@@ -46,16 +46,10 @@ import numpy as np
 import pinocchio as pin
 
 from forceplan.planner.errors import InfeasibleTaskError, PlanningTimeout, RegraspFailedError
-from forceplan.planner.geometry import pose_to_se3, se3_to_pose
-from forceplan.planner.graph_search import search_layers
 from forceplan.planner.io import disk_cache_path, load_npz, save_npz
-from forceplan.planner.layer1 import (
-    Layer1Problem,
-    SelectedConfiguration,
-    StableSequence,
-    count_moves,
-    raise_uncovered,
-)
+from forceplan.planner.model.collision import collision_checker
+from forceplan.planner.model.geometry import pose_to_se3, se3_to_pose
+from forceplan.planner.model.robot import ARMS
 from forceplan.planner.regrasp.common import SIDE_POSTURE, joints_arrays, joints_dict, other
 from forceplan.planner.regrasp.motion import (
     ConnectFailed,
@@ -67,8 +61,14 @@ from forceplan.planner.regrasp.motion import (
     reversed_regrasp,
     segment_to_dict,
 )
-from forceplan.planner.regrasp.scene import collision_checker
-from forceplan.planner.robot import ARMS
+from forceplan.planner.sequence.problem import (
+    Layer1Problem,
+    SelectedConfiguration,
+    StableSequence,
+    count_moves,
+    raise_uncovered,
+)
+from forceplan.planner.sequence.search import search_layers
 from forceplan.planner.task import Task
 
 log = logging.getLogger(__name__)
@@ -163,7 +163,7 @@ def reuse_postures(
 
     Never adds a gripper move; merges configurations that become identical.
     """
-    from forceplan.planner.stability import ConfigurationCheck
+    from forceplan.planner.stability.lp import ConfigurationCheck
 
     out: list[SelectedConfiguration] = [confs[0]]
     st = problem.reach.states
@@ -193,9 +193,9 @@ def holdable_at_pose(problem: Layer1Problem, X: pin.SE3) -> dict[str, np.ndarray
     Returns:
         arm -> shape (n_states,) bool, indexed like ``problem.reach.states[arm]``.
     """
-    from forceplan.planner.regrasp.common import Stability
+    from forceplan.planner.stability.gravity import GravityStability
 
-    st = Stability(problem.robot, problem.task.board, problem.box)
+    st = GravityStability(problem.robot, problem.task.board, problem.box)
     return {
         arm: np.array(
             [
@@ -479,7 +479,7 @@ def plan_with_motion(
         raise_uncovered(task, S, len(pairs), "that hold the board against its weight alone")
         row = {(int(a), int(b)): i for i, (a, b) in enumerate(pairs)}
     elif planner in ("greedy", "random"):
-        from forceplan.planner.planners import plan_stable_sequence
+        from forceplan.planner.sequence import plan_stable_sequence
 
         seq0, problem = plan_stable_sequence(task, planner, seed, samples)
         pairs = np.array([[c.left, c.right] for c in seq0.configurations])
@@ -569,7 +569,7 @@ def plan_with_motion(
                     -1,
                     -1,
                 )
-            from forceplan.planner.planners.min_regrasp import compress
+            from forceplan.planner.sequence.min_regrasp import compress
 
             confs = reuse_postures(problem, compress(path.nodes, pairs))
             seq = StableSequence(confs, count_moves(confs), checks, len(pairs), None, {})

@@ -38,7 +38,7 @@ than ``resolution`` [rad], and each state is checked for
 * collisions (robot self-collision without the SRDF's disabled pairs, robot vs
   board, robot and board vs the scene of configs/scene.yaml); the fingers of a
   holding gripper, and of a free gripper on the approach line of one of the
-  segment's ``free_grasps`` (:func:`forceplan.planner.regrasp.scene.in_approach_corridor`),
+  segment's ``free_grasps`` (:func:`forceplan.planner.model.collision.in_approach_corridor`),
   may touch the board;
 * the rigid grasp: each holding gripper at its ``pose_in_object`` on the
   object, within ``grasp_tol_m`` / ``grasp_tol_rad``;
@@ -60,16 +60,16 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from forceplan.planner.geometry import pose_to_se3
+from forceplan.planner.model.collision import collision_checker, in_approach_corridor
+from forceplan.planner.model.geometry import pose_to_se3
+from forceplan.planner.model.robot import ARM_JOINTS, ARMS, load_baxter
 from forceplan.planner.regrasp.common import (
     APPROACH_DEPTH_M,
     FINE_STEP_RAD,
     SIDE_POSTURE,
-    Stability,
     interpolate_se3,
 )
-from forceplan.planner.regrasp.scene import collision_checker, in_approach_corridor
-from forceplan.planner.robot import ARM_JOINTS, ARMS, load_baxter
+from forceplan.planner.stability.gravity import GravityStability
 from forceplan.planner.task import Task, task_from_dict
 
 log = logging.getLogger(__name__)
@@ -476,7 +476,7 @@ def verify_trajectories(
 
     robot = load_baxter()
     checker = collision_checker(robot, task.board.shape, tuple(task.board.size))
-    stab = Stability(robot, task.board, load_defaults().wrench_box, reference=True)
+    stab = GravityStability(robot, task.board, load_defaults().wrench_box, reference=True)
     lo = {a: robot.arms[a].lower for a in ARMS}
     hi = {a: robot.arms[a].upper for a in ARMS}
     for name, segs in todo:
@@ -534,7 +534,7 @@ def verify_trajectories(
 def _check_state(
     robot,
     checker,
-    stab: Stability,
+    stab: GravityStability,
     q: dict[str, np.ndarray],
     X: pin.SE3,
     grasps: dict[str, pin.SE3],

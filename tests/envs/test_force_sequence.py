@@ -12,7 +12,7 @@ from gymnasium.utils.env_checker import check_env
 import forceplan.envs
 from forceplan.envs import ENV_ID
 from forceplan.envs.slots import EnvConfigError
-from forceplan.planner.stability import ConfigurationCheck
+from forceplan.planner.stability.lp import ConfigurationCheck
 
 KW = {"n_pairs": 48, "categories": ["random-drilling"]}
 
@@ -128,7 +128,7 @@ def test_vector_envs():
 def test_env_table_matches_planner_table(env):
     """The env's specialised table (stacked facets, null-space certificates) gives the
     planner's verdicts, and the slot pairs are collision-free at the reference pose."""
-    from forceplan.planner.stability_table import StabilityTable
+    from forceplan.planner.stability.table import StabilityTable
 
     u = env.unwrapped
     u.reset(seed=11)
@@ -164,8 +164,8 @@ def test_family_polytope_masks_equal_exact_checks():
     cutting families), and against the linprog reference on a sample; a wrench outside
     both families (a tilted force) goes to the exact stages."""
     from forceplan.envs.polytopes import board_families
-    from forceplan.planner.stability import is_stable_linprog
-    from forceplan.planner.stability_table import StabilityTable
+    from forceplan.planner.stability.lp import is_stable_linprog
+    from forceplan.planner.stability.table import StabilityTable
     from forceplan.planner.task import Force, Task
 
     e = gym.make(ENV_ID, n_pairs=24).unwrapped
@@ -209,7 +209,7 @@ def test_family_polytope_is_inner_and_outer():
     """By construction: a wrench past an outer cut is rejected, the weight alone (u = 0)
     is accepted where the hull contains it, and linprog agrees with both."""
     from forceplan.envs.polytopes import board_families
-    from forceplan.planner.stability import is_stable_linprog
+    from forceplan.planner.stability.lp import is_stable_linprog
 
     e = gym.make(ENV_ID, n_pairs=8).unwrapped
     e.reset(seed=0)

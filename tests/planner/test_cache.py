@@ -21,12 +21,12 @@ import numpy as np
 import pytest
 
 from forceplan.planner import io as fio
-from forceplan.planner import reachability as reach_mod
 from forceplan.planner.config import load_defaults
-from forceplan.planner.ik import IKOptions
 from forceplan.planner.io import load_npz, save_npz, write_atomic
-from forceplan.planner.layer1 import grasp_set_for
-from forceplan.planner.robot import ARMS, load_baxter
+from forceplan.planner.model import reachability as reach_mod
+from forceplan.planner.model.ik import IKOptions
+from forceplan.planner.model.robot import ARMS, load_baxter
+from forceplan.planner.sequence.problem import grasp_set_for
 
 REPO = Path(__file__).resolve().parents[2]
 #: The small IK problem: grasp set arguments of grasp_set_for and the IK options.
@@ -416,8 +416,8 @@ _TWO_SOLVERS = textwrap.dedent(
     sys.path.insert(0, {tests!r})
     from pathlib import Path
     from test_cache import _solve, _states
-    from forceplan.planner import reachability
-    from forceplan.planner.robot import load_baxter
+    from forceplan.planner.model import reachability
+    from forceplan.planner.model.robot import load_baxter
     load_baxter()
     solves = []
     solve = reachability.ArmKinematics.solve

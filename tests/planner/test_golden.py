@@ -23,7 +23,7 @@ CASES = sorted(GOLDEN.glob("*.json"))
 def plan_case(case: dict[str, Any]) -> dict[str, Any]:
     """Plan one golden case; the plan file's dict."""
     from forceplan.planner.plan import plan_dict
-    from forceplan.planner.planners import plan_stable_sequence
+    from forceplan.planner.sequence import plan_stable_sequence
     from forceplan.planner.task import task_from_dict
 
     task = task_from_dict(case["task"])

@@ -7,7 +7,7 @@ import heapq
 import numpy as np
 import pytest
 
-from forceplan.planner.graph_search import move_cost, search_layers
+from forceplan.planner.sequence.search import move_cost, search_layers
 
 
 def dijkstra(stable, keys, weights):

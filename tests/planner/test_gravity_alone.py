@@ -7,8 +7,8 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from forceplan.planner.board import GRAVITY
-from forceplan.planner.layer1 import Layer1Problem, force_no_pair_holds
+from forceplan.planner.model.board import GRAVITY
+from forceplan.planner.sequence.problem import Layer1Problem, force_no_pair_holds
 from forceplan.planner.task import Force
 from forceplan.planner.taskgen import generate_tasks
 

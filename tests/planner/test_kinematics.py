@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from forceplan.planner.ik import ArmKinematics, IKOptions
-from forceplan.planner.robot import load_baxter
+from forceplan.planner.model.ik import ArmKinematics, IKOptions
+from forceplan.planner.model.robot import load_baxter
 
 
 def test_model_limits_from_urdf():

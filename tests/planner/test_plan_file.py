@@ -24,7 +24,7 @@ TASK = {
 @pytest.fixture(scope="module")
 def plan() -> dict[str, Any]:
     """A real layer-1 plan plus a hand-made timed trajectory between its configurations."""
-    from forceplan.planner.planners import plan_stable_sequence
+    from forceplan.planner.sequence import plan_stable_sequence
     from forceplan.planner.task import task_from_dict
 
     seq, problem = plan_stable_sequence(task_from_dict(TASK), "greedy", 0, samples=200)

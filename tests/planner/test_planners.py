@@ -6,9 +6,8 @@ import numpy as np
 import pytest
 
 from forceplan.planner.errors import InfeasibleTaskError
-from forceplan.planner.layer1 import Layer1Problem
 from forceplan.planner.plan import plan_dict
-from forceplan.planner.planners import (
+from forceplan.planner.sequence import (
     GreedyOptions,
     MinRegraspOptions,
     plan_greedy,
@@ -16,6 +15,7 @@ from forceplan.planner.planners import (
     plan_random,
     plan_stable_sequence,
 )
+from forceplan.planner.sequence.problem import Layer1Problem
 from forceplan.planner.task import Force
 from forceplan.planner.taskgen import CATEGORIES, generate_task, generate_tasks
 from forceplan.planner.verify import verify_plan
@@ -112,8 +112,8 @@ def test_generators_follow_the_paper(category):
 
 
 def test_arm_clearance_bound_never_skips_a_collision(tick_task):
-    from forceplan.planner.geometry import pose_to_se3
-    from forceplan.planner.reachability import ARM_CLEARANCE
+    from forceplan.planner.model.geometry import pose_to_se3
+    from forceplan.planner.model.reachability import ARM_CLEARANCE
 
     r = Layer1Problem(tick_task).reach
     rng = np.random.default_rng(1)

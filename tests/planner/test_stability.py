@@ -6,12 +6,12 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from forceplan.planner.board import Board
-from forceplan.planner.grasps import grasp_rotation
-from forceplan.planner.stability import ConfigurationCheck, Grip, force_wrench, is_stable_linprog
-from forceplan.planner.stability_table import StabilityTable
-from forceplan.planner.wrench import WrenchBox
-from forceplan.planner.zonotope import facet_normals, pair_facets, pair_geometry
+from forceplan.planner.model.board import Board
+from forceplan.planner.model.grasps import grasp_rotation
+from forceplan.planner.model.wrench import WrenchBox
+from forceplan.planner.stability.lp import ConfigurationCheck, Grip, force_wrench, is_stable_linprog
+from forceplan.planner.stability.table import StabilityTable
+from forceplan.planner.stability.zonotope import facet_normals, pair_facets, pair_geometry
 
 BOX = WrenchBox()
 BIG = np.full(7, 1e6)  # effort limits that never bind

@@ -24,15 +24,15 @@ import pytest
 
 from forceplan.envs.polytopes import board_families
 from forceplan.envs.slots import EnvStabilityTable
-from forceplan.planner.board import Board
 from forceplan.planner.config import load_defaults
-from forceplan.planner.layer1 import Layer1Problem
-from forceplan.planner.regrasp.common import Stability
-from forceplan.planner.robot import Baxter
-from forceplan.planner.stability import ConfigurationCheck, Grip, force_wrench, is_stable_linprog
-from forceplan.planner.stability_table import StabilityTable
+from forceplan.planner.model.board import Board
+from forceplan.planner.model.robot import Baxter
+from forceplan.planner.sequence.problem import Layer1Problem
+from forceplan.planner.stability.gravity import GravityStability
+from forceplan.planner.stability.lp import ConfigurationCheck, Grip, force_wrench, is_stable_linprog
+from forceplan.planner.stability.table import StabilityTable
+from forceplan.planner.stability.zonotope import pair_facets, pair_geometry
 from forceplan.planner.task import Force, Task
-from forceplan.planner.zonotope import pair_facets, pair_geometry
 
 N_PAIRS, N_SINGLE = 24, 40
 #: Effort-limit factors of the second case set, for two grips and for one: much of what
@@ -321,7 +321,7 @@ def _regrasp_stability(c: Cases, reference: bool) -> Result:
     got, box_ok, single = [], [], []
     for arms, st, m, R in c.grav:
         robot = c.robot1 if len(arms) == 1 else c.robot
-        chk = Stability(robot, Board("box", p.task.board.size, m), p.box, reference=reference)
+        chk = GravityStability(robot, Board("box", p.task.board.size, m), p.box, reference=reference)
         X = pin.SE3(R, np.array(p.task.pose[:3]))
         grips = c.holding(arms, st)
         got.append(chk.stable(X, grips))
@@ -343,8 +343,8 @@ IMPLS: dict[str, Callable[[Cases], Result]] = {
     "EnvStabilityTable": _env_table,
     "forceplan.envs.polytopes": _polytopes,
     "zonotope": _zonotope,
-    "regrasp Stability": lambda c: _regrasp_stability(c, False),
-    "regrasp Stability reference": lambda c: _regrasp_stability(c, True),
+    "GravityStability": lambda c: _regrasp_stability(c, False),
+    "GravityStability reference": lambda c: _regrasp_stability(c, True),
 }
 
 
@@ -438,12 +438,12 @@ def test_hand_one_grip_holds_a_light_board_hanging_below_it(cases: Cases) -> Non
         # and ~1 N on a Baxter arm is far below every joint's limit
         assert np.all(np.abs(grip.jacobian[:3].T @ np.array([0.0, 0.0, 0.98])) < grip.effort)
         assert all(_every_single(cases, grip, w)), (arm, s)
-        chk = Stability(cases.robot, board, p.box)
+        chk = GravityStability(cases.robot, board, p.box)
         assert chk.box_ok(X_of(R), grip.grasp) and chk.stable(X_of(R), {arm: (grip.grasp, q)})
         # 2 kg pulls 19.6 N out of the fingers: more than friction's 13 N
         board, R, grip, w = _hanging(cases, arm, s, 2.0)
         assert not any(_every_single(cases, grip, w)), (arm, s)
-        chk = Stability(cases.robot, board, p.box)
+        chk = GravityStability(cases.robot, board, p.box)
         assert not chk.box_ok(X_of(R), grip.grasp)
         assert not chk.stable(X_of(R), {arm: (grip.grasp, q)})
 
@@ -486,6 +486,6 @@ def test_hand_nothing_to_resist_is_stable_a_huge_force_is_not(cases: Cases) -> N
         for arms, st in ((("left", "right"), (int(a), int(b))), (("left",), (int(a),))):
             grips = cases.holding(arms, st)
             for ref in (False, True):
-                assert Stability(cases.robot, Board("box", size, 0.0), p.box, ref).stable(X, grips)
-                heavy = Stability(cases.robot, Board("box", size, 100.0), p.box, ref)
+                assert GravityStability(cases.robot, Board("box", size, 0.0), p.box, ref).stable(X, grips)
+                heavy = GravityStability(cases.robot, Board("box", size, 100.0), p.box, ref)
                 assert not heavy.stable(X, grips)

@@ -8,8 +8,8 @@ import pytest
 import torch as th
 
 from forceplan.envs import ENV_ID
-from forceplan.planner.layer1 import Layer1Problem
-from forceplan.planner.planners import MinRegraspOptions, plan_min_regrasp
+from forceplan.planner.sequence import MinRegraspOptions, plan_min_regrasp
+from forceplan.planner.sequence.problem import Layer1Problem
 from forceplan.planner.taskgen import generate_task
 from forceplan.policies.proposer import GraspProposer, LearnedProposer, ProposerError
 
@@ -130,7 +130,7 @@ def test_plan_mode_proposes_the_predicted_sequence_first(smoke_checkpoint):
     sequence over the predicted verdicts (threshold 0), and all are distinct, reachable,
     collision-free pairs; the planner stays complete with mix > 0."""
     from forceplan.envs.slots import slot_states
-    from forceplan.planner.graph_search import search_layers
+    from forceplan.planner.sequence.search import search_layers
     from forceplan.policies.proposer import through_moves
 
     task = generate_task("random-drilling", np.random.default_rng(3))

@@ -7,8 +7,8 @@ from pathlib import Path
 
 import numpy as np
 
-from forceplan.planner.layer1 import Layer1Problem
-from forceplan.planner.planners import MinRegraspOptions, plan_min_regrasp
+from forceplan.planner.sequence import MinRegraspOptions, plan_min_regrasp
+from forceplan.planner.sequence.problem import Layer1Problem
 from forceplan.planner.taskgen import generate_tasks
 from forceplan.training.bench import CAP, bench_proposer
 

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from forceplan.envs.force_sequence import BOX_CATEGORIES
-from forceplan.planner.graph_search import search_layers
+from forceplan.planner.sequence.search import search_layers
 from forceplan.training.evaluate import (
     HELD_OUT_SEED,
     SELECTORS,

@@ -14,11 +14,11 @@ from forceplan.envs.scene.agreement import lp_margin, make_configuration
 from forceplan.envs.scene.model import build_model, set_joint_positions
 from forceplan.envs.scene.render import render_plan, render_rgb
 from forceplan.envs.scene.sim import TaskForce, simulate_configuration
-from forceplan.planner.board import Board
-from forceplan.planner.geometry import se3_to_pose
-from forceplan.planner.grasps import grasp_rotation
-from forceplan.planner.robot import load_baxter
-from forceplan.planner.stability import force_wrench
+from forceplan.planner.model.board import Board
+from forceplan.planner.model.geometry import se3_to_pose
+from forceplan.planner.model.grasps import grasp_rotation
+from forceplan.planner.model.robot import load_baxter
+from forceplan.planner.stability.lp import force_wrench
 
 POSE = [0.70, 0.0, 0.05, 0.0, 0.0, 0.0, 1.0]
 

@@ -9,7 +9,7 @@ import pytest
 import forceplan.envs.scene  # noqa: F401  (headless GL first)
 from forceplan.envs.scene.strip import regrasp_strip_png
 from forceplan.planner.plan import plan_dict
-from forceplan.planner.planners import plan_stable_sequence
+from forceplan.planner.sequence import plan_stable_sequence
 from forceplan.planner.taskgen import generate_tasks
 
 

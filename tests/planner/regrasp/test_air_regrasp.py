@@ -7,13 +7,13 @@ import argparse
 import numpy as np
 import pytest
 
-from forceplan.planner.geometry import pose_to_se3, se3_to_pose
-from forceplan.planner.layer1 import Layer1Problem
+from forceplan.planner.model.collision import collision_checker
+from forceplan.planner.model.geometry import pose_to_se3, se3_to_pose
 from forceplan.planner.regrasp.cli import add_bench_timing
 from forceplan.planner.regrasp.common import joints_dict
 from forceplan.planner.regrasp.motion import RegraspPlanner, reversed_regrasp, segment_to_dict
-from forceplan.planner.regrasp.scene import collision_checker
 from forceplan.planner.regrasp.verify import verify_trajectories
+from forceplan.planner.sequence.problem import Layer1Problem
 from forceplan.planner.task import task_from_dict
 
 

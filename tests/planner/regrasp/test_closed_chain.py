@@ -6,7 +6,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from forceplan.planner.ik import ArmKinematics
+from forceplan.planner.model.ik import ArmKinematics
+from forceplan.planner.model.robot import load_baxter
 from forceplan.planner.regrasp.closed_chain import (
     CBiRRTOptions,
     cbirrt,
@@ -15,7 +16,6 @@ from forceplan.planner.regrasp.closed_chain import (
     follow_left,
     newton_project,
 )
-from forceplan.planner.robot import load_baxter
 
 
 @pytest.fixture(scope="module")

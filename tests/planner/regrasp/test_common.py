@@ -6,9 +6,9 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from forceplan.planner.ik import ArmKinematics
+from forceplan.planner.model.ik import ArmKinematics
+from forceplan.planner.model.robot import Baxter
 from forceplan.planner.regrasp.common import dls, dls_batch
-from forceplan.planner.robot import Baxter
 
 
 @pytest.fixture(scope="module")

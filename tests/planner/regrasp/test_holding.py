@@ -6,13 +6,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from forceplan.planner.board import Board
 from forceplan.planner.config import load_defaults
-from forceplan.planner.geometry import pose_to_se3
-from forceplan.planner.layer1 import default_grasp_set
+from forceplan.planner.model.board import Board
+from forceplan.planner.model.collision import collision_checker
+from forceplan.planner.model.geometry import pose_to_se3
+from forceplan.planner.model.robot import load_baxter
 from forceplan.planner.regrasp.motion import RegraspPlanner
-from forceplan.planner.regrasp.scene import collision_checker
-from forceplan.planner.robot import load_baxter
+from forceplan.planner.sequence.problem import default_grasp_set
 
 SIZE = (0.60, 0.40, 0.02)
 X = pose_to_se3(np.array([0.62, 0.0, 0.15, 0.0, 0.0, 0.0, 1.0]))  # horizontal board
@@ -29,7 +29,7 @@ def _planner(mass: float) -> RegraspPlanner:
 
 def _bimanual_states(n: int) -> list[tuple[dict[str, np.ndarray], dict[str, int]]]:
     """The first n layer-1 pairs (seed 0) of a one-drill task at X: (joints, grasps) each."""
-    from forceplan.planner.layer1 import Layer1Problem
+    from forceplan.planner.sequence.problem import Layer1Problem
     from forceplan.planner.task import task_from_dict
 
     task = task_from_dict(
@@ -105,9 +105,9 @@ def test_moving_arm_check_equals_the_full_check() -> None:
 
 
 def test_batched_corridor_check_agrees_with_the_one_by_one_corridor() -> None:
-    from forceplan.planner.layer1 import Layer1Problem
     from forceplan.planner.regrasp.common import joints_arrays
     from forceplan.planner.regrasp.outer import DEFAULT_START
+    from forceplan.planner.sequence.problem import Layer1Problem
     from forceplan.planner.task import task_from_dict
 
     task = task_from_dict(
@@ -134,7 +134,7 @@ def test_batched_corridor_check_agrees_with_the_one_by_one_corridor() -> None:
 def test_release_is_ok_at_once_where_the_holder_holds_alone() -> None:
     # the light board held by the right gripper alone at mid-edge, as above: releasing the
     # other gripper needs no intermediate pose, so the filter passes without sampling
-    from forceplan.planner.ik import IKOptions
+    from forceplan.planner.model.ik import IKOptions
 
     rp = _planner(0.1)
     g = _mid_long_edge(rp)

@@ -11,10 +11,10 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from forceplan.planner.ik import ArmKinematics
+from forceplan.planner.model.ik import ArmKinematics
+from forceplan.planner.model.robot import Baxter
 from forceplan.planner.regrasp.common import SIDE_POSTURE
 from forceplan.planner.regrasp.holding_projection import ArmClearance, project_to_holding
-from forceplan.planner.robot import Baxter
 
 DOWN = np.array([0.0, 0.0, -1.0])
 

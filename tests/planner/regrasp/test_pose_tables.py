@@ -7,11 +7,11 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from forceplan.planner.layer1 import Layer1Problem
+from forceplan.planner.model.collision import load_scene
+from forceplan.planner.model.robot import ARMS
 from forceplan.planner.regrasp import outer
 from forceplan.planner.regrasp.motion import RegraspOptions
-from forceplan.planner.regrasp.scene import load_scene
-from forceplan.planner.robot import ARMS
+from forceplan.planner.sequence.problem import Layer1Problem
 from forceplan.planner.task import task_from_dict
 
 

@@ -6,9 +6,9 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from forceplan.planner.board import Board
-from forceplan.planner.regrasp.scene import CollisionChecker
-from forceplan.planner.robot import Baxter
+from forceplan.planner.model.board import Board
+from forceplan.planner.model.collision import CollisionChecker
+from forceplan.planner.model.robot import Baxter
 
 
 @pytest.fixture(scope="module")

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from forceplan.planner.geometry import pose_to_se3
+from forceplan.planner.model.geometry import pose_to_se3
 from forceplan.planner.regrasp.common import dls, interpolate_se3
 from tests.planner.regrasp.test_holding import _mid_long_edge, _planner
 

@@ -25,9 +25,9 @@ import numpy as np
 import pinocchio as pin
 import yaml
 
-from forceplan.planner.board import Board
 from forceplan.planner.config import configs_dir
-from forceplan.planner.robot import ARM_JOINTS, Baxter
+from forceplan.planner.model.board import Board
+from forceplan.planner.model.robot import ARM_JOINTS, Baxter
 
 log = logging.getLogger(__name__)
 

@@ -6,8 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from forceplan.planner.graph_search import search_layers
-from forceplan.planner.layer1 import (
+from forceplan.planner.sequence.problem import (
     Layer1Problem,
     Proposer,
     SelectedConfiguration,
@@ -16,6 +15,7 @@ from forceplan.planner.layer1 import (
     raise_uncovered,
     timed,
 )
+from forceplan.planner.sequence.search import search_layers
 
 
 @dataclass(frozen=True)

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from forceplan.planner.layer1 import Layer1Problem
+from forceplan.planner.sequence.problem import Layer1Problem
 from forceplan.planner.task import Force, Task
 
 

@@ -1,10 +1,17 @@
-"""The layer-1 planners: min-regrasp, greedy and the random baseline (Sec. III-A, IV-A)."""
+"""Layer 1, PlanStableSequence (Sec. III-A): a stable configuration for every force.
+
+* :mod:`~forceplan.planner.sequence.problem`: the task's candidate grasp pairs and their stability.
+* :mod:`~forceplan.planner.sequence.search`: the layered search over forces (the O(N) programme).
+* :mod:`~forceplan.planner.sequence.min_regrasp`, :mod:`~forceplan.planner.sequence.greedy`,
+  :mod:`~forceplan.planner.sequence.random_baseline`: the three planners of Sec. IV-A.
+* :mod:`~forceplan.planner.sequence.coverage`: which forces a grasp set can resist.
+"""
 
 from __future__ import annotations
 
-from forceplan.planner.planners.greedy import GreedyOptions, plan_greedy
-from forceplan.planner.planners.min_regrasp import MinRegraspOptions, plan_min_regrasp
-from forceplan.planner.planners.random_baseline import RandomOptions, plan_random
+from forceplan.planner.sequence.greedy import GreedyOptions, plan_greedy
+from forceplan.planner.sequence.min_regrasp import MinRegraspOptions, plan_min_regrasp
+from forceplan.planner.sequence.random_baseline import RandomOptions, plan_random
 
 PLANNERS = ("min-regrasp", "greedy", "random")
 
@@ -24,7 +31,7 @@ def plan_stable_sequence(task, planner: str, seed: int, samples: int | None = No
     """Run one layer-1 planner by name. Returns (StableSequence, Layer1Problem)."""
     import numpy as np
 
-    from forceplan.planner.layer1 import Layer1Problem
+    from forceplan.planner.sequence.problem import Layer1Problem
 
     problem = Layer1Problem(task)
     rng = np.random.default_rng(seed)

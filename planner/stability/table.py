@@ -2,7 +2,7 @@
 
 This is the planner's real workload (layer 1 checks every sampled
 configuration against every force of the task). The per-configuration algebra
-of :class:`forceplan.planner.stability.ConfigurationCheck` is stacked into arrays so the
+of :class:`forceplan.planner.stability.lp.ConfigurationCheck` is stacked into arrays so the
 exact acceptance (a feasible candidate) and the exact rejection (outside the
 zonotope W(box)) run as a few large numpy contractions; only the undecided
 (configuration, wrench) pairs reach a warm HiGHS LP.
@@ -19,9 +19,9 @@ import logging
 import numpy as np
 import pinocchio as pin
 
-from forceplan.planner.stability import TOL, CheckCounters, ConfigurationCheck, Grip
-from forceplan.planner.wrench import WrenchBox
-from forceplan.planner.zonotope import Facets, PairGeometry, pair_facets, pair_geometry
+from forceplan.planner.model.wrench import WrenchBox
+from forceplan.planner.stability.lp import TOL, CheckCounters, ConfigurationCheck, Grip
+from forceplan.planner.stability.zonotope import Facets, PairGeometry, pair_facets, pair_geometry
 
 log = logging.getLogger(__name__)
 

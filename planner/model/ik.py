@@ -21,8 +21,8 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from forceplan.planner.geometry import cross3, skew
-from forceplan.planner.robot import Baxter
+from forceplan.planner.model.geometry import cross3, skew
+from forceplan.planner.model.robot import Baxter
 
 log = logging.getLogger(__name__)
 

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from forceplan.planner.board import Board
+from forceplan.planner.model.board import Board
 
 
 @dataclass(frozen=True)

@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from forceplan.planner.geometry import pose_to_se3
+from forceplan.planner.model.geometry import pose_to_se3
 
 GRAVITY = 9.81  # [m/s^2] along -z of `base`
 

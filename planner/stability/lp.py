@@ -32,7 +32,7 @@ import numpy as np
 import pinocchio as pin
 from scipy.optimize import linprog
 
-from forceplan.planner.wrench import WrenchBox, grasp_matrix
+from forceplan.planner.model.wrench import WrenchBox, grasp_matrix
 
 log = logging.getLogger(__name__)
 
@@ -116,7 +116,7 @@ class ConfigurationCheck:
         if self.k == 1:
             self._Winv = np.linalg.inv(W)
         elif not lp_only:
-            from forceplan.planner.zonotope import pair_geometry
+            from forceplan.planner.stability.zonotope import pair_geometry
 
             self._geom = pair_geometry(grips[0].grasp, grips[1].grasp, box)
 
@@ -154,7 +154,7 @@ class ConfigurationCheck:
             return np.array([self.lp(x) for x in w], dtype=bool)
         g = self._geom
         if self._facets is None:
-            from forceplan.planner.zonotope import pair_facets
+            from forceplan.planner.stability.zonotope import pair_facets
 
             self._facets = pair_facets([g])[0]
         fc = self._facets

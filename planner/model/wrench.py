@@ -7,7 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from forceplan.planner.geometry import wrench_adjoint
+from forceplan.planner.model.geometry import wrench_adjoint
 
 
 @dataclass(frozen=True)

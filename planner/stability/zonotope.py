@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from forceplan.planner.wrench import WrenchBox, grasp_matrix
+from forceplan.planner.model.wrench import WrenchBox, grasp_matrix
 
 _SUBSETS5 = np.array(list(itertools.combinations(range(12), 5)), dtype=int)  # (792, 5)
 

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from forceplan.planner.errors import InfeasibleTaskError
-from forceplan.planner.layer1 import (
+from forceplan.planner.sequence.problem import (
     Layer1Problem,
     SelectedConfiguration,
     StableSequence,
@@ -63,7 +63,7 @@ def plan_greedy(
         best = cand[cost == cost.min()]
         cur = int(best[rng.integers(best.size)])
         nodes.append(cur)
-    from forceplan.planner.planners.min_regrasp import compress
+    from forceplan.planner.sequence.min_regrasp import compress
 
     seq = compress(np.array(nodes), pairs)
     return StableSequence(

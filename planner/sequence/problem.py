@@ -3,7 +3,7 @@ the forces each resists.
 
 :class:`Layer1Problem` draws the grasp-pair samples, solves (or reuses) IK and
 fills the stability matrix stable[c, i] (configuration c resists force i,
-weight included). The planners in :mod:`forceplan.planner.planners` search it.
+weight included). The planners in :mod:`forceplan.planner.sequence` search it.
 """
 
 from __future__ import annotations
@@ -18,18 +18,18 @@ import numpy as np
 
 from forceplan.planner.config import Defaults, load_defaults
 from forceplan.planner.errors import InfeasibleTaskError
-from forceplan.planner.grasps import GraspSet
-from forceplan.planner.reachability import Reachability, reachability
-from forceplan.planner.robot import Baxter, load_baxter
-from forceplan.planner.stability import Grip
-from forceplan.planner.stability_table import GraspPairCache, StabilityTable
+from forceplan.planner.model.grasps import GraspSet
+from forceplan.planner.model.reachability import Reachability, reachability
+from forceplan.planner.model.robot import Baxter, load_baxter
+from forceplan.planner.model.wrench import WrenchBox
+from forceplan.planner.stability.lp import Grip
+from forceplan.planner.stability.table import GraspPairCache, StabilityTable
 from forceplan.planner.task import Task
-from forceplan.planner.wrench import WrenchBox
 
 log = logging.getLogger(__name__)
 
 #: A proposer maps (reachability, rng, n) to n (left state, right state) index pairs,
-#: or returns weights over grasp slots; see :class:`forceplan.planner.layer1.PairSampler`.
+#: or returns weights over grasp slots; see :class:`forceplan.planner.sequence.problem.PairSampler`.
 Proposer = Callable[["Reachability", np.random.Generator, int], np.ndarray]
 
 
@@ -88,7 +88,7 @@ def grasp_set_for(
     min_sep: float,
 ) -> GraspSet:
     """The grasp candidates of a board geometry (cached; mass does not matter)."""
-    from forceplan.planner.board import Board
+    from forceplan.planner.model.board import Board
 
     return GraspSet(Board(shape, size, 1.0), spacing, corner_margin, yaws, flips, min_sep)
 
@@ -122,7 +122,7 @@ def pair_cache_for(grasps: GraspSet, box: WrenchBox) -> GraspPairCache:
 
 def clear_caches() -> None:
     """Forget IK and factorisation caches (cold timings)."""
-    from forceplan.planner.reachability import clear_cache
+    from forceplan.planner.model.reachability import clear_cache
 
     clear_cache()
     _PAIR_CACHES.clear()
@@ -266,7 +266,7 @@ def force_no_pair_holds(problem: Layer1Problem, chunk: int = 4000) -> int | None
 
     A force returned here makes the task infeasible for planning with motion, whatever the
     samples (within the grasp candidates and the IK solutions of
-    :func:`forceplan.planner.reachability.reachability`).
+    :func:`forceplan.planner.model.reachability.reachability`).
 
     Returns:
         The force index, or None when every force has such a pair.

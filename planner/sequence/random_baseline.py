@@ -8,14 +8,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from forceplan.planner.errors import InfeasibleTaskError
-from forceplan.planner.layer1 import (
+from forceplan.planner.sequence.problem import (
     Layer1Problem,
     SelectedConfiguration,
     StableSequence,
     count_moves,
     timed,
 )
-from forceplan.planner.stability import ConfigurationCheck
+from forceplan.planner.stability.lp import ConfigurationCheck
 
 
 @dataclass(frozen=True)

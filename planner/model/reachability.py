@@ -16,11 +16,11 @@ from pathlib import Path
 
 import numpy as np
 
-from forceplan.planner.geometry import pose_to_se3
-from forceplan.planner.grasps import GraspSet
-from forceplan.planner.ik import ArmKinematics, IKOptions
 from forceplan.planner.io import CacheEntryError, disk_cache_path, load_npz, save_npz
-from forceplan.planner.robot import ARMS, Baxter
+from forceplan.planner.model.geometry import pose_to_se3
+from forceplan.planner.model.grasps import GraspSet
+from forceplan.planner.model.ik import ArmKinematics, IKOptions
+from forceplan.planner.model.robot import ARMS, Baxter
 
 log = logging.getLogger(__name__)
 
@@ -110,7 +110,7 @@ class Reachability:
         )
 
     def _checker(self):
-        from forceplan.planner.regrasp.scene import collision_checker
+        from forceplan.planner.model.collision import collision_checker
 
         b = self.grasps.board
         return collision_checker(self.robot, b.shape, tuple(b.size))

@@ -1,0 +1,109 @@
+"""Stability of a board held against its weight alone: the in-the-air regrasp's check.
+
+While the robot regrasps, no external force acts; one or two grippers hold the board
+against gravity. One grip has an exact closed form, two grips a least-norm certificate
+before the exact LP of :mod:`forceplan.planner.stability.lp`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from forceplan.planner.model.board import Board
+from forceplan.planner.model.geometry import wrench_adjoint
+from forceplan.planner.model.robot import Baxter
+from forceplan.planner.model.wrench import WrenchBox
+from forceplan.planner.stability.lp import ConfigurationCheck, Grip, is_stable_linprog
+
+
+class GravityStability:
+    """Gravity stability of a board held by one or two grippers (Eq. 1, weight only).
+
+    One gripper: the exact closed form f = -W⁻¹w. Two grippers: the
+    box-weighted least-norm solution of W f = -w as a certificate, else an exact
+    LP (warm HiGHS via :class:`forceplan.planner.stability.lp.ConfigurationCheck`, or the
+    ``linprog`` reference when ``reference`` is set).
+
+    Args:
+        robot: For effort limits.
+        board: Mass and centre of mass.
+        box: Grasp wrench box.
+        reference: Use :func:`forceplan.planner.stability.lp.is_stable_linprog` for undecided cases.
+    """
+
+    def __init__(
+        self, robot: Baxter, board: Board, box: WrenchBox, reference: bool = False
+    ) -> None:
+        self.robot = robot
+        self.board = board
+        self.box = box
+        self.reference = reference
+        self._lo = box.lower
+        self._hi = box.upper
+        self._single_cache: dict[bytes, np.ndarray] = {}
+        self._pair_cache: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}
+
+    def _single(self, grasp: pin.SE3) -> np.ndarray:
+        """Inverse wrench adjoint of one grasp (cached: the grasp set is fixed). Shape (6, 6)."""
+        key = grasp.homogeneous.tobytes()
+        m = self._single_cache.get(key)
+        if m is None:
+            m = self._single_cache[key] = np.linalg.inv(wrench_adjoint(grasp))
+        return m
+
+    def _pair(self, grasps: list[pin.SE3]) -> tuple[np.ndarray, np.ndarray]:
+        """(W, P) of a grasp pair, cached: the grasp map W (6, 12) and P = D Wᵀ (W D Wᵀ)⁻¹
+        (12, 6) of the box-weighted least-norm solution, D the squared box half-widths."""
+        key = b"".join(g.homogeneous.tobytes() for g in grasps)
+        m = self._pair_cache.get(key)
+        if m is None:
+            W = np.hstack([wrench_adjoint(g) for g in grasps])
+            D = np.diag(np.tile((self._hi - self._lo) / 2, len(grasps)) ** 2)
+            m = self._pair_cache[key] = (W, D @ W.T @ np.linalg.inv(W @ D @ W.T))
+        return m
+
+    def box_ok(self, object_pose: pin.SE3, grasp: pin.SE3) -> bool:
+        """One grip's wrench box alone against gravity (necessary for single-grip stability)."""
+        f = -self._single(grasp) @ self.board.weight_wrench(object_pose.rotation)
+        return bool(np.all(f >= self._lo - 1e-9) and np.all(f <= self._hi + 1e-9))
+
+    def stable(self, object_pose: pin.SE3, grips: dict[str, tuple[pin.SE3, np.ndarray]]) -> bool:
+        """Whether the holding grippers hold the board against gravity.
+
+        Args:
+            object_pose: Board pose in ``base``.
+            grips: {arm: (object_T_gripper, arm joints (7,))} of each holding gripper.
+        """
+        w = self.board.weight_wrench(object_pose.rotation)
+        arms = list(grips)
+        tol = 1e-9
+        if len(arms) == 1:
+            a = arms[0]
+            f = -self._single(grips[a][0]) @ w
+            return bool(
+                np.all(f >= self._lo - tol)
+                and np.all(f <= self._hi + tol)
+                and np.all(
+                    np.abs(self.robot.gripper_jacobian(a, grips[a][1]).T @ f)
+                    <= self.robot.arms[a].effort + tol
+                )
+            )
+        W, P = self._pair([grips[a][0] for a in arms])
+        mid = np.tile((self._hi + self._lo) / 2, len(arms))
+        f = mid - P @ (w + W @ mid)
+        lo, hi = np.tile(self._lo, len(arms)), np.tile(self._hi, len(arms))
+        Js: list[np.ndarray] = []
+        if np.all(f >= lo - tol) and np.all(f <= hi + tol):
+            Js = [self.robot.gripper_jacobian(a, grips[a][1]) for a in arms]
+            if all(
+                np.all(np.abs(J.T @ f[6 * i : 6 * i + 6]) <= self.robot.arms[a].effort + tol)
+                for i, (J, a) in enumerate(zip(Js, arms, strict=True))
+            ):
+                return True
+        Js = Js or [self.robot.gripper_jacobian(a, grips[a][1]) for a in arms]
+        eff = [self.robot.arms[a].effort for a in arms]
+        gl = [Grip(grips[a][0], J, e) for a, J, e in zip(arms, Js, eff, strict=True)]
+        if self.reference:
+            return is_stable_linprog(gl, w, self.box)
+        return bool(ConfigurationCheck(gl, self.box, lp_only=True).lp(w))
