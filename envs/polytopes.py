@@ -28,12 +28,16 @@ cached per process and on disk (``$FORCEPLAN_CACHE/envmask``, default
 ``~/.cache/forceplan/envmask``; ``FORCEPLAN_NO_DISK_CACHE=1`` disables it),
 content-addressed by the configurations' matrices; an entry that is damaged, of another
 version or fails :func:`check_polytopes` is deleted with a warning and rebuilt.
+
+:class:`PolytopeCheck` offers the polytopes as a bound through the common interface
+:class:`forceplan.planner.stability.base.ConservativeCheck`.
 """
 
 from __future__ import annotations
 
 import hashlib
 import logging
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -42,7 +46,15 @@ import numpy as np
 from scipy.spatial import ConvexHull, QhullError
 
 from forceplan.planner.io import CacheEntryError, disk_cache_path, load_npz, save_npz
-from forceplan.planner.stability.lp import _new_highs
+from forceplan.planner.model.wrench import WrenchBox
+from forceplan.planner.stability.base import (
+    Configuration,
+    ConservativeCheck,
+    Decisions,
+    StabilityCheck,
+    configuration_key,
+)
+from forceplan.planner.stability.lp import ConfigurationCheck, _new_highs
 
 log = logging.getLogger(__name__)
 
@@ -366,10 +378,111 @@ def build_polytopes(
     return out
 
 
+def stack_polytopes(parts: Sequence[FamilyPolytopes]) -> FamilyPolytopes:
+    """Configurations' polytopes (of one family) stacked, padded to the most facet rows.
+
+    Args:
+        parts: Polytopes of C_k configurations each, of the same family dimension d.
+
+    Returns:
+        The polytopes of the sum of C_k configurations, in order.
+    """
+    F = max(p.normals.shape[1] for p in parts)
+    d = parts[0].normals.shape[2]
+    C = sum(len(p.known) for p in parts)
+    normals = np.zeros((C, F, d))
+    inner = np.full((C, F), np.inf)
+    outer = np.full((C, F), np.inf)
+    c = 0
+    for p in parts:
+        n, f = p.normals.shape[:2]
+        normals[c : c + n, :f], inner[c : c + n, :f], outer[c : c + n, :f] = (
+            p.normals,
+            p.inner,
+            p.outer,
+        )
+        c += n
+    margin = np.concatenate([p.margin for p in parts])
+    known = np.concatenate([p.known for p in parts])
+    return FamilyPolytopes(normals, inner, outer, margin, known)
+
+
+class PolytopeCheck(ConservativeCheck):
+    """The family polytopes of bimanual configurations as a bound, an exact check for the rest.
+
+    A wrench in one of ``families`` (the first that holds it) is stable strictly inside a
+    configuration's inner polytope and unstable strictly outside an outer facet, as
+    :meth:`FamilyPolytopes.classify` says; wrenches in no family, the band between the
+    polytopes and configurations whose polytope could not be built are undecided. The
+    polytopes are built (:func:`build_polytopes`, disk cached) per configuration and
+    family at first use and kept.
+
+    Args:
+        box: Grasp wrench box.
+        families: The wrench families, e.g. :func:`board_families`.
+        exact: The exact check of the undecided cases (default HiGHS).
+    """
+
+    grip_counts = frozenset({2})
+
+    def __init__(
+        self,
+        box: WrenchBox,
+        families: Sequence[WrenchFamily],
+        exact: StabilityCheck | None = None,
+    ) -> None:
+        super().__init__(box, exact)
+        self.families = tuple(families)
+        self._poly: dict[tuple[bytes, bytes], FamilyPolytopes] = {}
+
+    def polytopes(self, configs: Sequence[Configuration], fam: WrenchFamily) -> FamilyPolytopes:
+        """The polytopes of ``configs`` in family ``fam`` (built where missing)."""
+        fk = fam.key()
+        keys = [(configuration_key(c), fk) for c in configs]
+        missing = [i for i, k in enumerate(keys) if k not in self._poly]
+        if missing:
+            mats = [ConfigurationCheck(list(configs[i]), self.box, lp_only=True) for i in missing]
+            p = build_polytopes(
+                np.array([m.W for m in mats]),
+                np.array([m.A for m in mats]),
+                np.array([m.t for m in mats]),
+                mats[0].lo,
+                mats[0].hi,
+                fam,
+            )
+            for r, i in enumerate(missing):
+                self._poly[keys[i]] = FamilyPolytopes(
+                    p.normals[r : r + 1],
+                    p.inner[r : r + 1],
+                    p.outer[r : r + 1],
+                    p.margin[r : r + 1],
+                    p.known[r : r + 1],
+                )
+        return stack_polytopes([self._poly[k] for k in keys])
+
+    def decide(self, configs: Sequence[Configuration], wrenches: np.ndarray) -> Decisions:
+        cs, w = self._prepare(configs, wrenches)
+        stable = np.zeros((len(cs), len(w)), dtype=bool)
+        unstable = np.zeros_like(stable)
+        if not cs:
+            return Decisions(stable, unstable)
+        member_any = np.zeros(len(w), dtype=bool)
+        for fam in self.families:
+            u, member = fam.coords(w)
+            cols = np.flatnonzero(member & ~member_any)
+            member_any |= member
+            if cols.size:
+                st, un = self.polytopes(cs, fam).classify(u[cols])
+                stable[:, cols], unstable[:, cols] = st, un
+        return Decisions(stable, unstable)
+
+
 __all__ = [
     "FamilyPolytopes",
+    "PolytopeCheck",
     "WrenchFamily",
     "board_families",
     "build_polytopes",
     "family_polytope",
+    "stack_polytopes",
 ]

@@ -16,6 +16,9 @@ sets within the tasks' wrench families (:mod:`forceplan.envs.polytopes`, also ca
 disk). What depends on the forces is one batched check of every pair against
 every force of the task at the first mask (:class:`EnvStabilityTable`): a few
 matrix products against the polytopes, the exact stages for what they leave open.
+
+:class:`EnvTableCheck` offers that table through the common interface
+:class:`forceplan.planner.stability.base.StabilityCheck`.
 """
 
 from __future__ import annotations
@@ -24,7 +27,7 @@ import contextlib
 import ctypes
 import logging
 import re
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -36,9 +39,10 @@ from forceplan.planner.model.board import Board
 from forceplan.planner.model.grasps import GraspSet
 from forceplan.planner.model.reachability import Reachability, reachability
 from forceplan.planner.model.robot import Baxter, load_baxter
+from forceplan.planner.model.wrench import WrenchBox
 from forceplan.planner.sequence.problem import default_grasp_set, pair_cache_for
 from forceplan.planner.stability.lp import ConfigurationCheck, Grip
-from forceplan.planner.stability.table import StabilityTable
+from forceplan.planner.stability.table import StabilityTable, TableCheck
 
 log = logging.getLogger(__name__)
 
@@ -210,6 +214,33 @@ class EnvStabilityTable(StabilityTable):
             self.counters.lp += 1
             out[i] = chk.lp(w[i])
         return out
+
+
+class EnvTableCheck(TableCheck):
+    """An :class:`EnvStabilityTable` of the given configurations (two grips each), per call.
+
+    Args:
+        box: Grasp wrench box.
+        families: Wrench families decided by the polytopes (:meth:`EnvStabilityTable.check`).
+        chunk: The table's ``chunk``.
+        project_iterations: The table's ``project_iterations`` (its default where None).
+    """
+
+    table_type = EnvStabilityTable
+
+    def __init__(
+        self,
+        box: WrenchBox,
+        families: Sequence[WrenchFamily] = (),
+        chunk: int | None = None,
+        project_iterations: int | None = None,
+    ) -> None:
+        super().__init__(box, chunk, project_iterations)
+        self.families = tuple(families)
+
+    def _run(self, table: StabilityTable, wrenches: np.ndarray) -> np.ndarray:
+        assert isinstance(table, EnvStabilityTable)
+        return table.check(wrenches, self.families)
 
 
 def slot_states(reach: Reachability, slots: np.ndarray) -> np.ndarray:

@@ -3,9 +3,14 @@
 While the robot regrasps, no external force acts; one or two grippers hold the board
 against gravity. One grip has an exact closed form, two grips a least-norm certificate
 before the exact LP of :mod:`forceplan.planner.stability.lp`.
+
+:meth:`GravityStability.check` runs the same algorithm through the common interface
+:class:`forceplan.planner.stability.base.StabilityCheck`, for any wrench.
 """
 
 from __future__ import annotations
+
+from collections.abc import Sequence
 
 import numpy as np
 import pinocchio as pin
@@ -14,20 +19,23 @@ from forceplan.planner.model.board import Board
 from forceplan.planner.model.geometry import wrench_adjoint
 from forceplan.planner.model.robot import Baxter
 from forceplan.planner.model.wrench import WrenchBox
+from forceplan.planner.stability.base import Configuration, StabilityCheck
 from forceplan.planner.stability.lp import ConfigurationCheck, Grip, is_stable_linprog
 
 
-class GravityStability:
+class GravityStability(StabilityCheck):
     """Gravity stability of a board held by one or two grippers (Eq. 1, weight only).
 
     One gripper: the exact closed form f = -W⁻¹w. Two grippers: the
     box-weighted least-norm solution of W f = -w as a certificate, else an exact
     LP (warm HiGHS via :class:`forceplan.planner.stability.lp.ConfigurationCheck`, or the
-    ``linprog`` reference when ``reference`` is set).
+    ``linprog`` reference when ``reference`` is set). :meth:`stable` takes the board pose
+    and arm joints (the regrasp planner's check), :meth:`check` grips and wrenches (the
+    common interface).
 
     Args:
-        robot: For effort limits.
-        board: Mass and centre of mass.
+        robot: For the Jacobians and effort limits of :meth:`stable`.
+        board: Mass and centre of mass (the weight :meth:`stable` checks).
         box: Grasp wrench box.
         reference: Use :func:`forceplan.planner.stability.lp.is_stable_linprog` for undecided cases.
     """
@@ -107,3 +115,54 @@ class GravityStability:
         if self.reference:
             return is_stable_linprog(gl, w, self.box)
         return bool(ConfigurationCheck(gl, self.box, lp_only=True).lp(w))
+
+    def check(self, configs: Sequence[Configuration], wrenches: np.ndarray) -> np.ndarray:
+        """Verdicts of every configuration against every wrench, by :meth:`stable`'s algorithm.
+
+        Any wrench, not only the board's weight: the closed form and the certificate do not
+        depend on what the wrench is. The grips' Jacobians and effort limits are used (not
+        the robot's), and the board's weight is not added (the wrenches include it; for the
+        regrasp planner's check they are :meth:`Board.weight_wrench` alone).
+
+        Args:
+            configs: n configurations of one or two grips.
+            wrenches: Shape (m, 6) [N, N·m], object frame about its origin, weight included.
+
+        Returns:
+            Shape (n, m) bool.
+        """
+        cs, w = self._prepare(configs, wrenches)
+        out = np.zeros((len(cs), len(w)), dtype=bool)
+        for i, c in enumerate(cs):
+            for j, x in enumerate(w):
+                out[i, j] = self._holds(c, x)
+        return out
+
+    def _holds(self, grips: tuple[Grip, ...], w: np.ndarray) -> bool:
+        """:meth:`stable` for given grips against one wrench (weight included). Shape (6,)."""
+        tol = 1e-9
+        if len(grips) == 1:
+            g = grips[0]
+            f = -self._single(g.grasp) @ w
+            return bool(
+                np.all(f >= self._lo - tol)
+                and np.all(f <= self._hi + tol)
+                and np.all(np.abs(g.jacobian.T @ f) <= g.effort + tol)
+            )
+        n = len(grips)
+        W, P = self._pair([g.grasp for g in grips])
+        mid = np.tile((self._hi + self._lo) / 2, n)
+        f = mid - P @ (w + W @ mid)
+        lo, hi = np.tile(self._lo, n), np.tile(self._hi, n)
+        if (
+            np.all(f >= lo - tol)
+            and np.all(f <= hi + tol)
+            and all(
+                np.all(np.abs(g.jacobian.T @ f[6 * i : 6 * i + 6]) <= g.effort + tol)
+                for i, g in enumerate(grips)
+            )
+        ):
+            return True
+        if self.reference:
+            return is_stable_linprog(list(grips), w, self.box)
+        return bool(ConfigurationCheck(list(grips), self.box, lp_only=True).lp(w))

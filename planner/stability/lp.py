@@ -20,11 +20,15 @@ much faster, for many wrenches against one configuration:
   infeasible whatever the joint torques;
 * what remains goes to HiGHS, one model per configuration kept warm (only the
   six equality bounds change between wrenches).
+
+:class:`LinprogCheck` and :class:`HighsCheck` offer both through the common interface
+:class:`forceplan.planner.stability.base.StabilityCheck` (many configurations).
 """
 
 from __future__ import annotations
 
 import logging
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import highspy
@@ -33,6 +37,7 @@ import pinocchio as pin
 from scipy.optimize import linprog
 
 from forceplan.planner.model.wrench import WrenchBox, grasp_matrix
+from forceplan.planner.stability.base import Configuration, StabilityCheck
 
 log = logging.getLogger(__name__)
 
@@ -251,6 +256,46 @@ def is_stable_linprog_matrices(W, A, t, lo, hi, w) -> bool:
     return bool(res.status == 0)
 
 
+class LinprogCheck(StabilityCheck):
+    """:func:`is_stable_linprog` for every (configuration, wrench): the reference.
+
+    Args:
+        box: Grasp wrench box.
+    """
+
+    def __init__(self, box: WrenchBox) -> None:
+        self.box = box
+
+    def check(self, configs: Sequence[Configuration], wrenches: np.ndarray) -> np.ndarray:
+        cs, w = self._prepare(configs, wrenches)
+        out = np.zeros((len(cs), len(w)), dtype=bool)
+        for i, c in enumerate(cs):
+            out[i] = [is_stable_linprog(list(c), x, self.box) for x in w]
+        return out
+
+
+class HighsCheck(StabilityCheck):
+    """:class:`ConfigurationCheck` of every configuration against all the wrenches.
+
+    Args:
+        box: Grasp wrench box.
+        lp_only: Decide every case by the warm HiGHS model (:meth:`ConfigurationCheck.lp`),
+            without the closed form and the cheap tests.
+    """
+
+    def __init__(self, box: WrenchBox, lp_only: bool = False) -> None:
+        self.box = box
+        self.lp_only = lp_only
+
+    def check(self, configs: Sequence[Configuration], wrenches: np.ndarray) -> np.ndarray:
+        cs, w = self._prepare(configs, wrenches)
+        out = np.zeros((len(cs), len(w)), dtype=bool)
+        for i, c in enumerate(cs):
+            chk = ConfigurationCheck(list(c), self.box, lp_only=self.lp_only)
+            out[i] = [chk.lp(x) for x in w] if self.lp_only else chk.check(w)
+        return out
+
+
 def force_wrench(
     point: np.ndarray, force: np.ndarray, torque: np.ndarray | None = None
 ) -> np.ndarray:
@@ -265,6 +310,8 @@ __all__ = [
     "CheckCounters",
     "ConfigurationCheck",
     "Grip",
+    "HighsCheck",
+    "LinprogCheck",
     "force_wrench",
     "is_stable_linprog",
 ]

@@ -10,16 +10,21 @@ zonotope W(box)) run as a few large numpy contractions; only the undecided
 What depends only on the grasp pair (W, its least-norm map, the zonotope's
 facets) is cached per grasp pair in :class:`GraspPairCache` and reused across
 tasks; what depends on the arm posture (Jᵀ, τ_max) is per configuration.
+
+:class:`TableCheck` offers the table through the common interface
+:class:`forceplan.planner.stability.base.StabilityCheck`.
 """
 
 from __future__ import annotations
 
 import logging
+from collections.abc import Sequence
 
 import numpy as np
 import pinocchio as pin
 
 from forceplan.planner.model.wrench import WrenchBox
+from forceplan.planner.stability.base import Configuration, StabilityCheck, grasp_key
 from forceplan.planner.stability.lp import TOL, CheckCounters, ConfigurationCheck, Grip
 from forceplan.planner.stability.zonotope import Facets, PairGeometry, pair_facets, pair_geometry
 
@@ -315,3 +320,52 @@ class StabilityTable:
                 self.counters.lp += 1
                 out[k, jj] = chk.lp(w[jj])
         return out
+
+
+class TableCheck(StabilityCheck):
+    """A :class:`StabilityTable` of the given configurations (two grips each), per call.
+
+    The grasp-pair geometries are kept between calls (keyed by the grasps); the table's
+    own arguments are passed through where given.
+
+    Args:
+        box: Grasp wrench box.
+        chunk: :class:`StabilityTable`'s ``chunk``.
+        project_iterations: :class:`StabilityTable`'s ``project_iterations``.
+    """
+
+    grip_counts = frozenset({2})
+    #: The table class built by :meth:`table`.
+    table_type: type[StabilityTable] = StabilityTable
+
+    def __init__(
+        self, box: WrenchBox, chunk: int | None = None, project_iterations: int | None = None
+    ) -> None:
+        self.box = box
+        self._kwargs = {
+            k: v
+            for k, v in (("chunk", chunk), ("project_iterations", project_iterations))
+            if v is not None
+        }
+        self._geoms: dict[bytes, PairGeometry] = {}
+
+    def table(self, configs: Sequence[Configuration]) -> StabilityTable:
+        """The table of ``configs`` (each of two grips: left, right)."""
+        geoms = []
+        for c in configs:
+            k = grasp_key(c)
+            g = self._geoms.get(k)
+            if g is None:
+                g = self._geoms[k] = pair_geometry(c[0].grasp, c[1].grasp, self.box)
+            geoms.append(g)
+        return self.table_type(geoms, [list(c) for c in configs], self.box, **self._kwargs)
+
+    def _run(self, table: StabilityTable, wrenches: np.ndarray) -> np.ndarray:
+        """The table's verdicts (C, m)."""
+        return table.check(wrenches)
+
+    def check(self, configs: Sequence[Configuration], wrenches: np.ndarray) -> np.ndarray:
+        cs, w = self._prepare(configs, wrenches)
+        if not cs or not len(w):
+            return np.zeros((len(cs), len(w)), dtype=bool)
+        return self._run(self.table(cs), w)

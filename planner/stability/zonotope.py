@@ -5,17 +5,29 @@ W(box) (a linear image of a 12-D box). Its facets are spanned by 5 of the 12
 generators; the unit normal of each rank-5 subset gives one facet pair, so the
 792 subsets give the exact H-representation. A wrench outside it is unstable
 whatever the arms can do: an exact, cheap rejection.
+
+:class:`ZonotopeCheck` offers these bounds through the common interface
+:class:`forceplan.planner.stability.base.ConservativeCheck`.
 """
 
 from __future__ import annotations
 
 import itertools
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
 
 from forceplan.planner.model.wrench import WrenchBox, grasp_matrix
+from forceplan.planner.stability.base import (
+    Configuration,
+    ConservativeCheck,
+    Decisions,
+    StabilityCheck,
+    grasp_key,
+)
+from forceplan.planner.stability.lp import TOL
 
 _SUBSETS5 = np.array(list(itertools.combinations(range(12), 5)), dtype=int)  # (792, 5)
 
@@ -139,3 +151,53 @@ def pair_facets(geoms: list[PairGeometry]) -> list[Facets]:
     half = np.abs(np.einsum("bfj,bjk->bfk", N, G)).sum(axis=2)
     half = np.where(good, half, np.inf)  # no facet: no constraint
     return [Facets(N[i], center[i], half[i]) for i in range(len(geoms))]
+
+
+class ZonotopeCheck(ConservativeCheck):
+    """The grasp-only bounds of a bimanual configuration, with an exact check for the rest.
+
+    Unstable where -w lies outside the zonotope W(box) or the moment about the grasp
+    line exceeds what the grippers' moments can bear (both ignore the arms: outer
+    bounds); stable where the box-weighted least-norm candidate f = f0 + K w satisfies
+    the boxes and the joint torque limits (a feasibility certificate). The tolerances
+    are those of :class:`forceplan.planner.stability.lp.ConfigurationCheck`.
+
+    Args:
+        box: Grasp wrench box.
+        exact: The exact check of the undecided cases (default HiGHS).
+    """
+
+    grip_counts = frozenset({2})
+
+    def __init__(self, box: WrenchBox, exact: StabilityCheck | None = None) -> None:
+        super().__init__(box, exact)
+        self._pairs: dict[bytes, tuple[PairGeometry, Facets]] = {}
+
+    def geometry(self, config: Configuration) -> tuple[PairGeometry, Facets]:
+        """The (cached) geometry and facets of a configuration's grasp pair."""
+        k = grasp_key(config)
+        got = self._pairs.get(k)
+        if got is None:
+            g = pair_geometry(config[0].grasp, config[1].grasp, self.box)
+            got = self._pairs[k] = (g, pair_facets([g])[0])
+        return got
+
+    def decide(self, configs: Sequence[Configuration], wrenches: np.ndarray) -> Decisions:
+        cs, w = self._prepare(configs, wrenches)
+        stable = np.zeros((len(cs), len(w)), dtype=bool)
+        unstable = np.zeros_like(stable)
+        lo, hi = np.tile(self.box.lower, 2), np.tile(self.box.upper, 2)
+        scale = np.maximum(np.abs(lo), np.abs(hi))
+        for i, c in enumerate(cs):
+            g, fc = self.geometry(c)
+            d = np.abs(-w @ fc.normals.T - fc.center)
+            outside = np.any(d > fc.halfwidth * (1 + 1e-7) + 1e-7, axis=1)
+            outside |= np.abs(w @ g.line_dir) > g.line_limit * (1 + 1e-7) + 1e-7
+            f = g.f0 + w @ g.K.T  # (m, 12)
+            tau = np.concatenate([f[:, :6] @ c[0].jacobian, f[:, 6:] @ c[1].jacobian], axis=1)
+            t = np.concatenate([c[0].effort, c[1].effort])
+            ok = np.all((f >= lo - TOL * scale) & (f <= hi + TOL * scale), axis=1)
+            ok &= np.all(np.abs(tau) <= t * (1 + TOL) + TOL, axis=1)
+            stable[i] = ok
+            unstable[i] = outside & ~ok
+        return Decisions(stable, unstable)

@@ -9,12 +9,32 @@ import pytest
 from forceplan.planner.model.board import Board
 from forceplan.planner.model.grasps import grasp_rotation
 from forceplan.planner.model.wrench import WrenchBox
-from forceplan.planner.stability.lp import ConfigurationCheck, Grip, force_wrench, is_stable_linprog
-from forceplan.planner.stability.table import StabilityTable
-from forceplan.planner.stability.zonotope import facet_normals, pair_facets, pair_geometry
+from forceplan.planner.stability.lp import (
+    ConfigurationCheck,
+    Grip,
+    HighsCheck,
+    LinprogCheck,
+    force_wrench,
+    is_stable_linprog,
+)
+from forceplan.planner.stability.table import StabilityTable, TableCheck
+from forceplan.planner.stability.zonotope import (
+    ZonotopeCheck,
+    facet_normals,
+    pair_facets,
+    pair_geometry,
+)
 
 BOX = WrenchBox()
 BIG = np.full(7, 1e6)  # effort limits that never bind
+#: Every implementation that takes grips alone, through the common interface.
+CHECKS = (
+    LinprogCheck(BOX),
+    HighsCheck(BOX),
+    HighsCheck(BOX, lp_only=True),
+    TableCheck(BOX),
+    ZonotopeCheck(BOX),
+)
 
 
 def _free_jacobian() -> np.ndarray:
@@ -35,6 +55,9 @@ def both(grips, w) -> bool:
     fast = bool(ConfigurationCheck(grips, BOX).check(w[None])[0])
     ref = is_stable_linprog(grips, w, BOX)
     assert fast == ref
+    for chk in CHECKS:
+        if chk.supports(grips):
+            assert bool(chk.check([grips], w)[0, 0]) == ref, type(chk).__name__
     return fast
 
 

@@ -1,14 +1,18 @@
 """Every implementation of Eq. 1 against the ``linprog`` reference, on the real robot.
 
-The cases are the Baxter's IK arm states at the default pose x (one grip or a
+One parametrised test, :func:`test_implementation_agrees_with_linprog`, runs every
+implementation through the common interface
+(:class:`forceplan.planner.stability.base.StabilityCheck`) on the same case blocks, and its
+native API (the planners' hot paths) where it has one. The cases are the Baxter's IK arm states at the default pose x (one grip or a
 compatible pair), against wrenches of the task families (drills normal to the board,
 cuts in its plane) and generic ones, and, for the gravity-only check of the regrasp
 planner, against the weight of boards of many masses at many orientations; once with
 the URDF's joint effort limits (which seldom bind on these loads) and once with them
 scaled down so that the joint torques decide many cases. The exact implementations
 must give the reference's verdicts; the bounds (zonotope, grasp line, family
-polytopes, one grip's box) only the direction they promise. Hand cases pin a few
-answers known without any solver.
+polytopes, one grip's box) only the direction they promise, and where they decide.
+Hand cases, among the blocks and in the tests below, pin answers known without any
+solver.
 """
 
 from __future__ import annotations
@@ -22,22 +26,55 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from forceplan.envs.polytopes import board_families
-from forceplan.envs.slots import EnvStabilityTable
+from forceplan.envs.polytopes import PolytopeCheck, board_families
+from forceplan.envs.slots import EnvStabilityTable, EnvTableCheck
 from forceplan.planner.config import load_defaults
 from forceplan.planner.model.board import Board
+from forceplan.planner.model.grasps import grasp_rotation
 from forceplan.planner.model.robot import Baxter
+from forceplan.planner.model.wrench import WrenchBox
 from forceplan.planner.sequence.problem import Layer1Problem
+from forceplan.planner.stability.base import ConservativeCheck, StabilityCheck
 from forceplan.planner.stability.gravity import GravityStability
-from forceplan.planner.stability.lp import ConfigurationCheck, Grip, force_wrench, is_stable_linprog
-from forceplan.planner.stability.table import StabilityTable
-from forceplan.planner.stability.zonotope import pair_facets, pair_geometry
+from forceplan.planner.stability.lp import (
+    ConfigurationCheck,
+    Grip,
+    HighsCheck,
+    LinprogCheck,
+    force_wrench,
+    is_stable_linprog,
+)
+from forceplan.planner.stability.table import StabilityTable, TableCheck
+from forceplan.planner.stability.zonotope import ZonotopeCheck, pair_facets, pair_geometry
 from forceplan.planner.task import Force, Task
 
 N_PAIRS, N_SINGLE = 24, 40
 #: Effort-limit factors of the second case set, for two grips and for one: much of what
 #: the boxes allow is then too much for the arms (a single grip carries small loads only).
 WEAK, WEAK_SINGLE = 0.03, 0.01
+
+
+@dataclass(frozen=True)
+class Block:
+    """Cases for the common interface: every configuration against every wrench.
+
+    Attributes:
+        name: What the block holds.
+        configs: n configurations (one or two grips each).
+        wrenches: Shape (m, 6) [N, N·m], object frame, weight included.
+        ref: The reference verdicts (``is_stable_linprog``). Shape (n, m) bool.
+        expected: Verdicts known by hand, where they are. Shape (n, m) bool, or None.
+    """
+
+    name: str
+    configs: list[list[Grip]]
+    wrenches: np.ndarray
+    ref: np.ndarray
+    expected: np.ndarray | None = None
+
+
+def _reference(configs: list[list[Grip]], wrenches: np.ndarray, box: WrenchBox) -> np.ndarray:
+    return np.array([[is_stable_linprog(g, w, box) for w in wrenches] for g in configs])
 
 
 @dataclass
@@ -61,6 +98,8 @@ class Cases:
         ref1: Reference verdicts. Shape (N_SINGLE, 4) bool.
         grav: Gravity-only cases: (arms, arm states, board mass [kg], object rotation (3, 3)).
         ref_grav: Their reference verdicts. Shape (len(grav),) bool.
+        W_grav: Their wrenches (the weight). Shape (len(grav), 6) [N, N·m].
+        blocks: The same cases as :class:`Block` s, and hand cases.
     """
 
     problem: Layer1Problem
@@ -78,6 +117,8 @@ class Cases:
     ref1: np.ndarray = field(init=False)
     grav: list[tuple[tuple[str, ...], tuple[int, ...], float, np.ndarray]] = field(init=False)
     ref_grav: np.ndarray = field(init=False)
+    W_grav: np.ndarray = field(init=False)
+    blocks: list[Block] = field(init=False)
 
     def grip(self, arm: str, state: int, single: bool = False) -> Grip:
         """The grip of an arm state, with this case set's effort limits (of one-grip cases
@@ -180,20 +221,99 @@ def _make_cases(effort_scale: float, single_scale: float) -> Cases:
         for _ in range(3)
     ]
     c.grav = [(arms, st, m, _random_rotation(rng, np.pi / 3)) for arms, st, m in grav]
+    c.W_grav = np.array([Board("box", board.size, m).weight_wrench(R) for _, _, m, R in c.grav])
     c.ref_grav = np.array(
         [
             is_stable_linprog(
-                [c.grip(arm, s, len(arms) == 1) for arm, s in zip(arms, st, strict=True)],
-                Board("box", board.size, m).weight_wrench(R),
-                box,
+                [c.grip(arm, s, len(arms) == 1) for arm, s in zip(arms, st, strict=True)], w, box
             )
-            for arms, st, m, R in c.grav
+            for (arms, st, _, _), w in zip(c.grav, c.W_grav, strict=True)
         ]
     )
+    c.blocks = _blocks(c)
     # the cases are worth comparing on: both verdicts occur in every case set
     for r in (c.ref2, c.ref2_free, c.ref1, c.ref_grav):
         assert 0.05 < r.mean() < 0.95, r.mean()
     return c
+
+
+def _blocks(c: Cases) -> list[Block]:
+    """The cases of ``c`` as blocks, and the hand cases."""
+    box = c.problem.box
+    blocks = [Block("pairs x task wrenches", c.grips2, c.W, c.ref2)]
+    # one grip: its wrenches and the weight of its gravity case (the first N_SINGLE)
+    for i, (arm, s) in enumerate(c.singles):
+        assert c.grav[i][:2] == ((arm,), (s,))
+        W = np.concatenate([c.W1[i], c.W_grav[i][None]])
+        ref = np.concatenate([c.ref1[i], c.ref_grav[i : i + 1]])[None]
+        blocks.append(Block(f"single {arm} {s}", [[c.grip(arm, s, True)]], W, ref))
+    # two grips: the weights of their three gravity cases
+    grav2, ref_grav2 = c.W_grav[N_SINGLE:], c.ref_grav[N_SINGLE:].reshape(N_PAIRS, 3)
+    for k, gr in enumerate(c.grips2):
+        W = grav2[3 * k : 3 * k + 3]
+        blocks.append(Block(f"pair {k} x weights", [gr], W, ref_grav2[k][None]))
+    # by hand: nothing to resist is stable, 10 kN down at the board centre is not
+    configs = c.grips2 + [[c.grip(arm, s, True)] for arm, s in c.singles]
+    W = np.array([np.zeros(6), force_wrench((0.0, 0.0, 0.0), (0.0, 0.0, -1e4))])
+    expected = np.tile([True, False], (len(configs), 1))
+    blocks.append(Block("zero and huge", configs, W, _reference(configs, W, box), expected))
+    return blocks + _hand_blocks(box)
+
+
+def _free_grip(R: np.ndarray, at: tuple[float, float, float]) -> Grip:
+    """A grip whose joint torques are its gripper wrench (Jᵀ f = f on six joints), with
+    limits that never bind."""
+    J = np.zeros((6, 7))
+    J[:, :6] = np.eye(6)
+    return Grip(pin.SE3(R, np.array(at, dtype=float)), J, np.full(7, 1e6))
+
+
+def _hand_blocks(box: WrenchBox) -> list[Block]:
+    """Cases known by hand, from the box's limits alone (free arms, 0.6 x 0.4 m board).
+
+    One grip at the top edge of a board standing upright (object y up), straight above
+    its centre of mass (the object origin): the weight and any vertical force on the
+    vertical through the grip pull along the gripper's axis with no moment about it.
+    A net downward load L is a gripper force Fz = -L: held iff -limits[2] <= -L <= palm_push
+    (friction holds 13 N out of the fingers, the palm bears 100 N pushed into it).
+
+    Two grips facing each other at (±0.3, 0, 0): a force F along x at the origin is borne
+    by one's friction and the other's palm, held iff |F| <= limits[2] + palm_push; one
+    along the board normal by both grippers' y, held iff |F| <= 2 limits[1].
+    """
+    P, Fy, push = box.limits[2], box.limits[1], box.palm_push
+    g = 9.81
+    upright = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])  # object y up
+    top = _free_grip(grasp_rotation(np.array([0.0, -1.0, 0.0]), 1, 0.0), (0.0, 0.2, 0.0))
+    W, load = [], []
+    size = (0.6, 0.4, 0.02)
+    for m, up in ((0.0, 0.0), (0.5, 0.0), (1.2, 0.0), (1.45, 0.0), (3.0, 0.0), (0.5, -7.0),
+                  (0.5, -9.0), (0.5, 50.0), (0.5, 99.0), (0.5, 110.0), (0.0, -12.0),
+                  (0.0, -14.0)):  # fmt: skip
+        weight = Board("box", size, m).weight_wrench(upright)
+        assert np.allclose(weight, [0.0, -m * g, 0.0, 0.0, 0.0, 0.0], atol=1e-2)
+        W.append(weight + force_wrench((0.0, -0.1, 0.0), (0.0, up, 0.0)))
+        load.append(m * g - up)
+    load_ = np.array(load)
+    one = np.array(W)
+    one_expected = ((-load_ >= -P) & (-load_ <= push))[None]
+    assert one_expected.any() and (~one_expected).any()
+    assert np.all(np.abs(np.abs(load_) - np.array([P, push])[:, None]).min(axis=0) > 0.5)
+    left = _free_grip(grasp_rotation(np.array([1.0, 0.0, 0.0]), 1, 0.0), (-0.3, 0.0, 0.0))
+    right = _free_grip(grasp_rotation(np.array([-1.0, 0.0, 0.0]), 1, 0.0), (0.3, 0.0, 0.0))
+    along = [0.0, 50.0, -50.0, 110.0, -110.0, 116.0, -116.0, 1e4]
+    normal = [75.0, -75.0, 85.0, -85.0]
+    two = np.array(
+        [force_wrench((0.0, 0.0, 0.0), (f, 0.0, 0.0)) for f in along]
+        + [force_wrench((0.0, 0.0, 0.0), (0.0, 0.0, f)) for f in normal]
+    )
+    two_expected = np.concatenate([np.abs(along) <= P + push, np.abs(normal) <= 2 * Fy])[None]
+    return [
+        Block("hand: one grip above the centre of mass", [[top]], one,
+              _reference([[top]], one, box), one_expected),
+        Block("hand: two grips facing each other", [[left, right]], two,
+              _reference([[left, right]], two, box), two_expected),
+    ]  # fmt: skip
 
 
 @pytest.fixture(scope="module")
@@ -321,7 +441,9 @@ def _regrasp_stability(c: Cases, reference: bool) -> Result:
     got, box_ok, single = [], [], []
     for arms, st, m, R in c.grav:
         robot = c.robot1 if len(arms) == 1 else c.robot
-        chk = GravityStability(robot, Board("box", p.task.board.size, m), p.box, reference=reference)
+        chk = GravityStability(
+            robot, Board("box", p.task.board.size, m), p.box, reference=reference
+        )
         X = pin.SE3(R, np.array(p.task.pose[:3]))
         grips = c.holding(arms, st)
         got.append(chk.stable(X, grips))
@@ -335,26 +457,82 @@ def _regrasp_stability(c: Cases, reference: bool) -> Result:
     ]
 
 
-IMPLS: dict[str, Callable[[Cases], Result]] = {
-    "ConfigurationCheck two grips": _configuration_check_pairs,
-    "ConfigurationCheck one grip": _configuration_check_single,
-    "ConfigurationCheck.lp": _configuration_check_lp,
-    "StabilityTable": _stability_table,
-    "EnvStabilityTable": _env_table,
-    "forceplan.envs.polytopes": _polytopes,
-    "zonotope": _zonotope,
-    "GravityStability": lambda c: _regrasp_stability(c, False),
-    "GravityStability reference": lambda c: _regrasp_stability(c, True),
+@dataclass(frozen=True)
+class Impl:
+    """An implementation: its :class:`StabilityCheck` for a case set, and the triples of
+    its native API (the one the planners call) where it has one."""
+
+    make: Callable[[Cases], StabilityCheck]
+    native: Callable[[Cases], Result] | None = None
+
+
+def _gravity(c: Cases, reference: bool) -> GravityStability:
+    # the robot and board are what stable() takes; check() uses the grips and wrenches
+    return GravityStability(c.robot, c.problem.task.board, c.problem.box, reference=reference)
+
+
+IMPLS: dict[str, Impl] = {
+    "LinprogCheck": Impl(lambda c: LinprogCheck(c.problem.box)),
+    "HighsCheck": Impl(
+        lambda c: HighsCheck(c.problem.box),
+        lambda c: _configuration_check_pairs(c) + _configuration_check_single(c),
+    ),
+    "HighsCheck lp_only": Impl(
+        lambda c: HighsCheck(c.problem.box, lp_only=True), _configuration_check_lp
+    ),
+    "TableCheck": Impl(lambda c: TableCheck(c.problem.box), _stability_table),
+    "TableCheck short stages": Impl(
+        lambda c: TableCheck(c.problem.box, chunk=7, project_iterations=3)
+    ),
+    "EnvTableCheck": Impl(lambda c: EnvTableCheck(c.problem.box, _families(c)), _env_table),
+    "EnvTableCheck exact stages": Impl(lambda c: EnvTableCheck(c.problem.box)),
+    "PolytopeCheck": Impl(lambda c: PolytopeCheck(c.problem.box, _families(c)), _polytopes),
+    "ZonotopeCheck": Impl(lambda c: ZonotopeCheck(c.problem.box), _zonotope),
+    "GravityStability": Impl(lambda c: _gravity(c, False), lambda c: _regrasp_stability(c, False)),
+    "GravityStability reference": Impl(
+        lambda c: _gravity(c, True), lambda c: _regrasp_stability(c, True)
+    ),
 }
 
 
 @pytest.mark.parametrize("limits", ["cases", "weak_cases"])
 @pytest.mark.parametrize("name", list(IMPLS))
 def test_implementation_agrees_with_linprog(request, name: str, limits: str) -> None:
+    """Every block's configurations the implementation handles, through ``check`` (and
+    ``decide`` for a bound), then its native API; the hand blocks' reference verdicts
+    are those known by hand."""
     c: Cases = request.getfixturevalue(limits)
-    for k, (got, ref, rel) in enumerate(IMPLS[name](c)):
+    impl = IMPLS[name]
+    chk = impl.make(c)
+    results: list[tuple[str, np.ndarray, np.ndarray, str]] = []
+    checked = 0
+    for b in c.blocks:
+        if b.expected is not None:
+            assert np.array_equal(b.ref, b.expected), (b.name, b.ref, b.expected)
+        rows = [i for i, g in enumerate(b.configs) if chk.supports(g)]
+        other = [g for g in b.configs if not chk.supports(g)]
+        if other:
+            with pytest.raises(ValueError):
+                chk.check(other[:1], b.wrenches)
+        if not rows:
+            continue
+        configs, ref = [b.configs[i] for i in rows], b.ref[rows]
+        got = chk.check(configs, b.wrenches)
+        results.append((b.name, got, ref, "=="))
+        checked += got.size
+        if isinstance(chk, ConservativeCheck):
+            d = chk.decide(configs, b.wrenches)
+            assert not (d.stable & d.unstable).any(), b.name
+            results += [
+                (b.name, d.stable, ref, "stable=>"),
+                (b.name, d.unstable, ref, "unstable=>"),
+            ]
+    assert checked >= 400, checked  # every implementation meets most of the cases
+    if impl.native is not None:
+        results += [(f"native [{k}]", *r) for k, r in enumerate(impl.native(c))]
+    for what, got, ref, rel in results:
         got, ref = np.asarray(got, dtype=bool), np.asarray(ref, dtype=bool)
-        assert got.shape == ref.shape, (name, k)
+        assert got.shape == ref.shape, (name, what)
         if rel == "==":
             bad = np.argwhere(got != ref)
         elif rel == "stable=>":
@@ -362,7 +540,7 @@ def test_implementation_agrees_with_linprog(request, name: str, limits: str) -> 
         else:
             bad = np.argwhere(got & ref)
         assert not len(bad), (
-            f"{name} [{k}] {rel}: {len(bad)} of {got.size} cases, e.g. {bad[:5].tolist()}"
+            f"{name} {what} {rel}: {len(bad)} of {got.size} cases, e.g. {bad[:5].tolist()}"
         )
 
 
@@ -486,6 +664,8 @@ def test_hand_nothing_to_resist_is_stable_a_huge_force_is_not(cases: Cases) -> N
         for arms, st in ((("left", "right"), (int(a), int(b))), (("left",), (int(a),))):
             grips = cases.holding(arms, st)
             for ref in (False, True):
-                assert GravityStability(cases.robot, Board("box", size, 0.0), p.box, ref).stable(X, grips)
+                assert GravityStability(cases.robot, Board("box", size, 0.0), p.box, ref).stable(
+                    X, grips
+                )
                 heavy = GravityStability(cases.robot, Board("box", size, 100.0), p.box, ref)
                 assert not heavy.stable(X, grips)
