@@ -13,6 +13,7 @@ import json  # noqa: E402
 import logging  # noqa: E402
 import sys  # noqa: E402
 from pathlib import Path  # noqa: E402
+from typing import TYPE_CHECKING  # noqa: E402
 
 from forceplan.planner.argtypes import (  # noqa: E402
     check_output_dir,
@@ -25,20 +26,29 @@ from forceplan.planner.argtypes import (  # noqa: E402
 from forceplan.planner.config import configs_dir  # noqa: E402
 from forceplan.planner.errors import ForceplanError  # noqa: E402
 
+if TYPE_CHECKING:
+    from forceplan.planner.plan_types import Plan
+    from forceplan.planner.regrasp.outer import MotionPlan
+
 #: ``tasks --count`` bound: written one by one, but a typo should not fill a disk.
 MAX_TASKS = 1_000_000
 
 DEFAULT_TASK = configs_dir() / "tasks" / "drilling-cutting.yaml"
 
 
+def _motion_plan_as_plan(mp: MotionPlan) -> Plan:
+    """The :class:`Plan` of a planned motion (from the motion planner's plan dict)."""
+    from forceplan.planner.plan_types import Plan
+
+    return Plan.from_dict(mp.to_plan_dict(), "<planned motion>")
+
+
 def _cmd_plan(args: argparse.Namespace) -> int:
     import time
 
-    import numpy as np
-
     from forceplan.planner.argtypes import check_output_file, picture_path
     from forceplan.planner.io import write_atomic, write_json
-    from forceplan.planner.plan import plan_dict
+    from forceplan.planner.plan import layer1_plan
     from forceplan.planner.sequence import plan_stable_sequence
     from forceplan.planner.show import plan_figure_png
     from forceplan.planner.task import load_task
@@ -55,7 +65,7 @@ def _cmd_plan(args: argparse.Namespace) -> int:
         task = replace(task, board=replace(task.board, mass=d.masses[args.object]))
     if args.no_motion:
         seq, problem = plan_stable_sequence(task, args.planner, args.seed, samples=args.samples)
-        plan = plan_dict(problem, seq, args.planner, args.seed)
+        plan = layer1_plan(problem, seq, args.planner, args.seed)
     else:
         try:
             from forceplan.planner.regrasp.outer import plan_with_motion
@@ -67,14 +77,15 @@ def _cmd_plan(args: argparse.Namespace) -> int:
         mp = plan_with_motion(
             task, args.planner, args.seed, time_limit=args.time_limit, samples=args.samples
         )
-        plan = mp.to_plan_dict() if hasattr(mp, "to_plan_dict") else mp
+        plan = _motion_plan_as_plan(mp)
         logging.getLogger(__name__).info("planned with motion in %.1f s", time.perf_counter() - t0)
-    write_json(out, plan)
-    write_atomic(png, plan_figure_png(plan))
-    t = plan["timing_s"]
+    content = plan.to_dict()
+    write_json(out, content)
+    write_atomic(png, plan_figure_png(content))
+    t = plan.timing_s or {}
     print(
-        f"{args.planner}: {len(plan['configurations'])} configurations, {plan['gripper_moves']} gripper moves "
-        f"for {len(task.forces)} forces; layer 1 {t['stable_sequence']:.2f} s"
+        f"{args.planner}: {len(plan.configurations)} configurations, {plan.gripper_moves} "
+        f"gripper moves for {len(task.forces)} forces; layer 1 {t['stable_sequence']:.2f} s"
         + (
             ""
             if args.no_motion
@@ -82,7 +93,6 @@ def _cmd_plan(args: argparse.Namespace) -> int:
         )
     )
     print(f"wrote {out} and {png}")
-    del np
     return 0
 
 
@@ -102,10 +112,10 @@ def _cmd_verify(args: argparse.Namespace) -> int:
             print(f"{args.plan}: {e}", file=sys.stderr)
         print(f"{args.plan}: FAILED ({len(errors)} problems)", file=sys.stderr)
         return 1
-    n = len(plan["configurations"])
+    n = len(plan.configurations)
     print(
-        f"{args.plan}: OK ({n} configurations, {plan['gripper_moves']} gripper moves"
-        + (f", {len(plan['trajectories'])} trajectories" if plan.get("trajectories") else "")
+        f"{args.plan}: OK ({n} configurations, {plan.gripper_moves} gripper moves"
+        + (f", {len(plan.trajectories)} trajectories" if plan.trajectories else "")
         + ")"
     )
     return 0
@@ -146,12 +156,13 @@ def _cmd_show(args: argparse.Namespace) -> int:
         out.with_name(out.stem + "_regrasps.png"), [args.plan], flag="--out (the regrasp strip)"
     )
     plan = load_plan(args.plan)
-    write_atomic(out, plan_figure_png(plan))
+    content = plan.to_dict()
+    write_atomic(out, plan_figure_png(content))
     print(f"wrote {out}")
-    if plan.get("trajectories"):
+    if plan.trajectories:
         from forceplan.envs.scene.strip import regrasp_strip_png
 
-        write_atomic(strip, regrasp_strip_png(plan))
+        write_atomic(strip, regrasp_strip_png(content))
         print(f"wrote {strip} (the regrasp sequence, Fig. 9)")
     return 0
 

@@ -39,6 +39,7 @@ import pinocchio as pin
 from forceplan.planner.errors import TaskFileError
 from forceplan.planner.model.geometry import pose_to_se3
 from forceplan.planner.model.robot import ARM_JOINTS, ARMS, load_baxter
+from forceplan.planner.plan_types import Plan
 from forceplan.planner.stability.lp import Grip, is_stable_linprog
 from forceplan.planner.task import Task, task_from_dict
 
@@ -143,14 +144,18 @@ def _grasp_se3(g: Any) -> pin.SE3 | None:
     return pose_to_se3(np.array(v, dtype=float))
 
 
-def verify_plan(plan: dict[str, Any], path: str = "<plan>", task: Task | None = None) -> list[str]:
+def verify_plan(
+    plan: Plan | dict[str, Any], path: str = "<plan>", task: Task | None = None
+) -> list[str]:
     """Every violated claim of a plan, as messages (empty list: the plan holds).
 
-    Never raises on a well-typed plan (as :func:`forceplan.planner.plan.load_plan` returns it),
-    however wrong its values: each problem is a message.
+    Never raises on a :class:`~forceplan.planner.plan_types.Plan` (as
+    :func:`forceplan.planner.plan.load_plan` returns it), however wrong its values: each
+    problem is a message. A plan file's raw dict is accepted too, as the file gives it
+    (edited by hand, say): its values are checked where they are read.
 
     Args:
-        plan: The plan file's content.
+        plan: The plan, or the plan file's content.
         path: The plan's file, for messages about its embedded task.
         task: The task given separately (``forceplan verify --task``, loaded with
             :func:`forceplan.planner.task.load_task`): the plan's embedded task must agree with it
@@ -161,6 +166,8 @@ def verify_plan(plan: dict[str, Any], path: str = "<plan>", task: Task | None = 
         One short message per problem, naming the configuration, trajectory, segment or
         waypoint, or the task field.
     """
+    if isinstance(plan, Plan):
+        plan = plan.to_dict()
     errors: list[str] = []
     try:
         own: Task | None = task_from_dict(plan.get("task"), f"{path}:task")

@@ -57,6 +57,23 @@ def test_tasks_plan_verify_show(tmp_path):
     assert main(["show", str(plan), "--out", str(tmp_path / "s.png")]) == 0
 
 
+def test_motion_plan_becomes_a_plan_unchanged():
+    # the motion planner hands over its plan dict; the CLI writes it through Plan unchanged
+    from pathlib import Path
+
+    from forceplan.cli import _motion_plan_as_plan
+
+    text = (Path(__file__).parent / "fixtures" / "light_drills_with_start.plan.json").read_text()
+
+    class Planned:
+        def to_plan_dict(self) -> dict:
+            return json.loads(text)
+
+    plan = _motion_plan_as_plan(Planned())  # type: ignore[arg-type]
+    assert plan.has_motion and len(plan.trajectories) == 5
+    assert json.dumps(plan.to_dict(), separators=(",", ":")) == text.strip()
+
+
 def test_bench_regrasps_jobs_do_not_change_results(tmp_path):
     args = [
         "bench",

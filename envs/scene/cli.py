@@ -13,10 +13,14 @@ import argparse
 import json
 import logging
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from forceplan.planner.argtypes import float_range, int_range, seed
 from forceplan.planner.errors import ForceplanError
 from forceplan.planner.io import write_atomic
+
+if TYPE_CHECKING:
+    from forceplan.planner.plan_types import Plan
 
 log = logging.getLogger(__name__)
 
@@ -98,25 +102,25 @@ def cmd_animate(args) -> int:
     return 0
 
 
-def simulate_plan(plan: dict, horizon: float = 2.0) -> list[dict]:
+def simulate_plan(plan: Plan, horizon: float = 2.0) -> list[dict]:
     """One record per (configuration, force) of a plan: stable in simulation, displacement.
 
-    Each force is simulated alone with gravity, at its configuration.
+    Each force is simulated alone with gravity, at its configuration, for ``horizon`` [s].
     """
-    from forceplan.envs.scene.plan import board_of, forces_of, holding_arms
+    from forceplan.envs.scene.plan import board_of, forces_of
     from forceplan.envs.scene.sim import SimOptions, simulate_configuration
 
     board = board_of(plan)
     forces = forces_of(plan)
     opts = SimOptions(horizon=horizon)
     out = []
-    for ci, cfg in enumerate(plan["configurations"]):
-        for fi in cfg.get("forces", []):
+    for ci, cfg in enumerate(plan.configurations):
+        for fi in cfg.forces:
             r = simulate_configuration(
                 board,
-                cfg["object_pose"],
-                cfg["joint_positions"],
-                holding_arms(cfg),
+                cfg.object_pose,
+                dict(cfg.joint_positions),
+                cfg.holding_arms,
                 [forces[fi]],
                 opts,
             )

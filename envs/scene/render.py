@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import io
 import logging
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 import mujoco
@@ -27,6 +27,7 @@ from forceplan.envs.scene.plan import board_of, forces_of, holding_arms
 from forceplan.planner.io import write_atomic
 from forceplan.planner.model.board import Board
 from forceplan.planner.model.geometry import pose_to_se3
+from forceplan.planner.plan_types import Configuration, Grasp, Plan
 
 log = logging.getLogger(__name__)
 
@@ -208,15 +209,16 @@ def _save_png(img: np.ndarray, path: Path) -> None:
     write_atomic(path, buf.getvalue())
 
 
-def _grasp_poses(cfg: dict) -> dict[str, list[float]]:
-    return {a: list(g["pose_in_object"]) for a, g in (cfg.get("grasps") or {}).items()}
+def _grasp_poses(grasps: Mapping[str, Grasp] | None) -> dict[str, list[float]]:
+    """{arm: pose_in_object} of grasps, for the markers."""
+    return {a: list(g.pose_in_object) for a, g in (grasps or {}).items()}
 
 
-def render_plan(plan: dict, out_dir: Path, width: int = 640, height: int = 480) -> list[Path]:
+def render_plan(plan: Plan, out_dir: Path, width: int = 640, height: int = 480) -> list[Path]:
     """One PNG per configuration of a plan: robot, board, grasps and that configuration's forces.
 
     Args:
-        plan: A plan dict.
+        plan: The plan.
         out_dir: Folder for ``config_000.png``, ``config_001.png``, ... (created).
         width: [px].
         height: [px].
@@ -229,9 +231,9 @@ def render_plan(plan: dict, out_dir: Path, width: int = 640, height: int = 480) 
     forces = forces_of(plan)
     paths: list[Path] = []
     with SceneRenderer(board, width, height) as r:
-        for i, cfg in enumerate(plan["configurations"]):
-            fs = [forces[k] for k in cfg.get("forces", [])]
-            img = r.frame(cfg["joint_positions"], cfg["object_pose"], fs, _grasp_poses(cfg))
+        for i, cfg in enumerate(plan.configurations):
+            fs = [forces[k] for k in cfg.forces]
+            img = r.frame(dict(cfg.joint_positions), cfg.object_pose, fs, _grasp_poses(cfg.grasps))
             p = out_dir / f"config_{i:03d}.png"
             _save_png(img, p)
             paths.append(p)
@@ -239,61 +241,60 @@ def render_plan(plan: dict, out_dir: Path, width: int = 640, height: int = 480) 
     return paths
 
 
-def _frames_of_plan(plan: dict, steps_between: int) -> list[tuple[dict, list[float], list, dict]]:
-    """(joint_positions, object_pose, forces, grasps) per GIF frame."""
-    forces = forces_of(plan)
-    cfgs = plan["configurations"]
-    frames: list[tuple[dict, list[float], list, dict]] = []
+#: One GIF frame: joint_positions {name: rad}, object_pose (7,), forces, grasp markers.
+_Frame = tuple[dict[str, float], list[float], list, dict[str, list[float]]]
 
-    def cfg_frame(c: dict) -> tuple[dict, list[float], list, dict]:
+
+def _frames_of_plan(plan: Plan, steps_between: int) -> list[_Frame]:
+    """The GIF frames of a plan: its trajectories' waypoints, each configuration held for
+    4 frames at the chain element it reaches (trajectory ``from``/``to`` index the chain
+    Q = (q_0, q_1 …), q_k = ``configurations[k - 1]``); without trajectories, the
+    configurations with ``steps_between`` interpolated frames between them."""
+    forces = forces_of(plan)
+    cfgs = plan.configurations
+    frames: list[_Frame] = []
+
+    def cfg_frame(c: Configuration) -> _Frame:
         return (
-            c["joint_positions"],
-            c["object_pose"],
-            [forces[k] for k in c.get("forces", [])],
-            _grasp_poses(c),
+            dict(c.joint_positions),
+            list(c.object_pose),
+            [forces[k] for k in c.forces],
+            _grasp_poses(c.grasps),
         )
 
-    trajs = plan.get("trajectories") or []
+    def held(k: int) -> list[_Frame]:
+        """4 frames of chain element k when it is a configuration (not the start q_0)."""
+        return [cfg_frame(cfgs[k - 1])] * 4 if 1 <= k <= len(cfgs) else []
+
+    trajs = plan.trajectories or ()
     if not trajs:
         for i, c in enumerate(cfgs):
             frames.extend([cfg_frame(c)] * 4)
             if i + 1 < len(cfgs):
-                a, b = c, cfgs[i + 1]
+                a, b = c.joint_positions, cfgs[i + 1].joint_positions
                 for s in range(1, steps_between + 1):
                     t = s / (steps_between + 1)
-                    names = set(a["joint_positions"]) | set(b["joint_positions"])
-                    jp = {
-                        n: (1 - t) * a["joint_positions"].get(n, 0.0)
-                        + t * b["joint_positions"].get(n, 0.0)
-                        for n in names
-                    }
+                    jp = {n: (1 - t) * a.get(n, 0.0) + t * b.get(n, 0.0) for n in set(a) | set(b)}
                     pose = list(
-                        (1 - t) * np.asarray(a["object_pose"]) + t * np.asarray(b["object_pose"])
+                        (1 - t) * np.asarray(c.object_pose)
+                        + t * np.asarray(cfgs[i + 1].object_pose)
                     )
                     q = np.asarray(pose[3:])
                     pose[3:] = list(q / np.linalg.norm(q))
                     frames.append((jp, pose, [], {}))
         return frames
     for tr in trajs:
-        i = int(tr.get("from", 0))
-        if 0 <= i < len(cfgs):
-            frames.extend([cfg_frame(cfgs[i])] * 4)
-        for seg in tr.get("segments", []):
-            grasps = {
-                a: list(g["pose_in_object"])
-                for a, g in (seg.get("grasps") or {}).items()
-                if isinstance(g, dict) and "pose_in_object" in g
-            }
-            for wp in seg.get("waypoints", []):
-                frames.append((wp["joint_positions"], wp["object_pose"], [], grasps))
-    last = int(trajs[-1].get("to", len(cfgs) - 1))
-    if 0 <= last < len(cfgs):
-        frames.extend([cfg_frame(cfgs[last])] * 4)
+        frames.extend(held(tr.from_index))
+        for seg in tr.segments:
+            grasps = _grasp_poses(seg.grasps)
+            for wp in seg.waypoints:
+                frames.append((dict(wp.joint_positions), list(wp.object_pose), [], grasps))
+    frames.extend(held(trajs[-1].to_index))
     return frames
 
 
 def animate_plan(
-    plan: dict,
+    plan: Plan,
     out: Path,
     width: int = 480,
     height: int = 360,
@@ -305,7 +306,7 @@ def animate_plan(
     with linear interpolation between them.
 
     Args:
-        plan: A plan dict.
+        plan: The plan.
         out: The GIF file (written atomically).
         width: [px].
         height: [px].

@@ -339,24 +339,6 @@ def simulate_configuration(
     return SimResult(bool(stable), max_d, max_r, float(d.time))
 
 
-def configuration_from_plan(
-    plan: dict, index: int
-) -> tuple[Board, list[float], dict[str, float], tuple[str, ...], list[TaskForce]]:
-    """The simulation inputs of configuration ``index`` of a plan dict.
-
-    Returns:
-        (board, object_pose, joint_positions, holding arms, task forces of the configuration).
-    """
-    from forceplan.envs.scene.plan import board_of, forces_of
-
-    cfg = plan["configurations"][index]
-    board = board_of(plan)
-    all_forces = forces_of(plan)
-    fs = [all_forces[i] for i in cfg.get("forces", [])]
-    holding = tuple(a for a in ARMS if a in (cfg.get("grasps") or {}))
-    return board, list(cfg["object_pose"]), dict(cfg["joint_positions"]), holding, fs
-
-
 def object_pose_se3(pose: Sequence[float]) -> pin.SE3:
     """[x y z qx qy qz qw] to SE3 (re-exported for callers of this module)."""
     return pose_to_se3(np.asarray(pose, dtype=float))
@@ -366,6 +348,5 @@ __all__ = [
     "SimOptions",
     "SimResult",
     "TaskForce",
-    "configuration_from_plan",
     "simulate_configuration",
 ]

@@ -63,6 +63,7 @@ import pinocchio as pin
 from forceplan.planner.model.collision import collision_checker, in_approach_corridor
 from forceplan.planner.model.geometry import pose_to_se3
 from forceplan.planner.model.robot import ARM_JOINTS, ARMS, load_baxter
+from forceplan.planner.plan_types import Plan
 from forceplan.planner.regrasp.common import (
     APPROACH_DEPTH_M,
     FINE_STEP_RAD,
@@ -408,7 +409,7 @@ def _structure(
 
 
 def verify_trajectories(
-    plan: dict,
+    plan: Plan | dict,
     resolution: float = RESOLUTION_RAD,
     grasp_tol_m: float = 0.005,
     grasp_tol_rad: float = 0.05,
@@ -420,13 +421,13 @@ def verify_trajectories(
     dense: bool = True,
     resolution_m: float = RESOLUTION_M,
 ) -> list[str]:
-    """Check every trajectory of a plan dict; an empty list means all checks hold.
+    """Check every trajectory of a plan; an empty list means all checks hold.
 
     Never raises on a plan whose fields have the wrong values: every problem is a message.
 
     Args:
-        plan: The plan (``task`` unless ``task`` is given, ``configurations``,
-            ``trajectories``, optional ``start``).
+        plan: The plan, or a plan file's raw dict (``task`` unless ``task`` is given,
+            ``configurations``, ``trajectories``, optional ``start``), checked as given.
         resolution: Largest joint change, and object rotation, between checked states [rad].
         grasp_tol_m: Grasp position tolerance [m].
         grasp_tol_rad: Grasp orientation tolerance [rad].
@@ -445,6 +446,8 @@ def verify_trajectories(
     """
     from forceplan.planner.config import load_defaults
 
+    if isinstance(plan, Plan):
+        plan = plan.to_dict()
     if task is None:
         task = task_from_dict(plan["task"], "<plan.task>")
     trajs = plan.get("trajectories", [])

@@ -11,7 +11,7 @@ from typing import Any
 import pytest
 
 from forceplan.planner.errors import TaskFileError
-from forceplan.planner.plan import load_plan, plan_dict
+from forceplan.planner.plan import Plan, load_plan, plan_dict
 
 TASK = {
     "forces": [
@@ -116,11 +116,14 @@ NUMERIC = [
 
 
 def test_valid_plan_loads(tmp_path, plan):
-    assert load_plan(write(tmp_path, plan)) == plan
+    loaded = load_plan(write(tmp_path, plan))
+    assert isinstance(loaded, Plan) and loaded.to_dict() == plan
     plan = copy.deepcopy(plan)
     del plan["trajectories"][0]["segments"][0]["waypoints"][0]["t"]  # t is optional
     bare = {k: v for k, v in plan.items() if k not in ("trajectories", "start", "timing_s")}
-    assert load_plan(write(tmp_path, bare))["configurations"] == plan["configurations"]
+    got = load_plan(write(tmp_path, bare))
+    assert got.to_dict()["configurations"] == plan["configurations"]
+    assert got.trajectories is None and got.start is None and got.timing_s is None
 
 
 @pytest.mark.parametrize("bad", [math.nan, None, "0.1", True, [0.1, 0.2], {"x": 1}])
@@ -241,7 +244,7 @@ def test_claims_still_load_for_verify(tmp_path, plan):
     d["configurations"][0]["joint_positions"]["right_s0"] = 5.0  # beyond the joint limit
     d["trajectories"][0]["to"] = 99  # outside the chain
     d["trajectories"][0]["segments"][0]["holding"] = "both"  # no right grasp given
-    assert load_plan(write(tmp_path, d)) == d
+    assert load_plan(write(tmp_path, d)).to_dict() == d
 
 
 def test_file_level_refusals(tmp_path, plan, monkeypatch):

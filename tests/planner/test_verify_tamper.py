@@ -2,7 +2,8 @@
 
 The plan is tests/fixtures/light_drills_with_start.plan.json (how it was made: the
 README beside it): 5 configurations q_1..q_5 and 5 trajectories 0->1 (the approach
-from the start q_0) .. 4->5. Each test edits a copy.
+from the start q_0) .. 4->5. Each test edits a copy of its dict (``Plan.to_dict``): the
+verifier takes a :class:`Plan` or, as here, a plan file's raw (hand-edited) content.
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ from pathlib import Path
 
 import pytest
 
-from forceplan.planner.plan import load_plan
+from forceplan.planner.plan import Plan, load_plan
 from forceplan.planner.task import Task, load_task
 from forceplan.planner.verify import verify_plan
 
@@ -24,8 +25,13 @@ TASK = FIXTURES / "light_drills_with_start.yaml"
 
 
 @pytest.fixture(scope="module")
-def plan() -> dict:
+def loaded() -> Plan:
     return load_plan(PLAN)
+
+
+@pytest.fixture(scope="module")
+def plan(loaded: Plan) -> dict:
+    return loaded.to_dict()
 
 
 @pytest.fixture(scope="module")
@@ -55,8 +61,12 @@ def test_fixture_is_a_full_motion_plan(plan: dict) -> None:
     assert len(plan["configurations"]) == 5 and plan["task"]["start"]
 
 
-def test_untampered_plan_verifies(plan: dict, task: Task) -> None:
-    assert verify_plan(plan, str(PLAN)) == []
+def test_untampered_plan_verifies(loaded: Plan, plan: dict, task: Task) -> None:
+    assert [(t.from_index, t.to_index) for t in loaded.trajectories] == [
+        (i, i + 1) for i in range(5)
+    ]
+    assert verify_plan(loaded, str(PLAN)) == []
+    assert verify_plan(loaded, str(PLAN), task=task) == []
     assert verify_plan(plan, str(PLAN), task=task) == []
 
 

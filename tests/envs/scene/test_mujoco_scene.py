@@ -18,6 +18,7 @@ from forceplan.planner.model.board import Board
 from forceplan.planner.model.geometry import se3_to_pose
 from forceplan.planner.model.grasps import grasp_rotation
 from forceplan.planner.model.robot import load_baxter
+from forceplan.planner.plan_types import Plan
 from forceplan.planner.stability.lp import force_wrench
 
 POSE = [0.70, 0.0, 0.05, 0.0, 0.0, 0.0, 1.0]
@@ -152,7 +153,7 @@ def _plan(jp) -> dict:
 
 def test_plan_renders_to_png(config, tmp_path: Path):
     jp, _, _ = config
-    paths = render_plan(_plan(jp), tmp_path / "pics", width=160, height=120)
+    paths = render_plan(Plan.from_dict(_plan(jp)), tmp_path / "pics", width=160, height=120)
     assert [p.name for p in paths] == ["config_000.png"]
     assert paths[0].stat().st_size > 1000
     from PIL import Image
@@ -212,3 +213,31 @@ def test_agreement_benchmark_small(tmp_path: Path):
     agree = sum(r["lp_stable"] == r["sim_stable"] for r in rec["records"])
     assert s["agreement"] == pytest.approx(agree / n)
     assert agree >= min_agreements(n, CLAIMED_AGREEMENT), (agree, s["disagreements"])
+
+
+def test_gif_frames_follow_the_chain():
+    # trajectory from/to index Q = (q_0, q_1 ...): q_k is configurations[k - 1], q_0 the start
+    from forceplan.envs.scene.render import _frames_of_plan
+    from forceplan.planner.plan import load_plan
+
+    p = load_plan(Path(__file__).parents[2] / "fixtures" / "light_drills_with_start.plan.json")
+    frames = _frames_of_plan(p, 2)
+    t0 = p.trajectories[0]
+    first = t0.segments[0].waypoints[0]
+    assert frames[0][0] == dict(first.joint_positions)  # the start: no configuration held
+    n0 = sum(len(s.waypoints) for s in t0.segments)
+    c0, last = p.configurations[0], p.configurations[-1]
+    assert [f[0] for f in frames[n0 : n0 + 4]] == [dict(c0.joint_positions)] * 4
+    assert [f[0] for f in frames[-4:]] == [dict(last.joint_positions)] * 4
+    assert frames[-1][2] and len(frames[-1][2]) == len(last.forces)
+
+
+def test_configuration_from_plan(config):
+    from forceplan.envs.scene.plan import configuration_from_plan
+
+    jp, _, _ = config
+    board, pose, joints, holding, forces = configuration_from_plan(Plan.from_dict(_plan(jp)), 0)
+    assert board.shape == "box" and pose == POSE and joints == jp
+    assert holding == ("left", "right") and forces == [
+        TaskForce((0.0, 0.0, 0.01), (0.0, 0.0, -10.0))
+    ]
