@@ -3,7 +3,7 @@
 
 board:
   # The paper's rigid foam board (Sec. IV) is not dimensioned there; we pick
-  # 0.60 x 0.40 x 0.02 m (SPEC §1).
+  # 0.60 x 0.40 x 0.02 m.
   box: {size: [0.60, 0.40, 0.02]}
   disc: {size: [0.25, 0.02]}          # radius, thickness [m]
   # Masses [kg]. light: rigid foam board, 0.6*0.4*0.02 m at ~21 kg/m^3, light
@@ -28,7 +28,7 @@ pose: [0.62, 0.0, 0.15, 0.0, 0.0, 0.0, 1.0]
 grasps:
   spacing: 0.03            # [m] between grasp points along the edge / rim (5 cm: Table I min-regrasp 5.55 on random drilling, 3 cm: 4.85; see README)
   corner_margin: 0.04      # [m] no grasp point closer than this to a corner
-  yaws_deg: [-45.0, 0.0, 45.0]   # approach yaw within the board plane (SPEC §1)
+  yaws_deg: [-45.0, 0.0, 45.0]   # approach yaw within the board plane
   flips: [1, -1]           # sign of gripper y along the board normal
   min_separation: 0.12     # [m] two grippers' grasp points at least this far apart
 

@@ -28,31 +28,31 @@ def configs_dir() -> Path:
 
 @dataclass(frozen=True)
 class GraspOptions:
-    """Grasp candidates."""
+    """Grasp candidates (configs/defaults.yaml ``grasps``; values only from there)."""
 
-    spacing: float = 0.03
-    corner_margin: float = 0.04
-    yaws_deg: tuple[float, ...] = (-45.0, 0.0, 45.0)
-    flips: tuple[int, ...] = (1, -1)
-    min_separation: float = 0.12
+    spacing: float
+    corner_margin: float
+    yaws_deg: tuple[float, ...]
+    flips: tuple[int, ...]
+    min_separation: float
 
 
 @dataclass(frozen=True)
 class TaskGenOptions:
-    """Task generator parameters (Sec. IV)."""
+    """Task generator parameters (Sec. IV; configs/defaults.yaml ``tasks``)."""
 
-    drill_force: tuple[float, float] = (10.0, 15.0)
-    cut_force: tuple[float, float] = (30.0, 60.0)
-    edge_margin: float = 0.05
-    random_drills: int = 10
-    tick_drills: int = 40
-    dc_drills: int = 4
-    cut_samples: int = 6
-    cut_length: tuple[float, float] = (0.15, 0.30)
-    circle_forces: int = 16
-    circle_radius: tuple[float, float] = (0.08, 0.14)
-    disc_drills: int = 40
-    disc_radius: tuple[float, float] = (0.10, 0.18)
+    drill_force: tuple[float, float]
+    cut_force: tuple[float, float]
+    edge_margin: float
+    random_drills: int
+    tick_drills: int
+    dc_drills: int
+    cut_samples: int
+    cut_length: tuple[float, float]
+    circle_forces: int
+    circle_radius: tuple[float, float]
+    disc_drills: int
+    disc_radius: tuple[float, float]
 
 
 @dataclass(frozen=True)

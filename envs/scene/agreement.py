@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from forceplan.envs.scene.sim import SimOptions, TaskForce, simulate_configuration
+from forceplan.planner.config import load_defaults
 from forceplan.planner.io import write_json
 from forceplan.planner.model.board import Board
 from forceplan.planner.model.geometry import pose_to_se3, se3_to_pose
@@ -115,7 +116,7 @@ def make_configuration(
         ValueError: An arm cannot reach its grasp.
     """
     robot = load_baxter()
-    box = box or WrenchBox()
+    box = box or load_defaults().wrench_box
     X = pose_to_se3(np.asarray(pose, dtype=float))
     jp: dict[str, float] = {}
     grips = []
@@ -191,9 +192,9 @@ def run_agreement(
     options = options or SimOptions()
     rng = np.random.default_rng(seed)
     robot = load_baxter()
-    box = WrenchBox()
+    box = load_defaults().wrench_box
     pose = np.asarray(DEFAULT_POSE, dtype=float)
-    shape_board = Board("box", (0.60, 0.40, 0.02), masses[0])
+    shape_board = Board("box", load_defaults().box_size, masses[0])
     gs = GraspSet(
         shape_board,
         spacing=0.05,

@@ -32,7 +32,7 @@ import os
 import re
 import tempfile
 import xml.etree.ElementTree as ET
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 # envs/scene/__init__.py has set MUJOCO_GL before this import
@@ -248,14 +248,35 @@ def baxter_mjcf() -> Path:
     return out
 
 
+def _default_box_size() -> tuple[float, ...]:
+    """The configs' box board size (configs/defaults.yaml ``board.box.size``) [m]."""
+    from forceplan.planner.config import load_defaults
+
+    return tuple(load_defaults().box_size)
+
+
+def _table() -> tuple[float, tuple[float, float], tuple[float, float]]:
+    """(top z, centre (x, y), extent (x, y)) of the table of configs/scene.yaml [m], the
+    obstacle named ``table`` the motion planner avoids; drawn as a visual only."""
+    from forceplan.planner.model.collision import load_scene
+
+    for o in load_scene().obstacles:
+        if o.name == "table":
+            c, sz = o.center, o.size
+            return (c[2] + sz[2] / 2, (c[0], c[1]), (sz[0], sz[1]))
+    return (-0.20, (0.80, 0.0), (0.80, 1.20))  # a scene without a table: one out of reach
+
+
 @dataclass(frozen=True)
 class SceneOptions:
     """What the scene contains.
 
     Attributes:
         board_shape: ``box`` or ``disc``.
-        board_size: box (x, y, thickness); disc (radius, thickness) [m].
-        table_top: Height of the table top in ``base`` [m].
+        board_size: box (x, y, thickness); disc (radius, thickness) [m]; default the
+            configs' box.
+        table_top: Height of the table top in ``base`` [m]; the table defaults to
+            configs/scene.yaml's ``table`` obstacle, the one the motion planner avoids.
         table_center: Table centre (x, y) in ``base`` [m].
         table_size: Table top (x, y) extent [m].
         timestep: Simulation step [s].
@@ -263,10 +284,10 @@ class SceneOptions:
     """
 
     board_shape: str = "box"
-    board_size: tuple[float, ...] = (0.60, 0.40, 0.02)
-    table_top: float = -0.20
-    table_center: tuple[float, float] = (0.80, 0.0)
-    table_size: tuple[float, float] = (0.80, 1.20)
+    board_size: tuple[float, ...] = field(default_factory=lambda: _default_box_size())
+    table_top: float = field(default_factory=lambda: _table()[0])
+    table_center: tuple[float, float] = field(default_factory=lambda: _table()[1])
+    table_size: tuple[float, float] = field(default_factory=lambda: _table()[2])
     timestep: float = 0.001
     grip_solref: tuple[float, float] = (0.004, 1.0)
 
@@ -288,9 +309,10 @@ def _robot_colour(mesh_name: str) -> tuple[float, ...]:
     return _COLOURS["grey"]
 
 
-def build_spec(options: SceneOptions = SceneOptions()) -> mujoco.MjSpec:
+def build_spec(options: SceneOptions | None = None) -> mujoco.MjSpec:
     """The scene as an editable :class:`mujoco.MjSpec` (not compiled)."""
     spec = mujoco.MjSpec.from_file(str(baxter_mjcf()))
+    options = options or SceneOptions()
     spec.option.timestep = options.timestep
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
     spec.option.gravity = np.array([0.0, 0.0, -9.81])
@@ -396,7 +418,7 @@ def build_spec(options: SceneOptions = SceneOptions()) -> mujoco.MjSpec:
     return spec
 
 
-def build_model(options: SceneOptions = SceneOptions()) -> mujoco.MjModel:
+def build_model(options: SceneOptions | None = None) -> mujoco.MjModel:
     """The compiled scene."""
     return build_spec(options).compile()
 
@@ -404,8 +426,9 @@ def build_model(options: SceneOptions = SceneOptions()) -> mujoco.MjModel:
 _MODELS: dict[SceneOptions, mujoco.MjModel] = {}
 
 
-def scene_model(options: SceneOptions = SceneOptions()) -> mujoco.MjModel:
+def scene_model(options: SceneOptions | None = None) -> mujoco.MjModel:
     """The compiled scene, compiled once per process and options (do not edit it in place)."""
+    options = options or SceneOptions()
     m = _MODELS.get(options)
     if m is None:
         m = build_model(options)

@@ -34,7 +34,10 @@ log = logging.getLogger(__name__)
 ARROW_M_PER_N = 0.008  #: arrow length per newton [m/N]
 ARROW_MAX_M = 0.45  #: longest arrow [m]
 GRASP_RGBA = {"left": (0.15, 0.35, 0.95, 1.0), "right": (0.1, 0.75, 0.2, 1.0)}
-DEFAULT_BOARD = Board("box", (0.60, 0.40, 0.02), 0.1)
+def _default_board() -> Board:
+    from forceplan.planner.config import load_defaults
+
+    return load_defaults().board("box", None)
 
 
 def default_camera() -> mujoco.MjvCamera:
@@ -102,11 +105,12 @@ class SceneRenderer:
 
     def __init__(
         self,
-        board: Board = DEFAULT_BOARD,
+        board: Board | None = None,
         width: int = 640,
         height: int = 480,
         camera: mujoco.MjvCamera | None = None,
     ) -> None:
+        board = board or _default_board()
         self.model = scene_model(options_for_board(board.shape, board.size))
         self.data = mujoco.MjData(self.model)
         self.camera = camera or default_camera()
@@ -191,7 +195,7 @@ def render_rgb(
         object_pose: Board pose in ``base`` [x y z qx qy qz qw].
         forces: Forces to draw: dicts ``{"point": (3,), "force": (3,)}`` in the
             object frame [m, N] (or :class:`forceplan.envs.scene.sim.TaskForce`).
-        board: The board (default: 0.60 x 0.40 x 0.02 m box).
+        board: The board (default: the configs' box).
         grasps: {arm: pose_in_object [x y z qx qy qz qw]} grasp markers.
         width: [px].
         height: [px].
@@ -199,7 +203,7 @@ def render_rgb(
     Returns:
         Shape (height, width, 3), uint8.
     """
-    with SceneRenderer(board or DEFAULT_BOARD, width, height) as r:
+    with SceneRenderer(board, width, height) as r:
         return r.frame(joint_positions, object_pose, forces, grasps)
 
 

@@ -82,6 +82,13 @@ class TaskForce:
         )
 
 
+def _default_box() -> WrenchBox:
+    """The configs' grasp wrench box (configs/defaults.yaml ``wrench_box``)."""
+    from forceplan.planner.config import load_defaults
+
+    return load_defaults().wrench_box
+
+
 @dataclass(frozen=True)
 class SimOptions:
     """Options of :func:`simulate_configuration`.
@@ -120,7 +127,7 @@ class SimOptions:
     slide_armature: float = 0.2
     hinge_armature: float = 0.01
     friction_timeconst: float = 0.004
-    box: WrenchBox = field(default_factory=WrenchBox)
+    box: WrenchBox = field(default_factory=lambda: _default_box())
     timestep: float = 0.001
     stop_early: bool = True
     ramp: float = 0.5

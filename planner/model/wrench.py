@@ -20,13 +20,16 @@ class WrenchBox:
     (the load pulls the object out of the fingers) only friction holds, up to
     ``limits[2]``.
 
+    The project's box is configs/defaults.yaml ``wrench_box``
+    (``forceplan.planner.config.load_defaults().wrench_box``).
+
     Attributes:
         limits: Symmetric limits [Px, Py, Pz, Rx, Ry, Rz]. Shape (6,).
         palm_push: Upper limit of Fz [N].
     """
 
-    limits: tuple[float, float, float, float, float, float] = (13.0, 40.0, 13.0, 0.3, 0.05, 0.1)
-    palm_push: float = 100.0
+    limits: tuple[float, float, float, float, float, float]
+    palm_push: float
 
     @property
     def lower(self) -> np.ndarray:

@@ -25,7 +25,9 @@ from forceplan.planner.stability.zonotope import (
     pair_geometry,
 )
 
-BOX = WrenchBox()
+#: The paper's grasp wrench box (configs/defaults.yaml), stated here so the hand cases are
+#: fixed whatever the configs say.
+BOX = WrenchBox((13.0, 40.0, 13.0, 0.3, 0.05, 0.1), 100.0)
 BIG = np.full(7, 1e6)  # effort limits that never bind
 #: Every implementation that takes grips alone, through the common interface.
 CHECKS = (

@@ -24,7 +24,9 @@ from forceplan.planner.stability.lp import Grip, HighsCheck, LinprogCheck
 from forceplan.planner.stability.table import TableCheck
 from forceplan.planner.stability.zonotope import ZonotopeCheck
 
-BOX = WrenchBox()
+#: The paper's grasp wrench box (configs/defaults.yaml), stated here so the hand cases are
+#: fixed whatever the configs say.
+BOX = WrenchBox((13.0, 40.0, 13.0, 0.3, 0.05, 0.1), 100.0)
 
 
 def _grip(x: float, inward: float, effort: float = 1e6) -> Grip:
