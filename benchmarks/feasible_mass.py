@@ -40,7 +40,7 @@ def _infeasible(args: tuple[str, int, int, float]) -> bool:
 
 
 def _single_grip_share(mass: float, seed: int) -> float:
-    from forceplan.planner.regrasp.outer import holdable_at_pose
+    from forceplan.planner.regrasp.pose_tables import holdable_at_pose
 
     task = generate_tasks("tick-drilling", 1, seed, mass=mass)[0]
     h = holdable_at_pose(Layer1Problem(task), pose_to_se3(np.array(task.pose)))

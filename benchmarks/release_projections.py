@@ -18,7 +18,7 @@ import statistics
 import sys
 
 from forceplan.planner.regrasp import bench, outer
-from forceplan.planner.regrasp.motion import RegraspOptions
+from forceplan.planner.regrasp.types import RegraspOptions
 from forceplan.planner.taskgen import generate_tasks
 
 

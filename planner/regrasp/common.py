@@ -18,8 +18,7 @@ FINE_STEP_RAD = 0.01
 #: Length [m] of a free gripper's straight retreat from / approach to its grasp, along the
 #: gripper's -z; the only place its fingers may touch the board. Measured: a Baxter gripper
 #: at a grasp of the board clears it after 1.0-2.5 cm of retreat (median 1.5 cm); 5 cm keeps
-#: a margin. (8 cm, used before, made the retreat fail often at release poses where the arm
-#: is stretched.)
+#: a margin (8 cm makes the retreat fail often at release poses where the arm is stretched).
 APPROACH_DEPTH_M = 0.05
 #: Largest object translation [m] between two emitted waypoints.
 WAYPOINT_STEP_M = 0.01
@@ -53,6 +52,11 @@ SIDE_POSTURE: dict[str, tuple[float, ...]] = {
     "left": (0.6, -0.9, 0.0, 1.8, 0.0, 0.6, 0.0),
     "right": (-0.6, -0.9, 0.0, 1.8, 0.0, 0.6, 0.0),
 }
+
+#: Default start q_0 {joint name: angle} [rad]: :data:`SIDE_POSTURE`, arms out to the sides,
+#: grippers about 0.85 m left / right of the base, clear of the board at the default pose and
+#: of the table.
+DEFAULT_START: dict[str, float] = joints_dict({a: np.array(v) for a, v in SIDE_POSTURE.items()})
 
 
 def interpolate_se3(a: pin.SE3, b: pin.SE3, t: float) -> pin.SE3:

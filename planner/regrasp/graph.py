@@ -16,8 +16,7 @@ from collections import deque
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 
-Node = tuple
-"""``("S",)``, ``("T",)``, ``("B", left_grasp, right_grasp)`` or ``("U", arm, grasp)``."""
+from forceplan.planner.regrasp.types import Node
 
 
 @dataclass(frozen=True)

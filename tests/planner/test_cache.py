@@ -215,8 +215,8 @@ def test_a_missing_entry_is_no_warning(tmp_path, caplog) -> None:
 def tables(cache, monkeypatch):
     """(stand-in problem over the small IK's arm states, stand-in regrasp planner, compute,
     calls to compute)."""
-    from forceplan.planner.regrasp import outer
-    from forceplan.planner.regrasp.motion import RegraspOptions
+    from forceplan.planner.regrasp import pose_tables as outer
+    from forceplan.planner.regrasp.types import RegraspOptions
     from forceplan.planner.task import task_from_dict
 
     monkeypatch.setattr(outer, "_POSE_TABLES", {})

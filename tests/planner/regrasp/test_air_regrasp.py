@@ -11,7 +11,8 @@ from forceplan.planner.model.collision import collision_checker
 from forceplan.planner.model.geometry import pose_to_se3, se3_to_pose
 from forceplan.planner.regrasp.cli import add_bench_timing
 from forceplan.planner.regrasp.common import joints_dict
-from forceplan.planner.regrasp.motion import RegraspPlanner, reversed_regrasp, segment_to_dict
+from forceplan.planner.regrasp.connect import RegraspPlanner
+from forceplan.planner.regrasp.types import reversed_regrasp, segment_to_dict
 from forceplan.planner.regrasp.verify import verify_trajectories
 from forceplan.planner.sequence.problem import Layer1Problem
 from forceplan.planner.task import task_from_dict

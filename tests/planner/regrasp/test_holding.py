@@ -11,7 +11,7 @@ from forceplan.planner.model.board import Board
 from forceplan.planner.model.collision import collision_checker
 from forceplan.planner.model.geometry import pose_to_se3
 from forceplan.planner.model.robot import load_baxter
-from forceplan.planner.regrasp.motion import RegraspPlanner
+from forceplan.planner.regrasp.connect import RegraspPlanner
 from forceplan.planner.sequence.problem import default_grasp_set
 
 SIZE = (0.60, 0.40, 0.02)

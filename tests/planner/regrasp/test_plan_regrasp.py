@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from forceplan.planner.regrasp.motion import ConnectFailed, RegraspOptions
+from forceplan.planner.regrasp.types import ConnectFailed, RegraspOptions
 from tests.planner.regrasp.test_holding import X, _bimanual_states, _planner
 
 

@@ -9,8 +9,8 @@ import pytest
 
 from forceplan.planner.model.collision import load_scene
 from forceplan.planner.model.robot import ARMS
-from forceplan.planner.regrasp import outer
-from forceplan.planner.regrasp.motion import RegraspOptions
+from forceplan.planner.regrasp import pose_tables
+from forceplan.planner.regrasp.types import RegraspOptions
 from forceplan.planner.sequence.problem import Layer1Problem
 from forceplan.planner.task import task_from_dict
 
@@ -27,7 +27,7 @@ def problem() -> Layer1Problem:
 def test_a_pose_table_is_read_back_from_disk(problem, tmp_path, monkeypatch) -> None:
     monkeypatch.setenv("FORCEPLAN_CACHE", str(tmp_path))
     monkeypatch.delenv("FORCEPLAN_NO_DISK_CACHE", raising=False)
-    monkeypatch.setattr(outer, "_POSE_TABLES", {})
+    monkeypatch.setattr(pose_tables, "_POSE_TABLES", {})
     rp = SimpleNamespace(options=RegraspOptions(), checker=SimpleNamespace(scene=load_scene()))
     calls: list[int] = []
 
@@ -37,32 +37,32 @@ def test_a_pose_table_is_read_back_from_disk(problem, tmp_path, monkeypatch) -> 
             arm: np.arange(len(problem.reach.states[arm])) % (3 + len(calls)) == 0 for arm in ARMS
         }
 
-    first = outer._pose_table("swing", problem, rp, True, compute)
+    first = pose_tables._pose_table("swing", problem, rp, True, compute)
     assert calls == [1] and len(list((tmp_path / "tables").glob("*.npz"))) == 1
-    outer._POSE_TABLES.clear()  # a new process: the table comes from disk, not compute()
-    again = outer._pose_table("swing", problem, rp, True, compute)
+    pose_tables._POSE_TABLES.clear()  # a new process: the table comes from disk, not compute()
+    again = pose_tables._pose_table("swing", problem, rp, True, compute)
     assert calls == [1]
     for arm in ARMS:
         assert again[arm].dtype == bool
         np.testing.assert_array_equal(again[arm], first[arm])
     # other options, or another board mass (the swing table depends on it), another table
-    outer._POSE_TABLES.clear()
+    pose_tables._POSE_TABLES.clear()
     rp2 = SimpleNamespace(options=RegraspOptions(approach_depth=0.06), checker=rp.checker)
-    outer._pose_table("swing", problem, rp2, True, compute)
+    pose_tables._pose_table("swing", problem, rp2, True, compute)
     assert len(calls) == 2
-    outer._POSE_TABLES.clear()
+    pose_tables._POSE_TABLES.clear()
     heavy = Layer1Problem(
         task_from_dict(
             {**problem.task.to_dict(), "object": {**problem.task.to_dict()["object"], "mass": 0.4}}
         )
     )
-    outer._pose_table("swing", heavy, rp, True, compute)
+    pose_tables._pose_table("swing", heavy, rp, True, compute)
     assert len(calls) == 3
     # the corridor table does not depend on the mass: the same file for both boards
-    outer._POSE_TABLES.clear()
-    outer._pose_table("corridor", problem, rp, False, compute)
-    outer._POSE_TABLES.clear()
-    outer._pose_table("corridor", heavy, rp, False, compute)
+    pose_tables._POSE_TABLES.clear()
+    pose_tables._pose_table("corridor", problem, rp, False, compute)
+    pose_tables._POSE_TABLES.clear()
+    pose_tables._pose_table("corridor", heavy, rp, False, compute)
     assert len(calls) == 4
     assert len(list((tmp_path / "tables").glob("*.npz"))) == 4
 
@@ -70,10 +70,10 @@ def test_a_pose_table_is_read_back_from_disk(problem, tmp_path, monkeypatch) -> 
 def test_no_disk_cache_writes_nothing(problem, tmp_path, monkeypatch) -> None:
     monkeypatch.setenv("FORCEPLAN_CACHE", str(tmp_path))
     monkeypatch.setenv("FORCEPLAN_NO_DISK_CACHE", "1")
-    monkeypatch.setattr(outer, "_POSE_TABLES", {})
+    monkeypatch.setattr(pose_tables, "_POSE_TABLES", {})
     rp = SimpleNamespace(options=RegraspOptions(), checker=SimpleNamespace(scene=load_scene()))
     n = {arm: len(problem.reach.states[arm]) for arm in ARMS}
-    out = outer._pose_table(
+    out = pose_tables._pose_table(
         "corridor", problem, rp, False, lambda: {a: np.ones(n[a], bool) for a in ARMS}
     )
     assert all(out[a].all() for a in ARMS)

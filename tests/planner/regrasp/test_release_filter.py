@@ -6,7 +6,7 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from forceplan.planner.regrasp.outer import _release_filter
+from forceplan.planner.regrasp.release_filter import release_filter
 
 
 def _conf(left: int, right: int, forces: tuple[int, ...]) -> SimpleNamespace:
@@ -21,7 +21,7 @@ PAIRS = np.array([[0, 0], [0, 1], [2, 1], [3, 4]])
 def _run(verdicts: dict[tuple, bool]) -> list[tuple[int, int, str]]:
     seq = SimpleNamespace(configurations=(A, B, C, D))
     # every verdict is given: the filter must not need the planner
-    return _release_filter(None, None, seq, None, dict(verdicts), np.arange(4), PAIRS, ROW)
+    return release_filter(None, None, seq, None, dict(verdicts), np.arange(4), PAIRS, ROW)
 
 
 BASE = {

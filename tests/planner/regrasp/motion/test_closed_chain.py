@@ -8,9 +8,8 @@ import pytest
 
 from forceplan.planner.model.ik import ArmKinematics
 from forceplan.planner.model.robot import load_baxter
-from forceplan.planner.regrasp.closed_chain import (
-    CBiRRTOptions,
-    cbirrt,
+from forceplan.planner.regrasp.motion.closed_chain import CBiRRTOptions, cbirrt
+from forceplan.planner.regrasp.motion.closure import (
     closure_error,
     closure_jacobian,
     follow_left,

@@ -1,8 +1,9 @@
 """Release poses by projection onto the single-grip holding manifold.
 
 A heavy board held by one gripper stays up only when its weight puts (almost) no
-moment on the grip: gravity must point along one of the holder's
-:meth:`~forceplan.planner.regrasp.motion.RegraspPlanner.holding_directions` u (gripper frame).
+moment on the grip: gravity must point along one of the holder's holding directions u
+(gripper frame,
+:meth:`~forceplan.planner.regrasp.intersection.SampleIntersection.holding_directions`).
 Sampling object poses with that property and then solving IK for both arms fails
 often: at most such poses the free arm cannot reach its grasp at all. Instead we
 solve for the arms' joints directly, starting from the current bimanual state,
@@ -25,7 +26,7 @@ joint limits, as :func:`forceplan.planner.regrasp.common.dls`, so the result is 
 start in joint space: the closed chain to it is short and stays on the arms' current
 IK branches. This is our own because it is the point of the in-the-air regrasp: no
 library projects onto this manifold (the closure Jacobian is
-:func:`forceplan.planner.regrasp.closed_chain.closure_jacobian`'s).
+:func:`forceplan.planner.regrasp.motion.closure.closure_jacobian`'s).
 """
 
 from __future__ import annotations
@@ -36,7 +37,7 @@ import numpy as np
 
 from forceplan.planner.model.geometry import skew
 from forceplan.planner.model.ik import ArmKinematics
-from forceplan.planner.regrasp.closed_chain import closure_residual
+from forceplan.planner.regrasp.motion.closure import closure_residual
 
 _DOWN = np.array([0.0, 0.0, -1.0])
 

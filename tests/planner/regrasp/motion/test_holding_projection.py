@@ -1,4 +1,4 @@
-"""Projection onto the single-grip holding manifold (forceplan.planner.regrasp.holding_projection).
+"""Projection onto the single-grip holding manifold (regrasp.motion.holding_projection).
 
 Hand cases on one arm: the "free arm" is a copy of the holder's own arm, so that its
 closure (reach the holder's gripper pose, or a pose 5 cm behind it) is feasible by
@@ -14,7 +14,7 @@ import pytest
 from forceplan.planner.model.ik import ArmKinematics
 from forceplan.planner.model.robot import Baxter
 from forceplan.planner.regrasp.common import SIDE_POSTURE
-from forceplan.planner.regrasp.holding_projection import ArmClearance, project_to_holding
+from forceplan.planner.regrasp.motion.holding_projection import ArmClearance, project_to_holding
 
 DOWN = np.array([0.0, 0.0, -1.0])
 

@@ -1,0 +1,283 @@
+"""The regrasp layers' data: options, states, segments, results and typed failures.
+
+* :class:`RegraspOptions`: the limits of layers 2-4 and of the outer loop's preferences.
+* :data:`State`, :data:`Node`: a robot-object state and a grasp-graph node.
+* :class:`Segment`, :class:`RegraspResult`: a planned regrasp t_i (Alg. 1, PlanRegrasp's
+  answer), :func:`reversed_regrasp` and the plan-file form :func:`segment_to_dict`.
+* Failures inside a regrasp, raised: :class:`ConnectFailed` (Connect could not link two grasps
+  of G; PlanRegrasp removes the edge), :class:`IntersectionEmpty` (SampleIntersection found
+  nothing), :class:`RegraspTimeout` (the regrasp's own budget ran out).
+* Failures the outer loop keeps, as values: :class:`RegraspFailure` (a regrasp q_{i-1} -> q_i
+  that could not be planned), :class:`VerificationFailure` (one the independent verifier
+  rejected), :class:`BlamedRegrasp` (a failed regrasp with the configuration blamed for it)
+  and :class:`ConfigurationCollides` (a configuration of Q that collides at x).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import pinocchio as pin
+
+from forceplan.planner.model.geometry import se3_to_pose
+from forceplan.planner.model.grasps import GraspSet
+from forceplan.planner.regrasp.common import APPROACH_DEPTH_M, joints_dict
+
+State = tuple[dict[str, np.ndarray], pin.SE3]
+"""({arm: joints (7,)}, object pose in ``base``)."""
+
+Node = tuple
+"""``("S",)``, ``("T",)``, ``("B", left_grasp, right_grasp)`` or ``("U", arm, grasp)``."""
+
+
+@dataclass(frozen=True)
+class RegraspOptions:
+    """Options of the regrasp layers.
+
+    Attributes:
+        intersection_samples: m, stable samples per intersection (Alg. 1 SampleIntersection).
+        pose_tries: Object poses drawn at most per intersection.
+        extra_grasps: Sampled unimanual grasps per arm added to the grasp graph.
+        max_graph_attempts: Grasp-graph searches per regrasp (PlanRegrasp's bound).
+        rrt_checks: Validity checks one OMPL solve may spend (about 0.1-0.3 s here); counted in
+            checks rather than seconds so that plans do not depend on the machine's speed.
+        rrt_retries: OMPL solves per joint-space query (each with a fresh tree).
+        cbirrt_checks: Budget, in validity checks, of the joint-space CBiRRT that plans a
+            closed chain whose straight object-pose line cannot be tracked (0: off). With it,
+            release poses also take IK solutions from random restarts (any branch).
+        release_filter_rounds: Layered searches at most whose sequence the outer loop
+            rejects, before planning motion, because
+            :meth:`~forceplan.planner.regrasp.motion.release_checks.ReleaseChecks.release_ok` rules
+            out one of its regrasps (0: no filter).
+        release_filter_penalty: Cost, in gripper moves, the layered search then adds to
+            each ruled-out release or regrasp of that configuration.
+        release_projections: Release states Connect projects from the current bimanual state
+            onto the holder's holding manifold
+            (:meth:`~forceplan.planner.regrasp.intersection.SampleIntersection.projected_releases`),
+            tried after the direct release and before sampled poses (0: none).
+        release_filter_min_pass: The filter stops once 20 or more releases were tested and
+            fewer than this fraction passed: it then no longer tells releases apart (the heavy
+            board, which few states release by a straight closed chain, about 2%, against
+            about 55% for the light one) and the planner's own search, with random-restart IK
+            and CBiRRT, is the better judge.
+        closed_chain_rrt: Plan closed chains with OMPL when the straight line fails (slow: IK
+            in every validity check); off, a sample whose straight closed chain fails is dropped
+            and the next one tried.
+        approach_depth: Retreat / approach distance along the gripper's approach axis [m].
+        workspace_lo: Lower corner of the object-position sampling box in ``base``. [m]
+        workspace_hi: Upper corner. [m]
+        max_joint_jump: Largest joint change between tracked closed-chain states [rad].
+        max_barren_releases: Release poses tried in a row without finding any state at the
+            next grasp before Connect gives up on that grasp-graph edge.
+        limit_avoidance: Null-space gain toward the joint ranges' middle while tracking a
+            closed chain (:func:`forceplan.planner.regrasp.common.dls`).
+        release_penalty: Cost, in gripper moves, that the outer loop's layered search adds
+            to a regrasp whose holding gripper cannot hold the object alone at x (it needs an
+            intermediate pose). 1.01: one more gripper move is worth one direct regrasp
+            instead of an intermediate pose; a tiny value (below 1/(2m)) keeps the minimum
+            number of moves and only breaks ties toward direct regrasps.
+        failure_penalty: Cost, in gripper moves, the outer loop adds to the blamed end of a
+            regrasp that failed (leaving the start configuration, or entering the target, by
+            the moved gripper), so that the search tries that configuration with other
+            neighbours before it gives it up (Alg. 1 removes the failing edge, not the node).
+        regrasp_projections: Like ``release_projections``, on the target's side: regrasp
+            states projected from q_t onto the holder's holding manifold
+            (:meth:`~forceplan.planner.regrasp.connect.RegraspPlanner._target_candidates`), tried
+            after the target itself and
+            before sampled poses (0: none).
+        max_extra_releases: Grasp sequences with more than this many releases beyond the
+            first (shortest) sequence's are not tried: PlanRegrasp fails instead and the outer
+            loop searches another stable sequence (None: no bound).
+        max_config_failures: Failed regrasps blamed on one configuration before the outer
+            loop removes it from the layered graph.
+        regrasp_checks: Budget of one regrasp (PlanRegrasp) in state validity checks
+            (counted in checks so that plans do not depend on the machine's speed); when it
+            runs out the regrasp fails and the outer loop searches another stable sequence.
+            Projection iterations and batched IK problems are counted in the same units
+            (:data:`~forceplan.planner.regrasp.motion.context.WORK_PROJECTION_ITERATION`,
+            :data:`~forceplan.planner.regrasp.motion.context.WORK_IK_PROBLEM`). 20,000: on the
+            heavy board's Table II run the planned regrasps spent at most 14,100 (95% under
+            10,100) and the failed ones stopped after 6-27 s.
+    """
+
+    intersection_samples: int = 8
+    pose_tries: int = 256
+    extra_grasps: int = 6
+    max_graph_attempts: int = 4
+    rrt_checks: int = 1000
+    rrt_retries: int = 2
+    closed_chain_rrt: bool = False
+    approach_depth: float = APPROACH_DEPTH_M
+    workspace_lo: tuple[float, float, float] = (0.25, -0.75, -0.05)
+    workspace_hi: tuple[float, float, float] = (1.05, 0.75, 0.75)
+    max_joint_jump: float = 0.1
+    max_barren_releases: int = 3
+    limit_avoidance: float = 0.05
+    release_penalty: float = 1.01
+    regrasp_checks: int = 20000
+    cbirrt_checks: int = 600
+    release_filter_rounds: int = 60
+    release_filter_penalty: float = 2.0
+    failure_penalty: float = 2.0
+    max_config_failures: int = 3
+    max_extra_releases: int | None = 1
+    regrasp_projections: int = 6
+    release_filter_min_pass: float = 0.2
+    release_projections: int = 6
+
+
+@dataclass
+class Segment:
+    """One segment under construction (see the plan file's ``segments``).
+
+    Attributes:
+        holding: ``both``, ``left``, ``right`` or ``none`` (object held externally at its pose).
+        grasps: arm -> grasp index of each holding gripper.
+        free_grasps: arm -> grasp indices a free gripper leaves or approaches (corridors).
+        states: The waypoints.
+    """
+
+    holding: str
+    grasps: dict[str, int]
+    free_grasps: dict[str, list[int]] = field(default_factory=dict)
+    states: list[State] = field(default_factory=list)
+
+
+@dataclass(frozen=True)
+class RegraspResult:
+    """A planned regrasp.
+
+    Attributes:
+        segments: The segments in order.
+        grasp_path: The grasp sequence G used (graph nodes).
+        intermediate_pose: Whether the object left its pose x on the way.
+        graph_attempts: Grasp-graph searches spent.
+    """
+
+    segments: tuple[Segment, ...]
+    grasp_path: tuple[Node, ...]
+    intermediate_pose: bool
+    graph_attempts: int
+
+
+class ConnectFailed(Exception):
+    """Connect could not link two grasps of the sequence (carries the failing edge)."""
+
+    def __init__(self, edge: tuple[Node, Node], reason: str) -> None:
+        self.edge = edge
+        self.reason = reason
+        super().__init__(reason)
+
+
+class IntersectionEmpty(ConnectFailed):
+    """SampleIntersection found no stable sample of an edge (bimanual node, unimanual node):
+    none of ``pose_tries`` sampled poses, nor the direct release or the projected releases
+    from the current state. The edge is then very likely empty from any state, so Connect
+    hands it up to PlanRegrasp (which removes it) instead of trying it again from the
+    other states of the levels above."""
+
+
+class RegraspTimeout(ConnectFailed):
+    """One regrasp used up its own budget (``RegraspOptions.regrasp_checks``): the regrasp
+    fails as a whole (the outer loop then tries another stable sequence)."""
+
+
+def reversed_regrasp(res: RegraspResult) -> RegraspResult:
+    """The regrasp from q_t back to q_s: the same states in reverse order.
+
+    Every state keeps its holding grasps, so it stays collision-free and stable; a free
+    gripper that left its grasp now approaches it along the same corridor. The grasp path
+    is reversed with S and T swapped. Drilling and cutting alternate between forces, so
+    a sequence often regrasps from one configuration to another and back.
+    """
+    swap = {("S",): ("T",), ("T",): ("S",)}
+    segs = tuple(
+        Segment(
+            s.holding,
+            dict(s.grasps),
+            {a: list(reversed(gs)) for a, gs in s.free_grasps.items()},
+            list(reversed(s.states)),
+        )
+        for s in reversed(res.segments)
+    )
+    path = tuple(swap.get(n, n) for n in reversed(res.grasp_path))
+    return RegraspResult(segs, path, res.intermediate_pose, 0)
+
+
+def segment_to_dict(seg: Segment, grasps: GraspSet) -> dict:
+    """The plan-file form of a segment (plus ``free_grasps``: corridors of a free gripper)."""
+
+    def gp(g: int) -> dict:
+        return {"pose_in_object": se3_to_pose(grasps.grasps[g].se3)}
+
+    return {
+        "holding": seg.holding,
+        "grasps": {a: gp(g) for a, g in seg.grasps.items()},
+        "free_grasps": {a: [gp(g) for g in gs] for a, gs in seg.free_grasps.items()},
+        "waypoints": [
+            {"joint_positions": joints_dict(q), "object_pose": se3_to_pose(X)}
+            for q, X in seg.states
+        ],
+    }
+
+
+@dataclass(frozen=True)
+class RegraspFailure:
+    """A regrasp q_{i-1} -> q_i the outer loop could not plan (its cached answer).
+
+    Attributes:
+        reason: Why, in words (the :class:`ConnectFailed` reason that ended PlanRegrasp).
+    """
+
+    reason: str
+
+    def __str__(self) -> str:
+        return self.reason
+
+
+@dataclass(frozen=True)
+class VerificationFailure(RegraspFailure):
+    """A planned regrasp whose motion the independent verifier rejected (``reason``: the
+    verifier's first message); it counts as a failed regrasp."""
+
+    def __str__(self) -> str:
+        return f"its motion failed verification ({self.reason})"
+
+
+@dataclass(frozen=True)
+class BlamedRegrasp:
+    """A failed regrasp r -> r+1 of a stable sequence and the configuration blamed for it.
+
+    Attributes:
+        regrasp: r: the regrasp from q_r to q_{r+1} (indices as the plan's trajectories).
+        blamed: Index in the sequence of the blamed configuration (the regrasp's target, or
+            its start when the start is the one that cannot let go).
+        pair: (left, right) arm-state indices of the blamed configuration.
+        forces: The forces the blamed configuration is stable against.
+        failure: Why the regrasp failed.
+    """
+
+    regrasp: int
+    blamed: int
+    pair: tuple[int, int]
+    forces: tuple[int, ...]
+    failure: RegraspFailure
+
+    def __str__(self) -> str:
+        r = self.regrasp
+        return (
+            f"regrasp {r} -> {r + 1}: {self.failure} "
+            f"(blamed: the configuration for forces {list(self.forces)})"
+        )
+
+
+@dataclass(frozen=True)
+class ConfigurationCollides:
+    """Configuration ``index`` (0-based) of the stable sequence collides at x (layer 1
+    does not check collisions)."""
+
+    index: int
+
+    def __str__(self) -> str:
+        return f"configuration {self.index + 1} collides at x"
