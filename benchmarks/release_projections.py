@@ -5,7 +5,7 @@ Usage: python benchmarks/release_projections.py [--tasks 6] [--seed 0] [--object
 
 Plans the first ``--tasks`` generated tasks of one category with motion (min-regrasp, as
 ``forceplan bench timing`` does, each plan verified), once with
-``RegraspOptions(release_projections=N)`` and once with 0 (no projected releases; the code
+``RegraspOptions.defaults(release_projections=N)`` and once with 0 (no projected releases; the code
 is the same otherwise), and prints per task whether it planned and in how long, then the
 totals of both runs. The budget is wall-clock, so run it on an idle machine.
 """
@@ -25,7 +25,7 @@ from forceplan.planner.taskgen import generate_tasks
 def run(n_proj: int, category: str, tasks: int, seed: int, obj: str, tl: float, jobs: int):
     """Records of :func:`forceplan.planner.regrasp.bench.run_tasks` with ``n_proj`` projections."""
     bench.plan_with_motion = functools.partial(
-        outer.plan_with_motion, options=RegraspOptions(release_projections=n_proj)
+        outer.plan_with_motion, options=RegraspOptions.defaults(release_projections=n_proj)
     )
     work = [
         (category, i, t, obj, seed, tl)
@@ -42,7 +42,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--category", default="random-drilling")
     ap.add_argument("--time-limit", type=float, default=120.0)
     ap.add_argument("--jobs", type=int, default=2)
-    ap.add_argument("--projections", type=int, default=RegraspOptions().release_projections)
+    ap.add_argument("--projections", type=int, default=RegraspOptions.defaults().release_projections)
     a = ap.parse_args(argv)
     rows = {}
     for n in (a.projections, 0):

@@ -77,3 +77,37 @@ limits:
   forces: 10000                  # most forces in one task
   workspace: 3.0                 # [m] largest |x|, |y|, |z| of an object pose in `base`
   text_length: 200               # [characters] name, category, planner
+
+# Planning budgets [s] (wall clock; the regrasp layers also count their own work in
+# validity checks, below, so that plans do not depend on the machine's speed).
+planning:
+  time_limit: 300          # forceplan plan, with motion: the whole call
+  bench_time_limit: 120    # forceplan bench timing: each task
+
+# The regrasp layers (Alg. 1 layers 2-4): forceplan.planner.regrasp.types.RegraspOptions
+# documents each option.
+regrasp:
+  intersection_samples: 8        # m, stable samples per intersection (SampleIntersection)
+  pose_tries: 256                # object poses drawn at most per intersection
+  extra_grasps: 6                # sampled unimanual grasps per arm added to the grasp graph
+  max_graph_attempts: 4          # grasp-graph searches per regrasp (PlanRegrasp)
+  rrt_checks: 1000               # validity checks one OMPL solve may spend
+  rrt_retries: 2                 # OMPL solves per joint-space query
+  closed_chain_rrt: false        # plan closed chains with OMPL when the straight line fails
+  approach_depth: 0.05           # [m] retreat / approach along the gripper's approach axis
+  workspace_lo: [0.25, -0.75, -0.05]   # [m] object-position sampling box in `base`
+  workspace_hi: [1.05, 0.75, 0.75]
+  max_joint_jump: 0.1            # [rad] between tracked closed-chain states
+  max_barren_releases: 3         # release poses in a row without a state at the next grasp
+  limit_avoidance: 0.05          # null-space gain toward the joint ranges' middle
+  release_penalty: 1.01          # [gripper moves] a release whose holder cannot hold alone
+  regrasp_checks: 20000          # budget of one regrasp in validity checks
+  cbirrt_checks: 600             # budget of the joint-space CBiRRT (0: off)
+  release_filter_rounds: 60      # layered searches the release filter may reject
+  release_filter_penalty: 2.0    # [gripper moves] added to each ruled-out release
+  failure_penalty: 2.0           # [gripper moves] added to the blamed end of a failed regrasp
+  max_config_failures: 3         # failed regrasps blamed on a configuration before removal
+  max_extra_releases: 1          # releases beyond the shortest grasp sequence's (null: no bound)
+  regrasp_projections: 6         # regrasp states projected onto the holding manifold
+  release_filter_min_pass: 0.2   # the filter stops below this pass rate
+  release_projections: 6         # release states projected onto the holding manifold

@@ -37,10 +37,10 @@ DEFAULT_TASK = configs_dir() / "tasks" / "drilling-cutting.yaml"
 
 
 def _motion_plan_as_plan(mp: MotionPlan) -> Plan:
-    """The :class:`Plan` of a planned motion (from the motion planner's plan dict)."""
+    """The :class:`Plan` of a planned motion, checked as a plan file would be."""
     from forceplan.planner.plan_types import Plan
 
-    return Plan.from_dict(mp.to_plan_dict(), "<planned motion>")
+    return Plan.from_dict(mp.to_plan().to_dict(), "<planned motion>")
 
 
 def _cmd_plan(args: argparse.Namespace) -> int:
@@ -281,7 +281,10 @@ def build_parser() -> argparse.ArgumentParser:
         "--no-motion", action="store_true", help="stop after the stable sequence (layer 1)"
     )
     s.add_argument(
-        "--time-limit", type=positive_float, default=300.0, help="planning budget [s] (default 300)"
+        "--time-limit",
+        type=positive_float,
+        default=None,
+        help="planning budget [s] (default: configs/defaults.yaml planning.time_limit, 300)",
     )
     s.add_argument(
         "--out", default="out/plan.json", help="plan file (its picture goes beside it as .png)"

@@ -90,7 +90,12 @@ class Limits:
 
 @dataclass(frozen=True)
 class Defaults:
-    """Every default of configs/defaults.yaml."""
+    """Every default of configs/defaults.yaml.
+
+    ``time_limit`` / ``bench_time_limit``: planning budgets of ``forceplan plan`` and of each
+    ``bench timing`` task [s]; ``regrasp``: the
+    :class:`forceplan.planner.regrasp.types.RegraspOptions`.
+    """
 
     box_size: tuple[float, float, float]
     disc_size: tuple[float, float]
@@ -103,6 +108,9 @@ class Defaults:
     samples: int
     tasks: TaskGenOptions
     limits: Limits
+    time_limit: float
+    bench_time_limit: float
+    regrasp: Any
 
     def board(self, shape: str, mass: str | float | None) -> Board:
         """The default board of a shape with a named (light/heavy) or numeric mass."""
@@ -180,4 +188,31 @@ def load_defaults(path: str | None = None) -> Defaults:
             workspace=float(lim["workspace"]),
             text_length=int(lim["text_length"]),
         ),
+        time_limit=float(d["planning"]["time_limit"]),
+        bench_time_limit=float(d["planning"]["bench_time_limit"]),
+        regrasp=_regrasp_options(d["regrasp"], p),
     )
+
+
+def _regrasp_options(d: dict[str, Any], path: Path) -> Any:
+    """The ``regrasp`` section as RegraspOptions: every field given, no unknown key."""
+    from dataclasses import fields
+
+    from forceplan.planner.regrasp.types import RegraspOptions
+
+    names = {f.name: f for f in fields(RegraspOptions)}
+    missing = sorted(set(names) - set(d))
+    unknown = sorted(set(d) - set(names))
+    if missing or unknown:
+        raise ValueError(f"{path}: regrasp: missing {missing}, unknown {unknown}")
+    conv: dict[str, Any] = {}
+    for k, v in d.items():
+        if isinstance(v, list):
+            conv[k] = tuple(float(x) for x in v)
+        elif isinstance(v, bool) or v is None:
+            conv[k] = v
+        elif isinstance(v, int) and "int" in str(names[k].type):
+            conv[k] = int(v)
+        else:
+            conv[k] = float(v)
+    return RegraspOptions(**conv)

@@ -58,16 +58,17 @@ def test_tasks_plan_verify_show(tmp_path):
 
 
 def test_motion_plan_becomes_a_plan_unchanged():
-    # the motion planner hands over its plan dict; the CLI writes it through Plan unchanged
+    # the motion planner hands over its Plan; the CLI checks it and writes it unchanged
     from pathlib import Path
 
     from forceplan.cli import _motion_plan_as_plan
+    from forceplan.planner.plan_types import Plan
 
     text = (Path(__file__).parent / "fixtures" / "light_drills_with_start.plan.json").read_text()
 
     class Planned:
-        def to_plan_dict(self) -> dict:
-            return json.loads(text)
+        def to_plan(self) -> Plan:
+            return Plan.from_dict(json.loads(text))
 
     plan = _motion_plan_as_plan(Planned())  # type: ignore[arg-type]
     assert plan.has_motion and len(plan.trajectories) == 5

@@ -89,7 +89,7 @@ def bench_timing(
     seed: int,
     out_dir: Path,
     jobs: int = 1,
-    time_limit: float = 120.0,
+    time_limit: float | None = None,
     categories: tuple[str, ...] = tuple(PAPER_TABLE_II),
     objects: tuple[str, ...] = ("light", "heavy"),
 ) -> list[dict]:
@@ -100,7 +100,7 @@ def bench_timing(
         seed: Task-generation and planning seed.
         out_dir: Output folder.
         jobs: Parallel processes (1: in this process).
-        time_limit: Budget per task [s].
+        time_limit: Budget per task [s] (default: configs' ``planning.bench_time_limit``).
         categories: Categories to run.
         objects: Board masses to run (``light``, ``heavy``).
 
@@ -108,6 +108,10 @@ def bench_timing(
         The records (keys: category, task, planner, seed, object,
         gripper_moves, success, timing_s, intermediate_poses).
     """
+    if time_limit is None:
+        from forceplan.planner.config import load_defaults
+
+        time_limit = load_defaults().bench_time_limit
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     work = []

@@ -20,7 +20,7 @@ def _cmd_bench_timing(args: argparse.Namespace) -> int:
         raise ForceplanError(f"--tasks must be at least 1, got {args.tasks}")
     if args.jobs < 1:
         raise ForceplanError(f"--jobs must be at least 1, got {args.jobs}")
-    if args.time_limit <= 0:
+    if args.time_limit is not None and args.time_limit <= 0:
         raise ForceplanError(f"--time-limit must be positive, got {args.time_limit}")
     cats = tuple(args.categories.split(",")) if args.categories else tuple(PAPER_TABLE_II)
     from forceplan.planner.taskgen import CATEGORIES
@@ -72,7 +72,10 @@ def add_bench_timing(bench_subparsers: argparse._SubParsersAction) -> argparse.A
     s.add_argument("--seed", type=seed, default=0)
     s.add_argument("--jobs", type=positive_int, default=1, help="parallel processes")
     s.add_argument(
-        "--time-limit", type=positive_float, default=120.0, help="planning budget per task [s]"
+        "--time-limit",
+        type=positive_float,
+        default=None,
+        help="planning budget per task [s] (default: configs' planning.bench_time_limit, 120)",
     )
     s.add_argument(
         "--categories",

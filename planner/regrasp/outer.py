@@ -47,10 +47,12 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
+from forceplan.planner.config import load_defaults
 from forceplan.planner.errors import InfeasibleTaskError, RegraspFailedError
 from forceplan.planner.model.collision import collision_checker
 from forceplan.planner.model.geometry import pose_to_se3, se3_to_pose
 from forceplan.planner.model.robot import ARMS
+from forceplan.planner.plan_types import Configuration, Plan, Trajectory
 from forceplan.planner.regrasp.common import DEFAULT_START, joints_arrays, joints_dict
 from forceplan.planner.regrasp.configurations import replaced_sample, reuse_postures, state_of
 from forceplan.planner.regrasp.connect import RegraspPlanner
@@ -131,25 +133,27 @@ class MotionPlan:
             )
         return out
 
-    def to_plan(self, planner: str, seed: int) -> dict:
-        """The whole plan-file dict (``start`` added: q_0, only when the task gave one)."""
-        out = {
-            "format": "forceplan.plan/1",
-            "task": self.problem.task.to_dict(),
-            "planner": planner,
-            "seed": seed,
-            "configurations": self.configurations(),
-            "gripper_moves": self.sequence.gripper_moves,
-            "trajectories": self.trajectories,
-            "timing_s": dict(self.timing_s),
-        }
-        if self.start:
-            out["start"] = dict(self.start)
-        return out
+    def to_plan(self, planner: str | None = None, seed: int | None = None) -> Plan:
+        """The plan (``start``: q_0, only when the task gave one).
+
+        Args:
+            planner: Layer-1 planner recorded (default: the one this plan was made with).
+            seed: Seed recorded (default: the one used).
+        """
+        return Plan.from_parts(
+            self.problem.task,
+            self.planner if planner is None else planner,
+            self.seed if seed is None else seed,
+            [Configuration.from_dict(c) for c in self.configurations()],
+            self.sequence.gripper_moves,
+            trajectories=[Trajectory.from_dict(t) for t in self.trajectories],
+            timing_s=dict(self.timing_s),
+            start=dict(self.start) or None,
+        )
 
     def to_plan_dict(self) -> dict:
-        """:meth:`to_plan` with the planner and seed this plan was made with (the CLI's call)."""
-        return self.to_plan(self.planner, self.seed)
+        """The plan-file dict of :meth:`to_plan` (``forceplan.plan/1``)."""
+        return self.to_plan().to_dict()
 
 
 class MotionSequencePlanner:
@@ -173,18 +177,18 @@ class MotionSequencePlanner:
         task: Task,
         planner: str = "min-regrasp",
         seed: int = 0,
-        time_limit: float = 60.0,
+        time_limit: float | None = None,
         samples: int | None = None,
-        options: RegraspOptions = RegraspOptions(),
+        options: RegraspOptions | None = None,
         max_sequence_attempts: int = 40,
         verify_each: bool = True,
     ) -> None:
         self.task = task
         self.planner = planner
         self.seed = seed
-        self.time_limit = time_limit
+        self.time_limit = load_defaults().time_limit if time_limit is None else time_limit
         self.samples = samples
-        self.options = options
+        self.options = options or RegraspOptions.defaults()
         self.max_sequence_attempts = max_sequence_attempts
         self.verify_each = verify_each
 
@@ -538,9 +542,9 @@ def plan_with_motion(
     task: Task,
     planner: str = "min-regrasp",
     seed: int = 0,
-    time_limit: float = 60.0,
+    time_limit: float | None = None,
     samples: int | None = None,
-    options: RegraspOptions = RegraspOptions(),
+    options: RegraspOptions | None = None,
     max_sequence_attempts: int = 40,
     verify_each: bool = True,
 ) -> MotionPlan:
@@ -552,9 +556,9 @@ def plan_with_motion(
         planner: Layer-1 planner: ``min-regrasp`` (re-searched on failures) or ``greedy`` /
             ``random`` (one sequence, no re-search).
         seed: Seed of the one ``numpy.random.Generator`` used throughout.
-        time_limit: Budget of the whole call [s].
+        time_limit: Budget of the whole call [s] (default: configs' ``planning.time_limit``).
         samples: Layer-1 samples (default from configs).
-        options: Regrasp layer options.
+        options: Regrasp layer options (default: configs' ``regrasp``).
         max_sequence_attempts: Layered-graph searches at most.
         verify_each: Check each planned regrasp with
             :func:`forceplan.planner.regrasp.verify.verify_trajectories` (the independent

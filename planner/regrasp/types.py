@@ -22,7 +22,7 @@ import pinocchio as pin
 
 from forceplan.planner.model.geometry import se3_to_pose
 from forceplan.planner.model.grasps import GraspSet
-from forceplan.planner.regrasp.common import APPROACH_DEPTH_M, joints_dict
+from forceplan.planner.regrasp.common import joints_dict
 
 State = tuple[dict[str, np.ndarray], pin.SE3]
 """({arm: joints (7,)}, object pose in ``base``)."""
@@ -33,7 +33,8 @@ Node = tuple
 
 @dataclass(frozen=True)
 class RegraspOptions:
-    """Options of the regrasp layers.
+    """Options of the regrasp layers (values: configs/defaults.yaml ``regrasp``, read by
+    :meth:`defaults`).
 
     Attributes:
         intersection_samples: m, stable samples per intersection (Alg. 1 SampleIntersection).
@@ -101,30 +102,39 @@ class RegraspOptions:
             10,100) and the failed ones stopped after 6-27 s.
     """
 
-    intersection_samples: int = 8
-    pose_tries: int = 256
-    extra_grasps: int = 6
-    max_graph_attempts: int = 4
-    rrt_checks: int = 1000
-    rrt_retries: int = 2
-    closed_chain_rrt: bool = False
-    approach_depth: float = APPROACH_DEPTH_M
-    workspace_lo: tuple[float, float, float] = (0.25, -0.75, -0.05)
-    workspace_hi: tuple[float, float, float] = (1.05, 0.75, 0.75)
-    max_joint_jump: float = 0.1
-    max_barren_releases: int = 3
-    limit_avoidance: float = 0.05
-    release_penalty: float = 1.01
-    regrasp_checks: int = 20000
-    cbirrt_checks: int = 600
-    release_filter_rounds: int = 60
-    release_filter_penalty: float = 2.0
-    failure_penalty: float = 2.0
-    max_config_failures: int = 3
-    max_extra_releases: int | None = 1
-    regrasp_projections: int = 6
-    release_filter_min_pass: float = 0.2
-    release_projections: int = 6
+    intersection_samples: int
+    pose_tries: int
+    extra_grasps: int
+    max_graph_attempts: int
+    rrt_checks: int
+    rrt_retries: int
+    closed_chain_rrt: bool
+    approach_depth: float
+    workspace_lo: tuple[float, float, float]
+    workspace_hi: tuple[float, float, float]
+    max_joint_jump: float
+    max_barren_releases: int
+    limit_avoidance: float
+    release_penalty: float
+    regrasp_checks: int
+    cbirrt_checks: int
+    release_filter_rounds: int
+    release_filter_penalty: float
+    failure_penalty: float
+    max_config_failures: int
+    max_extra_releases: int | None
+    regrasp_projections: int
+    release_filter_min_pass: float
+    release_projections: int
+
+    @classmethod
+    def defaults(cls, **overrides) -> RegraspOptions:
+        """configs/defaults.yaml's ``regrasp`` options, with ``overrides`` replaced."""
+        from dataclasses import replace
+
+        from forceplan.planner.config import load_defaults
+
+        return replace(load_defaults().regrasp, **overrides)
 
 
 @dataclass

@@ -96,7 +96,7 @@ class PlannerContext:
         box: WrenchBox,
         checker: CollisionChecker,
         rng: np.random.Generator,
-        options: RegraspOptions = RegraspOptions(),
+        options: RegraspOptions | None = None,
         deadline: float = float("inf"),
     ) -> None:
         self.robot = robot
@@ -104,7 +104,7 @@ class PlannerContext:
         self.grasps = grasps
         self.checker = checker
         self.rng = rng
-        self.options = options
+        self.options = options or RegraspOptions.defaults()
         self.deadline = deadline
         #: State validity checks spent so far (the regrasps' budgets are counted in them), and
         #: projections and batched IK in the same units (:data:`WORK_IK_PROBLEM`).

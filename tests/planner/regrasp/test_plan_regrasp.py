@@ -16,7 +16,7 @@ def test_grasp_sequences_beyond_one_extra_release_are_not_tried(extra, lengths) 
     # releases) within max_graph_attempts = 4. With max_extra_releases = 1 PlanRegrasp stops
     # after the 5-node (two-release) sequences and fails.
     rp = _planner(0.4)
-    rp.options = RegraspOptions(max_extra_releases=extra, max_graph_attempts=4)
+    rp.options = RegraspOptions.defaults(max_extra_releases=extra, max_graph_attempts=4)
     (q, g), (_, g2) = _bimanual_states(2)
     assert g2["left"] != g["left"]
     tried: list[int] = []

@@ -23,7 +23,7 @@ def plan() -> dict:
         }
     )
     mp = plan_with_motion(task, seed=0, time_limit=60.0)
-    p = mp.to_plan("min-regrasp", 0)
+    p = mp.to_plan("min-regrasp", 0).to_dict()
     # the approach ends with a closed-chain hold at the first configuration (both grippers,
     # object at x), three waypoints at its joints
     last = p["trajectories"][-1]["segments"][-1]["waypoints"][-1]

@@ -28,7 +28,7 @@ def test_a_pose_table_is_read_back_from_disk(problem, tmp_path, monkeypatch) -> 
     monkeypatch.setenv("FORCEPLAN_CACHE", str(tmp_path))
     monkeypatch.delenv("FORCEPLAN_NO_DISK_CACHE", raising=False)
     monkeypatch.setattr(pose_tables, "_POSE_TABLES", {})
-    rp = SimpleNamespace(options=RegraspOptions(), checker=SimpleNamespace(scene=load_scene()))
+    rp = SimpleNamespace(options=RegraspOptions.defaults(), checker=SimpleNamespace(scene=load_scene()))
     calls: list[int] = []
 
     def compute() -> dict[str, np.ndarray]:
@@ -47,7 +47,7 @@ def test_a_pose_table_is_read_back_from_disk(problem, tmp_path, monkeypatch) -> 
         np.testing.assert_array_equal(again[arm], first[arm])
     # other options, or another board mass (the swing table depends on it), another table
     pose_tables._POSE_TABLES.clear()
-    rp2 = SimpleNamespace(options=RegraspOptions(approach_depth=0.06), checker=rp.checker)
+    rp2 = SimpleNamespace(options=RegraspOptions.defaults(approach_depth=0.06), checker=rp.checker)
     pose_tables._pose_table("swing", problem, rp2, True, compute)
     assert len(calls) == 2
     pose_tables._POSE_TABLES.clear()
@@ -71,7 +71,7 @@ def test_no_disk_cache_writes_nothing(problem, tmp_path, monkeypatch) -> None:
     monkeypatch.setenv("FORCEPLAN_CACHE", str(tmp_path))
     monkeypatch.setenv("FORCEPLAN_NO_DISK_CACHE", "1")
     monkeypatch.setattr(pose_tables, "_POSE_TABLES", {})
-    rp = SimpleNamespace(options=RegraspOptions(), checker=SimpleNamespace(scene=load_scene()))
+    rp = SimpleNamespace(options=RegraspOptions.defaults(), checker=SimpleNamespace(scene=load_scene()))
     n = {arm: len(problem.reach.states[arm]) for arm in ARMS}
     out = pose_tables._pose_table(
         "corridor", problem, rp, False, lambda: {a: np.ones(n[a], bool) for a in ARMS}
