@@ -1,8 +1,8 @@
-"""Steps per second of ``forceplan/BaxterForceSequence-v0`` (``python -m forceplan.envs.bench``).
+"""Steps and frames per second of ``forceplan/BaxterForceSequence-v1`` (``python -m forceplan.envs.bench``).
 
 Prints the rate with random actions (one check per step) and with random
 masked actions (the stable choices of every force, one batched check per
-episode), resets included.
+episode), resets included, and the time of an ``rgb_array`` frame (one renderer reused).
 """
 
 from __future__ import annotations
@@ -46,6 +46,27 @@ def main() -> None:
     warm.action_masks()
     print(f"random actions:        {steps_per_second(False, a.seconds):8.0f} steps/s")
     print(f"masked random actions: {steps_per_second(True, a.seconds):8.0f} steps/s")
+    first, rest = render_seconds()
+    print(f"rgb_array frames:      {first:8.3f} s the first, {rest:.3f} s each after (median)")
+
+
+def render_seconds(frames: int = 10, seed: int = 0) -> tuple[float, float]:
+    """Seconds of the first ``rgb_array`` frame and the median of the next ``frames``."""
+    env = gym.make(ENV_ID, render_mode="rgb_array").unwrapped
+    env.reset(seed=seed)
+    t = time.perf_counter()
+    env.render()
+    first = time.perf_counter() - t
+    ts = []
+    for _ in range(frames):
+        t = time.perf_counter()
+        env.render()
+        ts.append(time.perf_counter() - t)
+        _, _, done, _, _ = env.step(0)
+        if done:
+            env.reset()
+    env.close()
+    return first, float(np.median(ts))
 
 
 if __name__ == "__main__":

@@ -1,4 +1,4 @@
-"""``forceplan/BaxterForceSequence-v0``: choose a grasp pair for each revealed force.
+"""``forceplan/BaxterForceSequence-v1``: choose a grasp pair for each revealed force.
 
 The online setting of the greedy planner (Sec. III-A of the paper) as a
 Gymnasium environment. Every verdict is the planner's exact Eq. 1 check
@@ -18,6 +18,8 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from forceplan.envs.baselines import Baselines, baselines, normalised_score
+from forceplan.envs.features import force_wrenches, probe_forces
 from forceplan.envs.polytopes import board_families
 from forceplan.envs.slots import (
     EnvConfigError,
@@ -37,7 +39,27 @@ log = logging.getLogger(__name__)
 BOX_CATEGORIES = ("random-drilling", "tick-drilling", "drilling-cutting", "circle-cutting")
 DISC_CATEGORIES = ("disc-drilling",)
 MAX_FORCES = 64
-VERDICTS = ("stable", "unstable", "unreachable")
+VERDICTS = ("stable", "unstable", "unreachable", "no_candidate")
+SPLITS = ("train", "test")
+
+#: Task seeds of the test split: task ``k`` of a category is generated from seed
+#: ``TEST_SEED_START + k`` (k < ``TEST_SIZE``). Training draws task seeds below
+#: ``TEST_SEED_START`` only, so no test task is ever trained on.
+TEST_SEED_START = 1_000_000_000
+TEST_SIZE = 10_000
+
+#: Per-candidate features of the ``candidates`` observation (v1), in column order.
+CANDIDATE_FEATURES = (
+    "valid",
+    "keeps_left",
+    "keeps_right",
+    "move_cost",
+    "drill_share",
+    "cut_share",
+    "near_share",
+)
+#: Probe forces within this distance of the revealed force's point count for ``near_share`` [m].
+NEAR_RADIUS = 0.10
 
 _POINT_LIM, _FORCE_LIM, _TORQUE_LIM = 2.0, 500.0, 100.0
 
@@ -230,7 +252,46 @@ class BaxterForceSequenceEnv(gym.Env):
     ``slots``     MultiDiscrete([S+1]*2)   current (left, right) slot; S = no grasp yet
     ``progress``  Box(0, 1, (2,))          [forces done / forces, forces / 64]
     ``board``     Box(0, 100, (4,))        [is_disc, size_0, size_1, mass] (m, kg)
+    ``candidates``  Box(0, 1, (K, 7))      v1 only: the features of the K candidates
     ============  =======================  ===============================================
+
+    **Candidates (v1).** With ``candidates=K`` (``-v1``: K = 16) the action is an index into
+    a short list the environment ranks at every step: the stable reachable pairs for the
+    revealed force, ordered by gripper moves from the held grasps (fewest first), then by
+    robustness (``drill_share + cut_share``, most first), then by pair id. Action ``k``
+    takes candidate ``k`` (``env.unwrapped.candidate_pairs`` holds their pair ids; -1 past
+    the end); an empty slot is refused like an unstable pair. Action 0 is therefore
+    "greedy, with robust tie-breaks"; a learner improves on it by trading a dearer move
+    now for a pair that will hold through more of the forces to come. The mask
+    (:meth:`action_masks`) marks the filled candidates. Each candidate's row of the
+    ``candidates`` observation:
+
+    ===============  ==============================================================
+    column           meaning
+    ===============  ==============================================================
+    ``valid``        1 where the slot holds a candidate (the mask)
+    ``keeps_left``   1 if its left slot is the one held now
+    ``keeps_right``  1 if its right slot is the one held now
+    ``move_cost``    gripper moves of choosing it now, / 2 (0 for the first choice)
+    ``drill_share``  share of the board's probe drill points it resists
+    ``cut_share``    share of the board's probe cuts (points x 8 directions) it resists
+    ``near_share``   share of the probe forces within 10 cm of the revealed force's
+                     point it resists (the forces of a tick or a circle come in order)
+    ===============  ==============================================================
+
+    The probe shares are computed once per board and pose over a fixed probe set of the
+    board (:mod:`forceplan.envs.features`), never from the episode's own forces.
+
+    **Starting state.** ``reset`` draws a category (uniformly from ``categories``) and a
+    task seed, generates the task (:func:`forceplan.planner.taskgen.generate_task`) at
+    the configs' object pose, and reveals its first force; no grasp is held yet, so the
+    first choice costs no gripper move.
+
+    **Splits.** ``reset(options={"split": "test"})`` plays the test split: task ``k``
+    of a category is generated from seed ``TEST_SEED_START + k`` (1,000,000,000 + k,
+    k < 10,000; ``options["task_index"]`` picks ``k``, else it is drawn). The default
+    ``"train"`` split draws task seeds below 1,000,000,000 only, so no test task is
+    trained on. ``info["task_seed"]`` names the task.
 
     **Reward.** Minus the gripper moves of the step (0, 1 or 2; each gripper
     whose slot changes counts one, the first choice is free). An unstable or
@@ -242,6 +303,13 @@ class BaxterForceSequenceEnv(gym.Env):
     **Episode end.** ``terminated`` after the last force (or the first failure
     with ``on_unstable="terminate"``); never truncated (the length is the
     task's number of forces).
+
+    **Baselines.** At the episode's end, ``info["baseline"] = {"greedy": int,
+    "min_regrasp": int}``: the gripper moves of greedy and of the exact min-regrasp over
+    the same task and the same pairs (:mod:`forceplan.envs.baselines`), and
+    ``info["score"]``, the agent's moves normalised to 0 = greedy, 1 = min-regrasp
+    (:func:`forceplan.envs.baselines.normalised_score`; a refused choice where a stable
+    pair existed counts as 2 moves). ``info["avoidable_failures"]`` counts those.
 
     **Info.** ``verdict`` (stable | unstable | unreachable), ``moves`` (this
     step), ``gripper_moves`` and ``failed_choices`` (episode totals),
@@ -270,6 +338,18 @@ class BaxterForceSequenceEnv(gym.Env):
         unstable_penalty: Reward penalty of a failed choice, a finite number >= 0.
         on_unstable: ``continue`` or ``terminate`` after a failed choice.
         render_mode: None or ``rgb_array``.
+        candidates: 0 (v0): the action is a pair id; K >= 1 (``-v1``: 16): the action
+            is one of K ranked candidates, with the ``candidates`` observation.
+
+    **Version history.**
+
+    * v1: ranked candidates as actions (``Discrete(16)``) and the ``candidates``
+      observation; the ``split`` and ``task_index`` reset options; the baselines and
+      score in the last step's info. Task draws go through a task seed
+      (``info["task_seed"]``).
+    * v0: the first version: a pair id as the action, no ``candidates`` observation
+      (the split, task seeds and baselines are offered too, as additions to its
+      options and info).
 
     Raises:
         EnvConfigError: (a ``ValueError``) an argument out of range, or
@@ -289,6 +369,7 @@ class BaxterForceSequenceEnv(gym.Env):
         unstable_penalty: float = 5.0,
         on_unstable: str = "continue",
         render_mode: str | None = None,
+        candidates: int = 0,
     ) -> None:
         self.defaults = load_defaults()
         cats = _check_args(
@@ -326,39 +407,92 @@ class BaxterForceSequenceEnv(gym.Env):
                 "board": spaces.Box(0.0, 100.0, (4,), dtype=np.float32),
             }
         )
+        if not _is_int(candidates) or not 0 <= candidates <= self.space.n_pairs:
+            err = EnvConfigError if _is_int(candidates) else EnvConfigTypeError
+            raise err(
+                f"candidates must be an int in [0, n_pairs={self.space.n_pairs}], got "
+                f"{candidates!r}"
+            )
+        self.n_candidates = int(candidates)
+        self.candidate_pairs = np.full(self.n_candidates, -1, dtype=np.int64)
+        if self.n_candidates:
+            self.action_space = spaces.Discrete(self.n_candidates)
+            self.observation_space = spaces.Dict(
+                {
+                    **self.observation_space.spaces,
+                    "candidates": spaces.Box(
+                        0.0, 1.0, (self.n_candidates, len(CANDIDATE_FEATURES)), dtype=np.float32
+                    ),
+                }
+            )
         self._task: Task | None = None
         self._table: PoseTable | None = None
+        self._probes: dict[tuple, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+        self._renderer = None
 
     # ------------------------------------------------------------------ episode
-    def _draw_task(self, category: str | None) -> Task:
+    def _draw_task(self, category: str | None, split: str, index: int | None) -> Task:
         if category is None:
             category = self.categories[int(self.np_random.integers(len(self.categories)))]
-        elif category not in self.categories:
-            raise EnvConfigError(
-                f"reset option category {category!r} is not one of this "
-                f"environment's categories {list(self.categories)}"
-            )
-        return generate_task(category, self.np_random, self.defaults, mass=self.mass, name=category)
+        if split == "test":
+            k = int(self.np_random.integers(TEST_SIZE)) if index is None else index
+            seed = TEST_SEED_START + k
+        else:
+            seed = int(self.np_random.integers(TEST_SEED_START))
+        self._task_seed = seed
+        rng = np.random.default_rng(seed)
+        return generate_task(category, rng, self.defaults, mass=self.mass, name=f"{category}-{seed}")
+
+    def _check_split(self, options: Mapping) -> tuple[str, int | None]:
+        """Validate the ``split`` and ``task_index`` reset options."""
+        split = options.get("split", "train")
+        if not isinstance(split, str):
+            raise EnvConfigTypeError(f"reset option split must be 'train' or 'test', got {split!r}")
+        if split not in SPLITS:
+            raise EnvConfigError(f"reset option split must be 'train' or 'test', got {split!r}")
+        index = options.get("task_index")
+        if index is not None:
+            if not _is_int(index):
+                raise EnvConfigTypeError(
+                    f"reset option task_index must be an int in [0, {TEST_SIZE}), got {index!r}"
+                )
+            if split != "test":
+                raise EnvConfigError(
+                    "reset option task_index picks a test task; give it with split='test'"
+                )
+            if not 0 <= index < TEST_SIZE:
+                raise EnvConfigError(
+                    f"reset option task_index must be in [0, {TEST_SIZE}), got {index}"
+                )
+            index = int(index)
+        return split, index
 
     def _check_options(self, options: Any) -> tuple[Task | None, str | None]:
         """Validate ``reset(options=...)``: (the task to play or None, the category or None)."""
+        self._split, self._index = "train", None
         if options is None:
             return None, None
         if not isinstance(options, Mapping):
             raise EnvConfigTypeError(
-                f"reset options must be a mapping with keys 'task' or 'category', got "
-                f"{type(options).__name__}"
+                f"reset options must be a mapping with keys 'task', 'category', 'split' or "
+                f"'task_index', got {type(options).__name__}"
             )
-        bad = sorted(str(k) for k in set(options) - {"task", "category"})
+        bad = sorted(str(k) for k in set(options) - {"task", "category", "split", "task_index"})
         if bad:
             raise EnvConfigError(
-                f"unknown reset option {bad[0]!r}; the options are 'task' and 'category'"
+                f"unknown reset option {bad[0]!r}; the options are 'task', 'category', "
+                "'split' and 'task_index'"
             )
         task = options.get("task")
         category = options.get("category")
+        self._split, self._index = self._check_split(options)
         if task is not None and category is not None:
             raise EnvConfigError(
                 "reset options 'task' and 'category' exclude each other (a category draws a task)"
+            )
+        if task is not None and ("split" in options or "task_index" in options):
+            raise EnvConfigError(
+                "reset option 'task' plays the task given; 'split' and 'task_index' draw one"
             )
         if category is not None:
             if not isinstance(category, str):
@@ -412,7 +546,9 @@ class BaxterForceSequenceEnv(gym.Env):
             options: ``task``: a :class:`forceplan.planner.task.Task` or a task mapping to
                 play (the environment's board geometry, 1 to 64 forces, mass in (0, 100] kg);
                 ``category``: the category to draw from (one of the environment's
-                ``categories``), instead of ``task``.
+                ``categories``), instead of ``task``; ``split``: ``train`` (default) or
+                ``test``; ``task_index``: with ``split="test"``, the test task ``k`` in
+                [0, 10,000) (else drawn).
 
         Raises:
             EnvConfigError: (a ``ValueError``) an unknown option or a bad value, or
@@ -421,8 +557,9 @@ class BaxterForceSequenceEnv(gym.Env):
         """
         task, category = self._check_options(options)
         super().reset(seed=seed)
+        self._task_seed: int | None = None
         if task is None:
-            task = self._draw_task(category)
+            task = self._draw_task(category, self._split, self._index)
         self._task = task
         self._table = self.space.at_pose(task.pose)
         self._wrenches = _wrenches(task)
@@ -444,7 +581,10 @@ class BaxterForceSequenceEnv(gym.Env):
         self._checks_total = 0
         self._checks_pending = 0
         self._last_force: int | None = None
+        self._avoidable = 0
         return self._obs(), {
+            "task_seed": self._task_seed,
+            "split": self._split if self._task_seed is not None else None,
             "category": task.category,
             "forces": m,
             "pairs": self.space.n_pairs,
@@ -483,12 +623,18 @@ class BaxterForceSequenceEnv(gym.Env):
         return v
 
     def action_masks(self) -> np.ndarray:
-        """Stable choices for the revealed force. Shape (n_pairs,) bool.
+        """Stable choices for the revealed force. Shape (n_pairs,) bool, or (K,) with K
+        candidates (the filled ones).
 
-        All True once the episode is over (no force to resist).
+        All True once the episode is over (no force to resist), and, with candidates, where
+        no pair resists the force (every choice is refused there).
         """
         if self._task is None:
             raise EnvConfigError("call reset() before action_masks()")
+        if self.n_candidates:
+            if self._i >= len(self._task.forces) or self.candidate_pairs[0] < 0:
+                return np.ones(self.n_candidates, dtype=bool)  # nothing to choose: any is refused
+            return self.candidate_pairs >= 0
         if self._i >= len(self._task.forces):
             return np.ones(self.space.n_pairs, dtype=bool)
         return self._column(self._i).copy()
@@ -504,8 +650,12 @@ class BaxterForceSequenceEnv(gym.Env):
         j = int(action)
         i = self._i
         assert self._table is not None
-        pair = (int(self.pair_slots[j, 0]), int(self.pair_slots[j, 1]))
-        if not self._table.reachable[j]:
+        if self.n_candidates:
+            j = int(self.candidate_pairs[j])
+        pair = (-1, -1) if j < 0 else (int(self.pair_slots[j, 0]), int(self.pair_slots[j, 1]))
+        if j < 0:
+            verdict = "no_candidate"
+        elif not self._table.reachable[j]:
             verdict = "unreachable"
         else:
             verdict = "stable" if self._verdict(i, j) else "unstable"
@@ -518,6 +668,8 @@ class BaxterForceSequenceEnv(gym.Env):
             self._moves += moves
         else:
             self._failed += 1
+            if self._all()[:, i].any():
+                self._avoidable += 1
             reward = -self.unstable_penalty
         self._last_force = i
         self._i += 1
@@ -537,7 +689,26 @@ class BaxterForceSequenceEnv(gym.Env):
             "pair": pair,
             "category": self._task.category,
         }
+        if terminated:
+            b = self.baselines()
+            info["baseline"] = b.as_info()
+            info["score"] = normalised_score(self._moves, self._avoidable, b)
+            info["avoidable_failures"] = self._avoidable
+            info["task_seed"] = self._task_seed
         return self._obs(), reward, terminated, False, info
+
+    def baselines(self) -> Baselines:
+        """Greedy's and min-regrasp's gripper moves on this episode's task and pairs.
+
+        Computed from the environment's own verdicts; they do not count as the agent's
+        checks. Greedy's ties are broken with a generator seeded by the task seed (or 0
+        for a task given in the options).
+        """
+        if self._task is None:
+            raise EnvConfigError("call reset() before baselines()")
+        assert self._table is not None
+        seed = 0 if self._task_seed is None else self._task_seed
+        return baselines(self._all(), self.pair_slots, self._table.reachable, seed)
 
     # -------------------------------------------------------------- observation
     def _obs(self) -> dict[str, np.ndarray]:
@@ -554,13 +725,72 @@ class BaxterForceSequenceEnv(gym.Env):
                 slots[k] = s
                 grasps[k, 0] = 1.0
                 grasps[k, 1:] = self.space.slot_features[s]
-        return {
+        obs = {
             "force": encode_force(force),
             "grasps": grasps,
             "slots": slots,
             "progress": np.array([self._i / m, m / MAX_FORCES], dtype=np.float32),
             "board": encode_board(t.board),
         }
+        if self.n_candidates:
+            obs["candidates"] = self._candidates()
+        return obs
+
+    def _probe_verdicts(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The probe forces at the task's board and pose, once per board and pose.
+
+        Returns:
+            (verdicts (P, n) bool of every pair against every probe, probe points (n, 2) [m],
+            is_drill (n,) bool).
+        """
+        assert self._task is not None and self._table is not None
+        b = self._task.board
+        key = (b.shape, tuple(b.size), b.mass, tuple(self._task.pose))
+        out = self._probes.get(key)
+        if out is None:
+            drills, cuts = probe_forces(b, self.defaults)
+            forces = drills + cuts
+            g = b.gravity_wrench(np.array(self._task.pose))
+            V = self._table.columns(force_wrenches(forces, g))
+            pts = np.array([f.point[:2] for f in forces])
+            is_drill = np.arange(len(forces)) < len(drills)
+            out = self._probes[key] = (V, pts, is_drill)
+        return out
+
+    def _candidates(self) -> np.ndarray:
+        """Rank the candidates for the revealed force (sets ``candidate_pairs``) and return
+        their features, :data:`CANDIDATE_FEATURES` per row. Shape (K, 7) float32."""
+        assert self._task is not None and self._table is not None
+        K = self.n_candidates
+        f = np.zeros((K, len(CANDIDATE_FEATURES)), dtype=np.float32)
+        self.candidate_pairs = np.full(K, -1, dtype=np.int64)
+        if self._i >= len(self._task.forces):
+            return f
+        V, pts, is_drill = self._probe_verdicts()
+        stable = np.flatnonzero(self._column(self._i))
+        if stable.size == 0:
+            return f
+        slots = self.pair_slots[stable]
+        keep = np.zeros((stable.size, 2), dtype=np.float32)
+        if self._cur is not None:
+            keep[:, 0] = slots[:, 0] == self._cur[0]
+            keep[:, 1] = slots[:, 1] == self._cur[1]
+        cost = (2.0 - keep.sum(axis=1)) if self._cur is not None else np.zeros(stable.size)
+        drill = V[stable][:, is_drill].mean(axis=1) if is_drill.any() else np.zeros(stable.size)
+        cut = V[stable][:, ~is_drill].mean(axis=1) if (~is_drill).any() else np.zeros(stable.size)
+        p = np.array(self._task.forces[self._i].point[:2])
+        near = np.linalg.norm(pts - p, axis=1) <= NEAR_RADIUS
+        near_share = V[stable][:, near].mean(axis=1) if near.any() else np.zeros(stable.size)
+        order = np.lexsort((stable, -(drill + cut), cost))[:K]
+        n = order.size
+        self.candidate_pairs[:n] = stable[order]
+        f[:n, 0] = 1.0
+        f[:n, 1:3] = keep[order]
+        f[:n, 3] = cost[order] / 2.0
+        f[:n, 4] = drill[order]
+        f[:n, 5] = cut[order]
+        f[:n, 6] = near_share[order]
+        return f
 
     # ------------------------------------------------------------------ helpers
     @property
@@ -604,9 +834,27 @@ class BaxterForceSequenceEnv(gym.Env):
             return None
         if self._task is None:
             raise EnvConfigError("call reset() before render()")
-        from forceplan.envs.render import render_state
+        from forceplan.envs.render import render_state, scene_renderer
 
-        return render_state(self.render_state())
+        b = self._task.board
+        key = (b.shape, tuple(b.size))
+        if self._renderer is None or self._renderer[0] != key:
+            self.close()
+            self._renderer = (key, scene_renderer(b))
+        return render_state(self.render_state(), renderer=self._renderer[1])
+
+    def close(self) -> None:
+        """Release the renderer's OpenGL context (the environment stays usable)."""
+        if self._renderer is not None and self._renderer[1] is not None:
+            self._renderer[1].close()
+        self._renderer = None
+        super().close()
+
+    def __getstate__(self) -> dict[str, Any]:
+        """Pickle without the renderer (an OpenGL context); it is reopened on render."""
+        d = self.__dict__.copy()
+        d["_renderer"] = None
+        return d
 
     def render_state(self) -> dict[str, Any]:
         """What a picture shows: task, slots held (object-frame poses), the revealed force."""

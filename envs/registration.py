@@ -4,8 +4,12 @@ from __future__ import annotations
 
 import gymnasium
 
-#: The online grasp-selection environment.
-ENV_ID = "forceplan/BaxterForceSequence-v0"
+#: The online grasp-selection environment, with the per-action features (the current version).
+ENV_ID = "forceplan/BaxterForceSequence-v1"
+#: The first version: the observation without the per-action features.
+ENV_ID_V0 = "forceplan/BaxterForceSequence-v0"
+
+_ENTRY_POINT = "forceplan.envs.force_sequence:BaxterForceSequenceEnv"
 
 
 def register_envs() -> None:
@@ -13,10 +17,10 @@ def register_envs() -> None:
 
     The environment module itself is imported only by ``gymnasium.make``.
     """
+    if ENV_ID_V0 not in gymnasium.registry:
+        gymnasium.register(id=ENV_ID_V0, entry_point=_ENTRY_POINT)
     if ENV_ID not in gymnasium.registry:
-        gymnasium.register(
-            id=ENV_ID, entry_point="forceplan.envs.force_sequence:BaxterForceSequenceEnv"
-        )
+        gymnasium.register(id=ENV_ID, entry_point=_ENTRY_POINT, kwargs={"candidates": 16})
 
 
-__all__ = ["ENV_ID", "register_envs"]
+__all__ = ["ENV_ID", "ENV_ID_V0", "register_envs"]

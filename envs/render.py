@@ -19,19 +19,35 @@ def _scene_renderer():
     return render_rgb
 
 
-def render_state(state: dict[str, Any], size: tuple[int, int] = (480, 400)) -> np.ndarray:
+def scene_renderer(board: Any, size: tuple[int, int] = (480, 400)) -> Any | None:
+    """A reusable MuJoCo :class:`forceplan.envs.scene.render.SceneRenderer` for a board
+    (the model compiled once, one OpenGL context), or None where MuJoCo cannot render."""
+    try:
+        from forceplan.envs.scene.render import SceneRenderer
+
+        return SceneRenderer(board, size[0], size[1], fast=True)
+    except Exception as e:  # no OpenGL backend: fall back to matplotlib
+        log.info("MuJoCo rendering unavailable (%s); drawing with matplotlib", e)
+        return None
+
+
+def render_state(
+    state: dict[str, Any], size: tuple[int, int] = (480, 400), renderer: Any | None = None
+) -> np.ndarray:
     """An RGB picture of an environment state (see ``BaxterForceSequenceEnv.render_state``).
 
     Args:
         state: ``task``, ``grasps`` ({left, right}: Grasp or None), ``force_index``,
             ``slot_points`` (k, 3), ``pose``.
-        size: (width, height) [px] of the matplotlib picture.
+        size: (width, height) [px] of the picture.
+        renderer: A :func:`scene_renderer` to draw with (reused across frames: a frame
+            then costs tens of milliseconds instead of compiling the scene each time).
 
     Returns:
         Shape (H, W, 3) uint8.
     """
-    fn = _scene_renderer()
-    if fn is not None:
+    fn = _scene_renderer() if renderer is None else None
+    if fn is not None or renderer is not None:
         from forceplan.planner.model.geometry import se3_to_pose
 
         task = state["task"]
@@ -41,15 +57,20 @@ def render_state(state: dict[str, Any], size: tuple[int, int] = (480, 400)) -> n
             f = task.forces[i]
             forces = [{"point": f.point, "force": f.force}]
         grasps = {arm: se3_to_pose(g.se3) for arm, g in state["grasps"].items() if g is not None}
-        img = fn(
-            state.get("joint_positions") or {},
-            task.pose,
-            forces,
-            board=task.board,
-            grasps=grasps or None,
-            width=size[0],
-            height=size[1],
-        )
+        if renderer is not None:
+            img = renderer.frame(
+                state.get("joint_positions") or {}, task.pose, forces, grasps or None
+            )
+        else:
+            img = fn(
+                state.get("joint_positions") or {},
+                task.pose,
+                forces,
+                board=task.board,
+                grasps=grasps or None,
+                width=size[0],
+                height=size[1],
+            )
         return np.asarray(img, dtype=np.uint8)
     return render_top_view(state, size)
 

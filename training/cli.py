@@ -123,14 +123,15 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     e = subparsers.add_parser(
         "evaluate",
         help="learned selector vs greedy, min-regrasp and random",
-        description="Online selection on held-out task seeds.",
+        description="Online selection on the environment's test split (tasks 0 .. --tasks - 1 "
+        "of every category).",
     )
     e.add_argument(
         "--policy", default=None, help="checkpoint (default policies/checkpoints/proposer.zip)"
     )
     e.add_argument("--tasks", type=positive_int, default=10, help="tasks per category (default 10)")
     e.add_argument(
-        "--seed", type=seed, default=1_000_000, help="first held-out task seed (default 1000000)"
+        "--seed", type=seed, default=0, help="seed of greedy's and random's tie-breaks (default 0)"
     )
     e.add_argument(
         "--out", required=True, help="output folder: results.json, summary.md, selectors.png"
@@ -139,6 +140,39 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--categories", nargs="+", default=None, help="task categories (default: the policy's)"
     )
     e.set_defaults(func=_evaluate)
+    register_dataset(subparsers)
+
+
+def _dataset(args: argparse.Namespace) -> int:
+    try:
+        import minari  # noqa: F401
+
+        from forceplan.envs.dataset import write_dataset
+    except ImportError as e:
+        raise ForceplanError(
+            f"forceplan dataset needs Minari ({e}); install it: pip install 'forceplan[data]'"
+        ) from e
+    dataset_id = write_dataset(args.planner, args.episodes, args.out, seed=args.seed)
+    print(
+        f"{args.episodes} {args.planner} episodes: dataset {dataset_id} in {args.out}\n"
+        f"load it with MINARI_DATASETS_PATH={args.out} and minari.load_dataset({dataset_id!r})"
+    )
+    return 0
+
+
+def register_dataset(subparsers: argparse._SubParsersAction) -> None:
+    """Add ``dataset`` (expert episodes as a Minari dataset) to a subparsers object."""
+    d = subparsers.add_parser(
+        "dataset",
+        help="expert episodes of the environment as a Minari dataset",
+        description="Train-split episodes of forceplan/BaxterForceSequence-v0 (pair ids as "
+        "actions) played by an expert, written as a Minari dataset with the environment's spec.",
+    )
+    d.add_argument("--planner", choices=("min-regrasp", "greedy"), default="min-regrasp")
+    d.add_argument("--episodes", type=positive_int, default=100)
+    d.add_argument("--seed", type=seed, default=0, help="seed of the first episode's reset")
+    d.add_argument("--out", required=True, help="new (or empty) folder for the dataset")
+    d.set_defaults(func=_dataset)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -13,7 +13,10 @@ environment's actions) with the same exact verdicts:
 - ``random``: the paper's random planner: keep while stable, else uniformly
   random pairs until a stable one.
 
-Tasks with a force that none of the pairs resists are skipped (and counted).
+The tasks are the environment's test split (``reset(options={"split": "test"})``: test task
+``k`` of a category comes from seed 1,000,000,000 + k, never drawn for training), tasks
+0 .. ``tasks`` - 1 of every category. Tasks with a force that none of the pairs resists are
+skipped (and counted).
 """
 
 from __future__ import annotations
@@ -26,41 +29,14 @@ from typing import Any
 import numpy as np
 import torch as th
 
+from forceplan.envs.baselines import count_moves as count
+from forceplan.envs.baselines import greedy_select
 from forceplan.planner.sequence.search import search_layers
-from forceplan.planner.taskgen import generate_tasks
 from forceplan.training.train import atomic_write_text, set_future
 
 log = logging.getLogger(__name__)
 
-HELD_OUT_SEED = 1_000_000
 SELECTORS = ("learned", "greedy", "min-regrasp", "random")
-
-
-def _moves(a: np.ndarray, b: np.ndarray) -> int:
-    return int(a[0] != b[0]) + int(a[1] != b[1])
-
-
-def greedy_select(
-    S: np.ndarray, slots: np.ndarray, rng: np.random.Generator
-) -> tuple[list[int], int]:
-    """Greedy over a verdict matrix S (P, m). Returns (pair per force, checks)."""
-    cur, seq, checks = -1, [], 0
-    for i in range(S.shape[1]):
-        if cur >= 0:
-            checks += 1
-            if S[cur, i]:
-                seq.append(cur)
-                continue
-        checks += S.shape[0]
-        cand = np.flatnonzero(S[:, i])
-        if cur < 0:
-            cost = np.zeros(len(cand))
-        else:
-            cost = (slots[cand, 0] != slots[cur, 0]).astype(int) + (slots[cand, 1] != slots[cur, 1])
-        best = cand[cost == cost.min()]
-        cur = int(best[rng.integers(len(best))])
-        seq.append(cur)
-    return seq, checks
 
 
 def random_select(S: np.ndarray, rng: np.random.Generator) -> tuple[list[int], int]:
@@ -79,11 +55,6 @@ def random_select(S: np.ndarray, rng: np.random.Generator) -> tuple[list[int], i
                 break
         seq.append(cur)
     return seq, checks
-
-
-def count(seq: list[int] | np.ndarray, slots: np.ndarray) -> int:
-    """Gripper moves of a per-force pair sequence."""
-    return sum(_moves(slots[a], slots[b]) for a, b in zip(seq[:-1], seq[1:], strict=True))
 
 
 def policy_logits(model: Any, obs: dict[str, np.ndarray]) -> np.ndarray:
@@ -128,7 +99,7 @@ def evaluate(
     import gymnasium as gym
 
     import forceplan.envs  # noqa: F401
-    from forceplan.envs import ENV_ID
+    from forceplan.envs import ENV_ID_V0 as ENV_ID
     from forceplan.policies.proposer import ProposerError, load_model
 
     model = load_model(policy)
@@ -149,20 +120,21 @@ def evaluate(
     rng = np.random.default_rng(seed)
     future = getattr(model, "forceplan_future", None)
     tables = getattr(model, "forceplan_future_tables", None) or {}
-    for ci, cat in enumerate(env.categories):
+    for cat in env.categories:
         # the category's force distribution is known online: its predicted-future table
         if cat in tables:
             model.policy.features_extractor.set_future(np.array(tables[cat]))
         elif future is not None:
             set_future(model, future, [cat])
-        for k, task in enumerate(generate_tasks(cat, tasks, seed + ci)):
-            env.reset(seed=seed + k, options={"task": task})
+        for k in range(tasks):
+            env.reset(seed=seed + k, options={"split": "test", "category": cat, "task_index": k})
+            task = env.task
             S = env.stability_matrix()
             m = S.shape[1]
             if not S.any(axis=0).all():
                 skipped[cat] = skipped.get(cat, 0) + 1
                 continue
-            base = {"category": cat, "task": task.name, "seed": seed + ci, "forces": m}
+            base = {"category": cat, "task": task.name, "test_index": k, "forces": m}
             mv, failed, chk = learned_play(env, model, S)
             records.append(
                 {

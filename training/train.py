@@ -7,8 +7,8 @@ cross-entropy). Stage 2 runs MaskablePPO on ``forceplan/BaxterForceSequence-v0``
 Logs: ``pretrain.csv`` and SB3's ``progress.csv`` in the output folder;
 checkpoints every ``checkpoint_every`` steps under ``checkpoints/``; the final
 model is ``proposer.zip`` (written atomically) with ``train_meta.json``.
-Training tasks use seeds below 1,000,000; evaluation uses seeds from 1,000,000
-(:data:`forceplan.training.evaluate.HELD_OUT_SEED`).
+Training plays the environment's train split (task seeds below 1,000,000,000); evaluation
+plays its test split (:data:`forceplan.envs.force_sequence.TEST_SEED_START` on).
 """
 
 from __future__ import annotations
@@ -52,7 +52,7 @@ class TrainResult:
 def make_env(cfg: TrainingConfig, seed: int | None = None) -> gym.Env:
     """One environment of the configuration (``seed`` only seeds its action space)."""
     import forceplan.envs  # noqa: F401  (registers the id)
-    from forceplan.envs import ENV_ID
+    from forceplan.envs import ENV_ID_V0 as ENV_ID
 
     env = gym.make(ENV_ID, **cfg.env.kwargs())
     if seed is not None:

@@ -97,6 +97,8 @@ class SceneRenderer:
         width: Image width [px].
         height: Image height [px].
         camera: Free camera; :func:`default_camera` if None.
+        fast: Draw without shadows, reflections, skybox and multisampling: about ten
+            times faster in software rendering (OSMesa), for environment frames.
     """
 
     def __init__(
@@ -105,14 +107,26 @@ class SceneRenderer:
         width: int = 640,
         height: int = 480,
         camera: mujoco.MjvCamera | None = None,
+        fast: bool = False,
     ) -> None:
         self.model = scene_model(options_for_board(board.shape, board.size))
         self.data = mujoco.MjData(self.model)
         self.camera = camera or default_camera()
-        self._renderer: mujoco.Renderer | None = mujoco.Renderer(
-            self.model, height=height, width=width
-        )
-        self._renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = True
+        q = self.model.vis.quality
+        samples = q.offsamples
+        if fast:  # read when the context is made; the model may be shared, so restored below
+            q.offsamples = 0
+        try:
+            self._renderer: mujoco.Renderer | None = mujoco.Renderer(
+                self.model, height=height, width=width
+            )
+        finally:
+            q.offsamples = samples
+        flags = self._renderer.scene.flags
+        flags[mujoco.mjtRndFlag.mjRND_SHADOW] = not fast
+        if fast:
+            flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = False
+            flags[mujoco.mjtRndFlag.mjRND_SKYBOX] = False
 
     def __enter__(self) -> SceneRenderer:
         return self

@@ -10,7 +10,7 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import forceplan.envs
-from forceplan.envs import ENV_ID
+from forceplan.envs import ENV_ID, ENV_ID_V0
 from forceplan.envs.slots import EnvConfigError
 from forceplan.planner.stability.lp import ConfigurationCheck
 
@@ -125,12 +125,13 @@ def test_vector_envs():
     d.close()
 
 
-def test_env_table_matches_planner_table(env):
+def test_env_table_matches_planner_table():
     """The env's specialised table (stacked facets, null-space certificates) gives the
-    planner's verdicts, and the slot pairs are collision-free at the reference pose."""
+    planner's verdicts, and the slot pairs are collision-free at the reference pose.
+    (v0: its observation holds no verdicts, so a step without a mask checks one pair.)"""
     from forceplan.planner.stability.table import StabilityTable
 
-    u = env.unwrapped
+    u = gym.make(ENV_ID_V0, **KW).unwrapped
     u.reset(seed=11)
     W11 = u.task.wrenches()
     table = u.space.at_pose(u.task.pose)

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 import torch as th
 
-from forceplan.envs import ENV_ID
+from forceplan.envs import ENV_ID_V0 as ENV_ID
 from forceplan.planner.sequence import MinRegraspOptions, plan_min_regrasp
 from forceplan.planner.sequence.problem import Layer1Problem
 from forceplan.planner.taskgen import generate_task

@@ -8,21 +8,18 @@ from pathlib import Path
 
 import numpy as np
 
+from forceplan.envs.baselines import count_moves as count
+from forceplan.envs.baselines import greedy_select
 from forceplan.envs.force_sequence import BOX_CATEGORIES
 from forceplan.planner.sequence.search import search_layers
-from forceplan.training.evaluate import (
-    HELD_OUT_SEED,
-    SELECTORS,
-    count,
-    evaluate,
-    greedy_select,
-    random_select,
-)
+from forceplan.training.evaluate import SELECTORS, evaluate, random_select
+
+HELD_OUT_SEED = 0
 
 RECORD_KEYS = {
     "category",
     "task",
-    "seed",
+    "test_index",
     "forces",
     "selector",
     "gripper_moves",

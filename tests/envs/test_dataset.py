@@ -1,0 +1,38 @@
+"""Expert episodes as a Minari dataset: loads, recovers the environment, refuses to overwrite."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+minari = pytest.importorskip("minari")
+
+from forceplan.envs.dataset import write_dataset  # noqa: E402
+from forceplan.planner.errors import ForceplanError  # noqa: E402
+
+
+def test_dataset_loads_and_recovers_the_environment(tmp_path, monkeypatch):
+    out = tmp_path / "ds"
+    dataset_id = write_dataset("min-regrasp", 3, out, seed=5)
+    monkeypatch.setenv("MINARI_DATASETS_PATH", str(out))
+    d = minari.load_dataset(dataset_id)
+    assert d.total_episodes == 3
+    env = d.recover_environment()
+    obs, _ = env.reset(seed=0)
+    assert env.observation_space.contains(obs)
+    assert env.unwrapped.n_candidates == 0  # -v0: the expert's pair ids are its actions
+    for ep in d.iterate_episodes():
+        assert len(ep.actions) == len(ep.rewards) >= 1
+        assert ep.terminations[-1]
+        assert np.all(ep.rewards <= 0)
+    env.close()
+
+
+def test_dataset_refuses_a_non_empty_folder(tmp_path):
+    out = tmp_path / "ds"
+    out.mkdir()
+    (out / "keep.txt").write_text("mine")
+    with pytest.raises(ForceplanError, match="not an empty folder"):
+        write_dataset("greedy", 1, out)
+    assert (out / "keep.txt").read_text() == "mine"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["ds"]  # no partial folder left
