@@ -82,6 +82,13 @@ class TaskForce:
         )
 
 
+def _default_box() -> WrenchBox:
+    """The configs' grasp wrench box (configs/defaults.yaml ``wrench_box``)."""
+    from forceplan.planner.config import load_defaults
+
+    return load_defaults().wrench_box
+
+
 @dataclass(frozen=True)
 class SimOptions:
     """Options of :func:`simulate_configuration`.
@@ -120,7 +127,7 @@ class SimOptions:
     slide_armature: float = 0.2
     hinge_armature: float = 0.01
     friction_timeconst: float = 0.004
-    box: WrenchBox = field(default_factory=WrenchBox)
+    box: WrenchBox = field(default_factory=lambda: _default_box())
     timestep: float = 0.001
     stop_early: bool = True
     ramp: float = 0.5
@@ -339,24 +346,6 @@ def simulate_configuration(
     return SimResult(bool(stable), max_d, max_r, float(d.time))
 
 
-def configuration_from_plan(
-    plan: dict, index: int
-) -> tuple[Board, list[float], dict[str, float], tuple[str, ...], list[TaskForce]]:
-    """The simulation inputs of configuration ``index`` of a plan dict.
-
-    Returns:
-        (board, object_pose, joint_positions, holding arms, task forces of the configuration).
-    """
-    from forceplan.envs.scene.plan import board_of, forces_of
-
-    cfg = plan["configurations"][index]
-    board = board_of(plan)
-    all_forces = forces_of(plan)
-    fs = [all_forces[i] for i in cfg.get("forces", [])]
-    holding = tuple(a for a in ARMS if a in (cfg.get("grasps") or {}))
-    return board, list(cfg["object_pose"]), dict(cfg["joint_positions"]), holding, fs
-
-
 def object_pose_se3(pose: Sequence[float]) -> pin.SE3:
     """[x y z qx qy qz qw] to SE3 (re-exported for callers of this module)."""
     return pose_to_se3(np.asarray(pose, dtype=float))
@@ -366,6 +355,5 @@ __all__ = [
     "SimOptions",
     "SimResult",
     "TaskForce",
-    "configuration_from_plan",
     "simulate_configuration",
 ]
