@@ -19,7 +19,8 @@ KW = {"n_pairs": 48, "categories": ["random-drilling"]}
 
 @pytest.fixture(scope="module")
 def env():
-    e = gym.make(ENV_ID, **KW)
+    # v0: pair ids as actions (these tests hold masks and checks pair by pair)
+    e = gym.make(ENV_ID_V0, **KW)
     yield e
     e.close()
 
@@ -110,13 +111,13 @@ def test_reset_options(env):
 def test_vector_envs():
     from stable_baselines3.common.vec_env import DummyVecEnv
 
-    v = gym.make_vec(ENV_ID, num_envs=2, vectorization_mode="sync", **KW)
+    v = gym.make_vec(ENV_ID_V0, num_envs=2, vectorization_mode="sync", **KW)
     obs, _ = v.reset(seed=0)
     assert obs["force"].shape == (2, 9)
     obs, r, term, trunc, info = v.step(np.array([0, 1]))
     assert r.shape == (2,)
     v.close()
-    d = DummyVecEnv([lambda: gym.make(ENV_ID, **KW)] * 2)
+    d = DummyVecEnv([lambda: gym.make(ENV_ID_V0, **KW)] * 2)
     d.seed(0)
     d.reset()
     masks = np.stack(d.env_method("action_masks"))
@@ -169,7 +170,7 @@ def test_family_polytope_masks_equal_exact_checks():
     from forceplan.planner.stability.table import StabilityTable
     from forceplan.planner.task import Force, Task
 
-    e = gym.make(ENV_ID, n_pairs=24).unwrapped
+    e = gym.make(ENV_ID_V0, n_pairs=24).unwrapped
     e.reset(seed=0)
     table = e.space.at_pose(e.task.pose)
     t = table.table
@@ -212,7 +213,7 @@ def test_family_polytope_is_inner_and_outer():
     from forceplan.envs.polytopes import board_families
     from forceplan.planner.stability.lp import is_stable_linprog
 
-    e = gym.make(ENV_ID, n_pairs=8).unwrapped
+    e = gym.make(ENV_ID_V0, n_pairs=8).unwrapped
     e.reset(seed=0)
     t = e.space.at_pose(e.task.pose).table
     drill, _ = board_families(e.task.board.gravity_wrench(np.array(e.task.pose)), 0.01)
@@ -274,7 +275,7 @@ def test_bad_arguments_name_the_argument(kwargs, error, names):
 
     # gym.make handles render_mode itself (wrappers for "human", "*_list"): the class here
     make = (
-        BaxterForceSequenceEnv if "render_mode" in kwargs else lambda **kw: gym.make(ENV_ID, **kw)
+        BaxterForceSequenceEnv if "render_mode" in kwargs else lambda **kw: gym.make(ENV_ID_V0, **kw)
     )
     with pytest.raises(error) as ei:
         make(**kwargs)
@@ -294,7 +295,7 @@ def test_config_errors_are_value_errors():
 
 @pytest.mark.parametrize("mass", ["heavy", 0.25, np.float64(0.1), 2])
 def test_good_masses_keep_the_observation_in_its_space(mass):
-    e = gym.make(ENV_ID, mass=mass, n_pairs=np.int64(48), categories=("random-drilling",))
+    e = gym.make(ENV_ID_V0, mass=mass, n_pairs=np.int64(48), categories=("random-drilling",))
     obs, _ = e.reset(seed=0)
     assert e.observation_space.contains(obs)
     want = e.unwrapped.defaults.masses[mass] if isinstance(mass, str) else float(mass)
