@@ -12,6 +12,16 @@ ENV_ID_V0 = "forceplan/BaxterForceSequence-v0"
 _ENTRY_POINT = "forceplan.envs.force_sequence:BaxterForceSequenceEnv"
 
 
+def make_v0(**kwargs):
+    """``gymnasium.make`` of ``-v0`` (the project's own proposer plays pair ids) without
+    Gymnasium's warning that a newer version exists."""
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message=".*is out of date.*")
+        return gymnasium.make(ENV_ID_V0, **kwargs)
+
+
 def register_envs() -> None:
     """Register forceplan's environments with Gymnasium (idempotent).
 
@@ -23,4 +33,4 @@ def register_envs() -> None:
         gymnasium.register(id=ENV_ID, entry_point=_ENTRY_POINT, kwargs={"candidates": 16})
 
 
-__all__ = ["ENV_ID", "ENV_ID_V0", "register_envs"]
+__all__ = ["ENV_ID", "ENV_ID_V0", "make_v0", "register_envs"]

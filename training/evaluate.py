@@ -96,17 +96,16 @@ def evaluate(
     gripper_moves, failed_choices, checks_per_force, forces), ``summary.md`` and
     ``selectors.png`` into ``out``. Returns the summary text.
     """
-    import gymnasium as gym
 
     import forceplan.envs  # noqa: F401
-    from forceplan.envs import ENV_ID_V0 as ENV_ID
+    from forceplan.envs.registration import make_v0
     from forceplan.policies.proposer import ProposerError, load_model
 
     model = load_model(policy)
     kw = dict(getattr(model, "forceplan_env_kwargs", {}))
     if categories:
         kw["categories"] = list(categories)
-    env = gym.make(ENV_ID, **kw).unwrapped
+    env = make_v0(**kw).unwrapped
     slots = env.pair_slots
     if not np.array_equal(model.policy.features_extractor.pair_slots.numpy(), slots):
         raise ProposerError(

@@ -52,9 +52,9 @@ class TrainResult:
 def make_env(cfg: TrainingConfig, seed: int | None = None) -> gym.Env:
     """One environment of the configuration (``seed`` only seeds its action space)."""
     import forceplan.envs  # noqa: F401  (registers the id)
-    from forceplan.envs import ENV_ID_V0 as ENV_ID
+    from forceplan.envs.registration import make_v0
 
-    env = gym.make(ENV_ID, **cfg.env.kwargs())
+    env = make_v0(**cfg.env.kwargs())
     if seed is not None:
         env.action_space.seed(seed)
     return env
