@@ -92,15 +92,7 @@ class RegraspPlanner(
     primitives: closed chain, transfer, free arm, self-motion and the layered search's
     release checks (:mod:`forceplan.planner.regrasp.motion`).
 
-    Args:
-        robot: The Baxter.
-        board: The object (mass matters for stability).
-        grasps: The grasp candidates.
-        box: Grasp wrench box.
-        checker: Collision checker for this board geometry.
-        rng: The only source of randomness (OMPL's own sampler is seeded from it once).
-        options: Limits.
-        deadline: ``time.perf_counter()`` value at which planning stops.
+    Args: as :class:`~forceplan.planner.regrasp.motion.context.PlannerContext`.
     """
 
     def _bimanual(self, path: list[Node], graph: GraspGraph, j: int) -> dict[str, int]:
