@@ -80,7 +80,7 @@ def write_dataset(
     import gymnasium as gym
     import minari
 
-    from forceplan.envs.registration import ENV_ID_V0
+    from forceplan.envs.registration import ENV_ID_V0, make_v0
 
     if expert not in EXPERTS:
         raise ForceplanError(f"--planner must be one of {', '.join(EXPERTS)}, got {expert!r}")
@@ -97,7 +97,7 @@ def write_dataset(
     try:
         with _datasets_path(tmp), warnings.catch_warnings():
             warnings.simplefilter("ignore", UserWarning)
-            env = minari.DataCollector(gym.make(env_id))
+            env = minari.DataCollector(make_v0() if env_id == ENV_ID_V0 else gym.make(env_id))
             for k in range(episodes):
                 env.reset(seed=seed + k if k == 0 else None)
                 for a in expert_actions(env.unwrapped, expert, seed + k):
