@@ -24,6 +24,7 @@ from forceplan.planner.argtypes import (  # noqa: E402
     seed,
 )
 from forceplan.planner.config import configs_dir  # noqa: E402
+from forceplan.planner.dispatch import add_dispatch_arguments, options_from_args  # noqa: E402
 from forceplan.planner.errors import ForceplanError  # noqa: E402
 
 if TYPE_CHECKING:
@@ -185,10 +186,10 @@ def _cmd_bench_regrasps(args: argparse.Namespace) -> int:
         args.tasks,
         args.seed,
         Path(args.out),
-        jobs=args.jobs,
         samples=args.samples,
         categories=cats,
         density_tasks=not args.no_density_check,
+        dispatch=options_from_args(args),
     )
     print((Path(args.out) / "summary.md").read_text())
     return 0
@@ -319,7 +320,7 @@ def build_parser() -> argparse.ArgumentParser:
     s = b.add_parser("regrasps", help="Table I")
     s.add_argument("--tasks", type=positive_int, default=100)
     s.add_argument("--seed", type=seed, default=0)
-    s.add_argument("--jobs", type=positive_int, default=1)
+    add_dispatch_arguments(s)
     s.add_argument("--samples", type=positive_int, default=None)
     s.add_argument("--categories", default=None, help="comma-separated subset")
     s.add_argument(

@@ -5,12 +5,12 @@ from __future__ import annotations
 import json
 import logging
 import time
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from forceplan.planner.dispatch import DispatchOptions, TaskFailure, run_tasks
 from forceplan.planner.errors import InfeasibleTaskError
 from forceplan.planner.io import write_atomic, write_json
 
@@ -84,10 +84,24 @@ def _run_task(args: tuple) -> list[dict[str, Any]]:
     return out
 
 
-def _progress(total: int, desc: str):
-    from tqdm import tqdm
-
-    return tqdm(total=total, desc=desc, unit="task", dynamic_ncols=True)
+def _failed_records(w: tuple, failure: TaskFailure) -> list[dict[str, Any]]:
+    """The records of a task that could not be run (its worker died): one per planner."""
+    category, _, ti, _, seed, _ = w
+    return [
+        {
+            "category": category,
+            "task": ti,
+            "planner": planner,
+            "seed": seed,
+            "success": False,
+            "gripper_moves": None,
+            "reason": f"not run: {failure.reason}",
+            "failed_force": None,
+            "failed_force_kind": None,
+            "timing_s": {"stable_sequence": 0.0},
+        }
+        for planner in BENCH_PLANNERS
+    ]
 
 
 def bench_regrasps(
@@ -99,36 +113,45 @@ def bench_regrasps(
     categories: tuple[str, ...] = BENCH_CATEGORIES,
     progress: bool = True,
     density_tasks: bool = True,
+    dispatch: DispatchOptions | None = None,
 ) -> list[dict[str, Any]]:
     """Table I: the three planners on the same ``tasks`` tasks per category.
 
     Task i of a category draws from ``default_rng([seed, category, i, k])`` (k = 1 for
     min-regrasp and greedy, which thus share their samples, k = 0 for random), so
-    ``jobs`` changes only the wall time, never a result.
+    ``jobs`` and the backend change only the wall time, never a result. Records are
+    appended to ``out_dir/results.jsonl`` as tasks finish
+    (:func:`forceplan.planner.dispatch.run_tasks`; ``dispatch`` chooses the backend and
+    resume, and overrides ``jobs`` and ``progress``).
     """
     from forceplan.planner.config import load_defaults
     from forceplan.planner.taskgen import generate_tasks
 
     n_samples = samples or load_defaults().samples
+    opts = dispatch or DispatchOptions(jobs=jobs, progress=progress)
     work = []
     for ci, cat in enumerate(categories):
         for ti, t in enumerate(generate_tasks(cat, tasks, seed + ci)):
             work.append((cat, ci, ti, t.to_dict(), seed, n_samples))
+    meta = {
+        "command": "bench regrasps",
+        "tasks": tasks,
+        "seed": seed,
+        "samples": n_samples,
+        "categories": list(categories),
+    }
+    results = run_tasks(
+        work,
+        _run_task,
+        [f"{w[0]}/{w[2]}" for w in work],
+        opts,
+        results_path=Path(out_dir) / "results.jsonl",
+        meta=meta,
+        desc="bench regrasps",
+    )
     records: list[dict[str, Any]] = []
-    bar = _progress(len(work), "bench regrasps") if progress else None
-    if jobs <= 1:
-        for w in work:
-            records.extend(_run_task(w))
-            if bar:
-                bar.update()
-    else:
-        with ProcessPoolExecutor(max_workers=jobs) as ex:
-            for res in ex.map(_run_task, work, chunksize=1):
-                records.extend(res)
-                if bar:
-                    bar.update()
-    if bar:
-        bar.close()
+    for w, res in zip(work, results, strict=True):
+        records.extend(_failed_records(w, res) if isinstance(res, TaskFailure) else res)
     density = density_check(records, work, n_samples) if density_tasks else []
     out_dir.mkdir(parents=True, exist_ok=True)
     write_json(out_dir / "results.json", records)
