@@ -345,6 +345,10 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--out", required=True)
     s.set_defaults(func=_cmd_bench_coverage)
 
+    from forceplan.planner.batch import add_batch
+
+    add_batch(sub)
+
     # the other packages' commands, when installed
     try:
         from forceplan.planner.regrasp.cli import add_bench_timing
@@ -382,6 +386,7 @@ _PATHS: dict[str, tuple[tuple[str, ...], str | None]] = {
     "show": (("plan",), None),  # checked in _cmd_show with its strip
     "tasks": ((), None),  # checked in _cmd_tasks
     "bench": ((), "dir"),
+    "batch": ((), "dir"),
     "render": (("plan",), "dir"),
     "animate": (("plan",), "file"),
     "simulate": (("plan",), "file"),

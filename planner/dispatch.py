@@ -158,9 +158,16 @@ def require_ray() -> Any:
 # --- the results file ------------------------------------------------------------------------
 
 
+def _jsonable(x: Any) -> Any:
+    """numpy scalars and arrays as plain JSON values."""
+    if hasattr(x, "tolist"):
+        return x.tolist()
+    raise TypeError(f"not JSON-serialisable: {type(x).__name__}")
+
+
 def _append_line(fd: int, obj: dict[str, Any]) -> None:
     """Append one JSON line with a single ``write`` and sync it."""
-    data = (json.dumps(obj, separators=(",", ":")) + "\n").encode()
+    data = (json.dumps(obj, separators=(",", ":"), default=_jsonable) + "\n").encode()
     n = os.write(fd, data)
     if n != len(data):  # pragma: no cover - a full disk
         raise OSError(f"short write to the results file ({n} of {len(data)} bytes)")
@@ -224,6 +231,11 @@ def _open_results(
 # --- running ---------------------------------------------------------------------------------
 
 
+def worker_pid(item: Any) -> int:
+    """The id of the process that runs a task (a probe of where tasks run)."""
+    return os.getpid()
+
+
 def _call(fn: Callable[[Any], Any], item: Any) -> tuple[bool, Any]:
     """Run ``fn(item)`` in a worker: (True, result) or (False, the exception as text)."""
     try:
@@ -241,6 +253,7 @@ def run_tasks(
     meta: dict[str, Any] | None = None,
     fresh_process: bool = False,
     desc: str = "tasks",
+    on_result: Callable[[int, Any], Any] | None = None,
 ) -> list[Any]:
     """Run ``fn`` on every work item; return the results in the order of ``work``.
 
@@ -255,6 +268,9 @@ def run_tasks(
             process: tasks that plan with motion depend only on their seed so). The local
             backend then spawns one process per task even with ``jobs=1``.
         desc: Progress bar label.
+        on_result: Called in this process as task ``i`` finishes, ``on_result(i, result)``;
+            what it returns is recorded instead (e.g. it writes a plan file and returns the
+            plan's record).
 
     Returns:
         Per work item: ``fn``'s result, or a :class:`TaskFailure`.
@@ -293,6 +309,8 @@ def run_tasks(
         )
 
     def finish(i: int, ok: bool, value: Any, attempts: int) -> None:
+        if ok and on_result is not None:
+            value = on_result(i, value)
         if ok:
             out[i] = value
             line = {"key": keys[i], "ok": True, "result": value, "attempts": attempts}
@@ -342,7 +360,11 @@ def _run_local(
         os.environ.setdefault(k, v)
     kw: dict[str, Any] = {"max_workers": max(1, options.jobs)}
     if fresh_process:
-        kw.update(mp_context=multiprocessing.get_context("spawn"), max_tasks_per_child=1)
+        # a fresh interpreter per task (OMPL unseeded), forked from a server that has the
+        # planner imported already
+        ctx = multiprocessing.get_context("forkserver")
+        ctx.set_forkserver_preload(["forceplan.planner.regrasp.outer"])
+        kw.update(mp_context=ctx, max_tasks_per_child=1)
     else:
         kw.update(mp_context=multiprocessing.get_context("fork"))
     attempts = dict.fromkeys(todo, 0)

@@ -8,6 +8,8 @@ from pathlib import Path
 
 import numpy as np
 
+from forceplan.planner.dispatch import DispatchOptions, TaskFailure
+from forceplan.planner.dispatch import run_tasks as dispatch_tasks
 from forceplan.planner.errors import ForceplanError, InfeasibleTaskError
 from forceplan.planner.io import write_atomic, write_json
 from forceplan.planner.regrasp.outer import plan_with_motion
@@ -92,6 +94,7 @@ def bench_timing(
     time_limit: float | None = None,
     categories: tuple[str, ...] = tuple(PAPER_TABLE_II),
     objects: tuple[str, ...] = ("light", "heavy"),
+    dispatch: DispatchOptions | None = None,
 ) -> list[dict]:
     """Plan with motion on ``tasks`` tasks per category and object; write results.json, summary.md.
 
@@ -103,6 +106,8 @@ def bench_timing(
         time_limit: Budget per task [s] (default: configs' ``planning.bench_time_limit``).
         categories: Categories to run.
         objects: Board masses to run (``light``, ``heavy``).
+        dispatch: Backend, processes, address, resume (overrides ``jobs``); the records
+            are appended to ``out_dir/results.jsonl`` as tasks finish.
 
     Returns:
         The records (keys: category, task, planner, seed, object,
@@ -119,44 +124,75 @@ def bench_timing(
         for cat in categories:
             for i, t in enumerate(generate_tasks(cat, tasks, seed, mass=mass)):
                 work.append((cat, i, t, mass, seed, time_limit))
-    recs = run_tasks(work, jobs)
+    meta = {
+        "command": "bench timing",
+        "tasks": tasks,
+        "seed": seed,
+        "time_limit": time_limit,
+        "categories": list(categories),
+        "objects": list(objects),
+    }
+    recs = run_tasks(work, jobs, dispatch, out_dir / "results.jsonl", meta)
     write_json(out_dir / "results.json", recs)
     write_atomic(out_dir / "summary.md", summary(recs))
     return recs
 
 
-def run_tasks(work: list[tuple], jobs: int = 1) -> list[dict]:
-    """Plan with motion and verify each task of ``work``, in order or in ``jobs`` processes.
+def run_tasks(
+    work: list[tuple],
+    jobs: int = 1,
+    dispatch: DispatchOptions | None = None,
+    results_path: Path | None = None,
+    meta: dict | None = None,
+) -> list[dict]:
+    """Plan with motion and verify each task of ``work``, each in a process of its own.
+
+    OMPL takes one seed per process and its stream carries over from task to task, so
+    every task runs in a fresh process (:func:`forceplan.planner.dispatch.run_tasks` with
+    ``fresh_process``): a task's record depends only on the task and its seed, whatever
+    ``jobs`` or the backend.
 
     Args:
         work: One tuple per task: (category, index, task, object label, seed, time limit [s]).
-        jobs: Parallel processes (1: in this process).
+        jobs: Parallel processes (overridden by ``dispatch``).
+        dispatch: Backend, processes, address, resume.
+        results_path: JSON-lines file the records are appended to as tasks finish.
+        meta: The run's description in that file (checked on resume).
 
     Returns:
         One record per task, in the order of ``work``.
     """
-    if jobs <= 1:
-        recs = []
-        for k, w in enumerate(work):
-            log.info("bench timing %d/%d: %s %s", k + 1, len(work), w[0], w[3])
-            recs.append(_one(*w))
-        return recs
-    import multiprocessing
-
-    # a fixed share per fresh process, run in order: OMPL takes one seed per process
-    # and its stream carries over from task to task, so the same command (same
-    # --jobs) gives the same plans whatever the scheduling
-    shares = [work[k::jobs] for k in range(jobs)]
-    with multiprocessing.get_context("fork").Pool(jobs, maxtasksperchild=1) as pool:
-        done = pool.map(_share, shares, chunksize=1)
-    out: list = [None] * len(work)
-    for k, rs in enumerate(done):
-        out[k::jobs] = rs
-    return out
+    opts = dispatch or DispatchOptions(jobs=jobs, progress=False)
+    keys = [f"{w[3]}/{w[0]}/{w[1]}" for w in work]
+    res = dispatch_tasks(
+        work, _one_item, keys, opts, results_path, meta, fresh_process=True, desc="bench timing"
+    )
+    return [
+        _not_run(w, r) if isinstance(r, TaskFailure) else r for w, r in zip(work, res, strict=True)
+    ]
 
 
-def _share(ws: list[tuple]) -> list[dict]:
-    return [_one(*w) for w in ws]
+def _one_item(w: tuple) -> dict:
+    return _one(*w)
+
+
+def _not_run(w: tuple, failure: TaskFailure) -> dict:
+    """The record of a task that could not be run (its worker died twice)."""
+    category, _, task, mass, seed, _ = w
+    return {
+        "category": category,
+        "task": task.name,
+        "planner": "min-regrasp",
+        "seed": seed,
+        "object": mass,
+        "gripper_moves": None,
+        "success": False,
+        "timing_s": dict.fromkeys(KEYS, 0.0),
+        "intermediate_poses": [],
+        "error": f"not run: {failure.reason}",
+        "infeasible": False,
+        "total_s": 0.0,
+    }
 
 
 def summary(recs: list[dict]) -> str:

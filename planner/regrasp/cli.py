@@ -7,6 +7,7 @@ import logging
 from pathlib import Path
 
 from forceplan.planner.argtypes import positive_float, positive_int, seed
+from forceplan.planner.dispatch import add_dispatch_arguments, options_from_args
 from forceplan.planner.errors import ForceplanError
 
 log = logging.getLogger(__name__)
@@ -42,6 +43,7 @@ def _cmd_bench_timing(args: argparse.Namespace) -> int:
         time_limit=args.time_limit,
         categories=cats,
         objects=objs,
+        dispatch=options_from_args(args),
     )
     ok = sum(r["success"] for r in recs)
     print(
@@ -70,7 +72,7 @@ def add_bench_timing(bench_subparsers: argparse._SubParsersAction) -> argparse.A
         help="tasks per category and object (default 100, the paper's)",
     )
     s.add_argument("--seed", type=seed, default=0)
-    s.add_argument("--jobs", type=positive_int, default=1, help="parallel processes")
+    add_dispatch_arguments(s)
     s.add_argument(
         "--time-limit",
         type=positive_float,

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 
 import numpy as np
 import pytest
@@ -125,37 +126,17 @@ def test_bench_timing_parser() -> None:
     assert callable(args.func)
 
 
-def _fake_one(category, i, task, mass, seed, time_limit):
-    import os
+def test_motion_tasks_each_run_in_a_process_of_their_own(tmp_path) -> None:
+    """OMPL's stream carries over within a process: with ``fresh_process`` every task gets
+    a process of its own (even with one job), and the results keep the tasks' order."""
+    from forceplan.planner.dispatch import DispatchOptions, run_tasks, worker_pid
 
-    return {
-        "category": category,
-        "task": task.name,
-        "planner": "min-regrasp",
-        "seed": seed,
-        "object": mass,
-        "gripper_moves": 0,
-        "success": True,
-        "timing_s": {"stable_sequence": 0.0, "sample_intersections": 0.0, "connect": 0.0},
-        "intermediate_poses": [],
-        "error": None,
-        "total_s": 0.0,
-        "pid": os.getpid(),
-    }
-
-
-def test_bench_timing_fixed_shares_per_process(tmp_path, monkeypatch) -> None:
-    """With --jobs 2 each process runs a fixed share of the tasks in order (OMPL's stream
-    carries over within a process), and the records keep the tasks' order."""
-    import forceplan.planner.regrasp.bench as bench
-
-    monkeypatch.setattr(bench, "_one", _fake_one)
-    recs = bench.bench_timing(
-        3, 0, tmp_path, jobs=2, categories=("tick-drilling",), objects=("light", "heavy")
-    )
-    assert [(r["object"], r["task"][-3:]) for r in recs] == [
-        (m, f"{i:03d}") for m in ("light", "heavy") for i in range(3)
-    ]
-    pids = [r["pid"] for r in recs]
-    assert pids[0::2] == [pids[0]] * 3 and pids[1::2] == [pids[1]] * 3 and pids[0] != pids[1]
-    assert (tmp_path / "results.json").exists() and (tmp_path / "summary.md").exists()
+    for jobs in (1, 2):
+        pids = run_tasks(
+            list(range(3)),
+            worker_pid,
+            ["a", "b", "c"],
+            DispatchOptions(jobs=jobs, progress=False),
+            fresh_process=True,
+        )
+        assert len(set(pids)) == 3 and os.getpid() not in pids
