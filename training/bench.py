@@ -20,6 +20,7 @@ learned distribution over slot pairs. ``stability_checks`` counts the planner's
 
 from __future__ import annotations
 
+import functools
 import json
 import logging
 from pathlib import Path
@@ -27,6 +28,7 @@ from typing import Any
 
 import numpy as np
 
+from forceplan.planner.dispatch import DispatchOptions, TaskFailure, run_tasks
 from forceplan.planner.errors import InfeasibleTaskError
 from forceplan.planner.sequence import MinRegraspOptions, plan_min_regrasp
 from forceplan.planner.sequence.problem import Layer1Problem
@@ -73,6 +75,69 @@ def proposals_learned(problem: Layer1Problem, proposer: Any, rng: np.random.Gene
     return float(np.mean(out))
 
 
+@functools.lru_cache(maxsize=4)
+def _proposer(policy: str | None, temperature: float, mode: str) -> Any:
+    """The learned proposer, loaded once per worker process."""
+    from forceplan.policies.proposer import LearnedProposer
+
+    return LearnedProposer(policy, temperature=temperature, mode=mode)
+
+
+def _task_records(item: tuple) -> list[dict[str, Any]]:
+    """Both samplers on one task: its two records (a worker's job)."""
+    from forceplan.planner.task import task_from_dict
+
+    (
+        policy,
+        (temperature, mode),
+        cat,
+        cseed,
+        k,
+        (name, task_dict),
+        (samples, learned_samples, mix),
+    ) = item
+    base = _proposer(policy, temperature, mode)
+    task = task_from_dict(task_dict, name)
+    problem = Layer1Problem(task)
+    n = samples or problem.defaults.samples
+    nl = learned_samples or max(n // 5, 1)
+    common = {"category": cat, "task": task.name, "seed": cseed, "forces": len(task.forces)}
+    records = []
+    for sampler in ("uniform", "learned"):
+        rng = np.random.default_rng([cseed, k])
+        prop = base.bind(task) if sampler == "learned" else None
+        opts = MinRegraspOptions(samples=n if prop is None else nl, mix=mix)
+        try:
+            r = plan_min_regrasp(problem, rng, opts, proposer=prop)
+            res = {
+                "success": True,
+                "gripper_moves": r.gripper_moves,
+                "stability_checks": r.stability_checks,
+                "samples": r.samples,
+            }
+        except InfeasibleTaskError as e:
+            res = {
+                "success": False,
+                "gripper_moves": None,
+                "stability_checks": None,
+                "samples": opts.samples,
+                "error": str(e),
+            }
+        prng = np.random.default_rng([cseed, k, 1])
+        pf = proposals_learned(problem, prop, prng) if prop else proposals_uniform(problem, prng)
+        records.append(
+            {
+                **common,
+                "sampler": sampler,
+                "planner": "min-regrasp",
+                **res,
+                "proposals_to_first_stable": pf,
+            }
+        )
+    log.info("bench proposer: %s %d", cat, k + 1)
+    return records
+
+
 def bench_proposer(
     policy: str | Path | None,
     tasks: int,
@@ -84,63 +149,77 @@ def bench_proposer(
     categories: list[str] | None = None,
     temperature: float = 1.0,
     mode: str = "plan",
+    dispatch: DispatchOptions | None = None,
 ) -> str:
-    """Run the benchmark and write ``results.json`` and ``summary.md`` into ``out``."""
-    from forceplan.policies.proposer import OFFLINE_CHECKPOINT, LearnedProposer
+    """Run the benchmark and write ``results.json`` and ``summary.md`` into ``out``.
+
+    Each task is one job of :func:`forceplan.planner.dispatch.run_tasks` (``dispatch``:
+    this process by default, local processes or Ray), planned from its own seeds; the
+    records are appended to ``out/results.jsonl`` as tasks finish.
+    """
+    from forceplan.policies.proposer import OFFLINE_CHECKPOINT
 
     if policy is None and OFFLINE_CHECKPOINT.is_file():
         policy = OFFLINE_CHECKPOINT
-    base = LearnedProposer(policy, temperature=temperature, mode=mode)
+    base = _proposer(str(policy) if policy is not None else None, temperature, mode)
     kw = getattr(base.model, "forceplan_env_kwargs", {})
     cats = list(categories or kw.get("categories") or ["random-drilling"])
-    records: list[dict[str, Any]] = []
+    work = []
     for ci, cat in enumerate(cats):
         for k, task in enumerate(generate_tasks(cat, tasks, seed + ci, mass=kw.get("mass"))):
-            problem = Layer1Problem(task)
-            n = samples or problem.defaults.samples
-            nl = learned_samples or max(n // 5, 1)
-            common = {
-                "category": cat,
-                "task": task.name,
-                "seed": seed + ci,
-                "forces": len(task.forces),
-            }
-            for sampler in ("uniform", "learned"):
-                rng = np.random.default_rng([seed + ci, k])
-                prop = base.bind(task) if sampler == "learned" else None
-                opts = MinRegraspOptions(samples=n if prop is None else nl, mix=mix)
-                try:
-                    r = plan_min_regrasp(problem, rng, opts, proposer=prop)
-                    res = {
-                        "success": True,
-                        "gripper_moves": r.gripper_moves,
-                        "stability_checks": r.stability_checks,
-                        "samples": r.samples,
-                    }
-                except InfeasibleTaskError as e:
-                    res = {
-                        "success": False,
-                        "gripper_moves": None,
-                        "stability_checks": None,
-                        "samples": opts.samples,
-                        "error": str(e),
-                    }
-                prng = np.random.default_rng([seed + ci, k, 1])
-                pf = (
-                    proposals_learned(problem, prop, prng)
-                    if prop
-                    else proposals_uniform(problem, prng)
+            work.append(
+                (
+                    str(policy) if policy is not None else None,
+                    (temperature, mode),
+                    cat,
+                    seed + ci,
+                    k,
+                    (task.name, task.to_dict()),
+                    (samples, learned_samples, mix),
                 )
-                records.append(
-                    {
-                        **common,
-                        "sampler": sampler,
-                        "planner": "min-regrasp",
-                        **res,
-                        "proposals_to_first_stable": pf,
-                    }
-                )
-            log.info("bench proposer: %s %d/%d", cat, k + 1, tasks)
+            )
+    meta = {
+        "command": "bench proposer",
+        "policy": str(policy),
+        "tasks": tasks,
+        "seed": seed,
+        "samples": samples,
+        "learned_samples": learned_samples,
+        "mix": mix,
+        "categories": cats,
+        "temperature": temperature,
+        "mode": mode,
+    }
+    opts = dispatch or DispatchOptions(progress=False)
+    res = run_tasks(
+        work,
+        _task_records,
+        [f"{w[2]}/{w[4]}" for w in work],
+        opts,
+        results_path=Path(out) / "results.jsonl",
+        meta=meta,
+        desc="bench proposer",
+    )
+    records: list[dict[str, Any]] = []
+    for w, r in zip(work, res, strict=True):
+        if not isinstance(r, TaskFailure):
+            records.extend(r)
+            continue
+        for sampler in ("uniform", "learned"):  # its worker died twice: failed, with why
+            records.append(
+                {
+                    "category": w[2],
+                    "task": w[5][0],
+                    "seed": w[3],
+                    "sampler": sampler,
+                    "planner": "min-regrasp",
+                    "success": False,
+                    "gripper_moves": None,
+                    "stability_checks": None,
+                    "error": f"not run: {r.reason}",
+                    "proposals_to_first_stable": None,
+                }
+            )
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     atomic_write_text(out / "results.json", json.dumps(records, indent=1))

@@ -11,6 +11,7 @@ import logging
 import sys
 
 from forceplan.planner.argtypes import float_range, positive_int, seed
+from forceplan.planner.dispatch import add_dispatch_arguments, options_from_args
 from forceplan.planner.errors import ForceplanError
 
 log = logging.getLogger(__name__)
@@ -78,6 +79,7 @@ def add_bench_proposer_arguments(p: argparse.ArgumentParser) -> None:
         help="learned proposals: plan (predicted cheapest sequences first; default), "
         "sample (per-force draws) or rank (greedy predicted coverage)",
     )
+    add_dispatch_arguments(p)
 
 
 def bench_proposer(args: argparse.Namespace) -> int:
@@ -95,6 +97,7 @@ def bench_proposer(args: argparse.Namespace) -> int:
         categories=getattr(args, "categories", None),
         temperature=getattr(args, "temperature", 1.0),
         mode=getattr(args, "mode", "plan"),
+        dispatch=options_from_args(args),
     )
     print(s)
     return 0
