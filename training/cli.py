@@ -30,7 +30,14 @@ def _train(args: argparse.Namespace) -> int:
 def _evaluate(args: argparse.Namespace) -> int:
     from forceplan.training.evaluate import evaluate
 
-    s = evaluate(args.policy, args.tasks, args.seed, args.out, categories=args.categories)
+    s = evaluate(
+        args.policy,
+        args.tasks,
+        args.seed,
+        args.out,
+        categories=args.categories,
+        dispatch=options_from_args(args),
+    )
     print(s)
     return 0
 
@@ -142,6 +149,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     e.add_argument(
         "--categories", nargs="+", default=None, help="task categories (default: the policy's)"
     )
+    add_dispatch_arguments(e)
     e.set_defaults(func=_evaluate)
     register_dataset(subparsers)
 

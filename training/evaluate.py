@@ -21,6 +21,7 @@ skipped (and counted).
 
 from __future__ import annotations
 
+import functools
 import json
 import logging
 from pathlib import Path
@@ -31,6 +32,8 @@ import torch as th
 
 from forceplan.envs.baselines import count_moves as count
 from forceplan.envs.baselines import greedy_select
+from forceplan.planner.dispatch import DispatchOptions, TaskFailure, run_tasks
+from forceplan.planner.errors import ForceplanError
 from forceplan.planner.sequence.search import search_layers
 from forceplan.training.train import atomic_write_text, set_future
 
@@ -83,20 +86,9 @@ def learned_play(env: Any, model: Any, S: np.ndarray) -> tuple[int, int, int]:
     return int(info["gripper_moves"]), int(info["failed_choices"]), checks
 
 
-def evaluate(
-    policy: str | Path | None,
-    tasks: int,
-    seed: int,
-    out: str | Path,
-    categories: list[str] | None = None,
-) -> str:
-    """Run the four selectors on ``tasks`` held-out tasks per category; write results.
-
-    Writes ``results.json`` (records with selector, category, task, seed,
-    gripper_moves, failed_choices, checks_per_force, forces), ``summary.md`` and
-    ``selectors.png`` into ``out``. Returns the summary text.
-    """
-
+@functools.lru_cache(maxsize=2)
+def _selector_env(policy: str | None, categories: tuple[str, ...] | None) -> tuple[Any, Any]:
+    """(model, unwrapped -v0 environment) of a checkpoint, once per process."""
     import forceplan.envs  # noqa: F401
     from forceplan.envs.registration import make_v0
     from forceplan.policies.proposer import ProposerError, load_model
@@ -106,76 +98,124 @@ def evaluate(
     if categories:
         kw["categories"] = list(categories)
     env = make_v0(**kw).unwrapped
-    slots = env.pair_slots
-    if not np.array_equal(model.policy.features_extractor.pair_slots.numpy(), slots):
+    if not np.array_equal(model.policy.features_extractor.pair_slots.numpy(), env.pair_slots):
         raise ProposerError(
             f"the checkpoint {policy or 'policies/checkpoints/proposer.zip'} was trained on other slot pairs "
             f"than this environment's (the board, the pose {list(env.defaults.pose)}, the grasp or collision "
             "model or the config changed); retrain it: forceplan train --config configs/training.yaml "
             "--out runs/proposer && cp runs/proposer/proposer.zip policies/checkpoints/"
         )
+    return model, env
+
+
+def _evaluate_task(item: tuple) -> dict[str, Any]:
+    """One test task with the four selectors: {"records": [...]} or {"skipped": category}.
+
+    ``item``: (policy, categories, category, test index, seed). Greedy's and random's
+    tie-breaks come from a generator of (seed, test index), so a task's records do not
+    depend on where or in which order it runs.
+    """
+    policy, categories, cat, k, seed = item
+    model, env = _selector_env(policy, categories)
+    slots = env.pair_slots
+    # the category's force distribution is known online: its predicted-future table
+    tables = getattr(model, "forceplan_future_tables", None) or {}
+    future = getattr(model, "forceplan_future", None)
+    if cat in tables:
+        model.policy.features_extractor.set_future(np.array(tables[cat]))
+    elif future is not None:
+        set_future(model, future, [cat])
+    rng = np.random.default_rng([seed, k])
+    env.reset(seed=seed + k, options={"split": "test", "category": cat, "task_index": k})
+    S = env.stability_matrix()
+    m = S.shape[1]
+    if not S.any(axis=0).all():
+        return {"skipped": cat}
+    base = {"category": cat, "task": env.task.name, "test_index": k, "forces": m}
+    mv, failed, chk = learned_play(env, model, S)
+    records = [
+        {
+            **base,
+            "selector": "learned",
+            "gripper_moves": mv,
+            "failed_choices": failed,
+            "checks_per_force": chk / m,
+        },
+    ]
+    seq, chk = greedy_select(S, slots, rng)
+    records.append(
+        {
+            **base,
+            "selector": "greedy",
+            "gripper_moves": count(seq, slots),
+            "failed_choices": 0,
+            "checks_per_force": chk / m,
+        }
+    )
+    path = search_layers(S, slots, np.array([1.0, 1.0]))
+    assert path is not None
+    records.append(
+        {
+            **base,
+            "selector": "min-regrasp",
+            "gripper_moves": int(round(path.cost)),
+            "failed_choices": 0,
+            "checks_per_force": float(S.shape[0]),
+        }
+    )
+    seq, chk = random_select(S, rng)
+    records.append(
+        {
+            **base,
+            "selector": "random",
+            "gripper_moves": count(seq, slots),
+            "failed_choices": 0,
+            "checks_per_force": chk / m,
+        }
+    )
+    return {"records": records}
+
+
+def evaluate(
+    policy: str | Path | None,
+    tasks: int,
+    seed: int,
+    out: str | Path,
+    categories: list[str] | None = None,
+    dispatch: DispatchOptions | None = None,
+) -> str:
+    """Run the four selectors on ``tasks`` test tasks per category; write results.
+
+    Each task is one job of :func:`forceplan.planner.dispatch.run_tasks` (``dispatch``:
+    this process by default, local processes or Ray); the records are appended to
+    ``out/results.jsonl`` as tasks finish. Writes ``results.json`` (records with selector,
+    category, task, test_index, gripper_moves, failed_choices, checks_per_force, forces),
+    ``summary.md`` and ``selectors.png`` into ``out``. Returns the summary text.
+    """
+    pol = None if policy is None else str(policy)
+    cats = tuple(categories) if categories else None
+    _, env = _selector_env(pol, cats)  # checks the checkpoint before any work
+    work = [(pol, cats, cat, k, seed) for cat in env.categories for k in range(tasks)]
+    keys = [f"{cat}/{k}" for _, _, cat, k, _ in work]
+    meta = {"command": "evaluate", "policy": pol, "categories": cats, "tasks": tasks, "seed": seed}
+    res = run_tasks(
+        work,
+        _evaluate_task,
+        keys,
+        dispatch or DispatchOptions(progress=False),
+        results_path=Path(out) / "results.jsonl",
+        meta=meta,
+        desc="evaluate",
+    )
     records: list[dict[str, Any]] = []
     skipped: dict[str, int] = {}
-    rng = np.random.default_rng(seed)
-    future = getattr(model, "forceplan_future", None)
-    tables = getattr(model, "forceplan_future_tables", None) or {}
-    for cat in env.categories:
-        # the category's force distribution is known online: its predicted-future table
-        if cat in tables:
-            model.policy.features_extractor.set_future(np.array(tables[cat]))
-        elif future is not None:
-            set_future(model, future, [cat])
-        for k in range(tasks):
-            env.reset(seed=seed + k, options={"split": "test", "category": cat, "task_index": k})
-            task = env.task
-            S = env.stability_matrix()
-            m = S.shape[1]
-            if not S.any(axis=0).all():
-                skipped[cat] = skipped.get(cat, 0) + 1
-                continue
-            base = {"category": cat, "task": task.name, "test_index": k, "forces": m}
-            mv, failed, chk = learned_play(env, model, S)
-            records.append(
-                {
-                    **base,
-                    "selector": "learned",
-                    "gripper_moves": mv,
-                    "failed_choices": failed,
-                    "checks_per_force": chk / m,
-                }
-            )
-            seq, chk = greedy_select(S, slots, rng)
-            records.append(
-                {
-                    **base,
-                    "selector": "greedy",
-                    "gripper_moves": count(seq, slots),
-                    "failed_choices": 0,
-                    "checks_per_force": chk / m,
-                }
-            )
-            path = search_layers(S, slots, np.array([1.0, 1.0]))
-            assert path is not None
-            records.append(
-                {
-                    **base,
-                    "selector": "min-regrasp",
-                    "gripper_moves": int(round(path.cost)),
-                    "failed_choices": 0,
-                    "checks_per_force": float(S.shape[0]),
-                }
-            )
-            seq, chk = random_select(S, rng)
-            records.append(
-                {
-                    **base,
-                    "selector": "random",
-                    "gripper_moves": count(seq, slots),
-                    "failed_choices": 0,
-                    "checks_per_force": chk / m,
-                }
-            )
-        log.info("evaluate: %s done (%d skipped)", cat, skipped.get(cat, 0))
+    for key, r in zip(keys, res, strict=True):
+        if isinstance(r, TaskFailure):
+            raise ForceplanError(f"evaluate: task {key} failed: {r.reason}")
+        if "skipped" in r:
+            skipped[r["skipped"]] = skipped.get(r["skipped"], 0) + 1
+        else:
+            records.extend(r["records"])
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     atomic_write_text(out / "results.json", json.dumps(records, indent=1))
