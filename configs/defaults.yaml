@@ -111,3 +111,17 @@ regrasp:
   regrasp_projections: 6         # regrasp states projected onto the holding manifold
   release_filter_min_pass: 0.2   # the filter stops below this pass rate
   release_projections: 6         # release states projected onto the holding manifold
+
+# Time parameterisation of the regrasp trajectories (TOPP-RA):
+# forceplan.planner.regrasp.timing.TimingOptions documents each option. Velocity limits
+# are the URDF's (1.5 rad/s s0..e1, 4.0 rad/s w0..w2). Rethink publishes no joint
+# acceleration limits for Baxter (its URDF and baxter_moveit_config give none we could
+# cite), so these are conservative assumptions, not measurements: about 1.3 s to reach
+# full speed at the shoulder and elbow, 1 s at the wrist.
+timing:
+  acceleration_limits: [1.2, 1.2, 1.2, 1.2, 4.0, 4.0, 4.0]   # [rad/s^2] s0 s1 e0 e1 w0 w1 w2
+  gripper_s: 1.0                 # [s] one gripper opening or closing between segments (assumed)
+  grid_refine: 2                 # TOPP-RA grid points per waypoint interval
+  max_slowdown: 32.0             # largest time scale tried for the grip's wrench box
+  slowdown_tolerance: 0.02       # relative precision of the smallest passing time scale
+  verify_tolerance: 0.05         # relative slack of the finite-difference limit checks

@@ -94,7 +94,8 @@ class Defaults:
 
     ``time_limit`` / ``bench_time_limit``: planning budgets of ``forceplan plan`` and of each
     ``bench timing`` task [s]; ``regrasp``: the
-    :class:`forceplan.planner.regrasp.types.RegraspOptions`.
+    :class:`forceplan.planner.regrasp.types.RegraspOptions`; ``timing``: the
+    :class:`forceplan.planner.regrasp.timing.TimingOptions`.
     """
 
     box_size: tuple[float, float, float]
@@ -111,6 +112,7 @@ class Defaults:
     time_limit: float
     bench_time_limit: float
     regrasp: Any
+    timing: Any = None
 
     def board(self, shape: str, mass: str | float | None) -> Board:
         """The default board of a shape with a named (light/heavy) or numeric mass."""
@@ -191,6 +193,21 @@ def load_defaults(path: str | None = None) -> Defaults:
         time_limit=float(d["planning"]["time_limit"]),
         bench_time_limit=float(d["planning"]["bench_time_limit"]),
         regrasp=_regrasp_options(d["regrasp"], p),
+        timing=_timing_options(d["timing"]),
+    )
+
+
+def _timing_options(d: dict[str, Any]) -> Any:
+    """The ``timing`` section as TimingOptions."""
+    from forceplan.planner.regrasp.timing import TimingOptions
+
+    return TimingOptions(
+        acceleration_limits=tuple(float(x) for x in d["acceleration_limits"]),
+        gripper_s=float(d["gripper_s"]),
+        grid_refine=int(d["grid_refine"]),
+        max_slowdown=float(d["max_slowdown"]),
+        slowdown_tolerance=float(d["slowdown_tolerance"]),
+        verify_tolerance=float(d["verify_tolerance"]),
     )
 
 

@@ -24,7 +24,8 @@ configuration, one per step that moves, each continuous and held as its end
 configurations say (:func:`forceplan.planner.regrasp.verify.verify_trajectories` with
 ``complete=True``). Their dense interpolation (collisions, grasp, gravity) runs
 only when every other check holds: a malformed plan is refused on the cheap
-checks' messages alone.
+checks' messages alone. Timed trajectories' stamps, velocities and accelerations:
+:func:`forceplan.planner.regrasp.timing_verify.verify_timing`.
 """
 
 from __future__ import annotations
@@ -189,6 +190,9 @@ def verify_plan(
         from forceplan.planner.regrasp.verify import verify_trajectories
 
         errors += verify_trajectories(plan, task=task, complete=True, dense=not errors)
+        from forceplan.planner.regrasp.timing_verify import verify_timing
+
+        errors += verify_timing(plan)
     return errors
 
 

@@ -134,13 +134,16 @@ class MotionPlan:
         return out
 
     def to_plan(self, planner: str | None = None, seed: int | None = None) -> Plan:
-        """The plan (``start``: q_0, only when the task gave one).
+        """The plan (``start``: q_0, only when the task gave one), its trajectories timed
+        (:func:`forceplan.planner.regrasp.timing.time_plan`).
 
         Args:
             planner: Layer-1 planner recorded (default: the one this plan was made with).
             seed: Seed recorded (default: the one used).
         """
-        return Plan.from_parts(
+        from forceplan.planner.regrasp.timing import time_plan
+
+        plan = Plan.from_parts(
             self.problem.task,
             self.planner if planner is None else planner,
             self.seed if seed is None else seed,
@@ -150,6 +153,7 @@ class MotionPlan:
             timing_s=dict(self.timing_s),
             start=dict(self.start) or None,
         )
+        return time_plan(plan)
 
     def to_plan_dict(self) -> dict:
         """The plan-file dict of :meth:`to_plan` (``forceplan.plan/1``)."""
