@@ -346,6 +346,12 @@ def build_parser() -> argparse.ArgumentParser:
 
     # the other packages' commands, when installed
     try:
+        from forceplan.planner.regrasp.export import register as export_register
+    except ImportError:
+        pass
+    else:
+        export_register(sub)
+    try:
         from forceplan.planner.regrasp.cli import add_bench_timing
     except ImportError:
         pass
@@ -384,6 +390,7 @@ _PATHS: dict[str, tuple[tuple[str, ...], str | None]] = {
     "render": (("plan",), "dir"),
     "animate": (("plan",), "file"),
     "simulate": (("plan",), "file"),
+    "export": (("plan",), "file"),
     "train": (("config", "resume"), "dir"),
     "evaluate": (("policy",), "dir"),
 }

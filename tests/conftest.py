@@ -50,3 +50,51 @@ def smoke_proposer(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return train(
         load_config("configs/training_smoke.yaml").with_overrides(steps=64), out
     ).checkpoint
+
+
+@pytest.fixture(scope="session")
+def timed_golden_plan(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A timed plan file with motion in seconds: the golden heavy drilling-cutting plan's
+    configurations and trajectories (tests/fixtures/golden, joint values as planned; object
+    poses along the trajectories set to the task's pose) timed by
+    :func:`forceplan.planner.regrasp.timing.time_plan`."""
+    import json
+
+    from forceplan.planner.io import write_json
+    from forceplan.planner.plan_types import Configuration, Plan, Trajectory
+    from forceplan.planner.regrasp.timing import time_plan
+
+    root = Path(__file__).parent / "fixtures" / "golden"
+    case = json.loads((root / "motion-heavy-drilling-cutting.json").read_text())
+    exp = case["expected"]
+    pose = list(case["task"]["pose"])
+    trajs = [
+        Trajectory.from_dict(
+            {
+                "from": t["from"],
+                "to": t["to"],
+                "segments": [
+                    {
+                        "holding": s["holding"],
+                        "grasps": s["grasps"],
+                        "waypoints": [
+                            {"joint_positions": w, "object_pose": pose} for w in s["waypoints"]
+                        ],
+                    }
+                    for s in t["segments"]
+                ],
+            }
+        )
+        for t in exp["trajectories"]
+    ]
+    plan = Plan.from_parts(
+        case["task"],
+        case["planner"],
+        case["seed"],
+        [Configuration.from_dict(c) for c in exp["configurations"]],
+        exp["gripper_moves"],
+        trajectories=trajs,
+    )
+    out = tmp_path_factory.mktemp("timed_plan") / "plan.json"
+    write_json(out, time_plan(plan).to_dict())
+    return out
