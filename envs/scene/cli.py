@@ -62,6 +62,18 @@ def register(subparsers) -> None:
     p.add_argument(
         "--horizon", type=float_range(0.0, 600.0), default=2.0, help="simulated seconds per force"
     )
+    p.add_argument(
+        "--trajectories",
+        action="store_true",
+        help="also replay the timed regrasps (joint position control, gravity on) and "
+        "report each grip's largest slip against the 1 cm / 5 degree rule",
+    )
+    p.add_argument(
+        "--speed",
+        type=float_range(0.01, 10.0),
+        default=1.0,
+        help="replay speed of --trajectories (0.5: twice as slow as planned)",
+    )
     p.set_defaults(func=cmd_simulate)
 
 
@@ -143,6 +155,8 @@ def cmd_simulate(args) -> int:
     if args.horizon <= 0:
         raise ForceplanError(f"--horizon must be positive, got {args.horizon}")
     plan = load_plan(args.plan)
+    if getattr(args, "trajectories", False):
+        return _simulate_with_trajectories(args, plan)
     recs = simulate_plan(plan, args.horizon)
     for r in recs:
         print(
@@ -159,6 +173,65 @@ def cmd_simulate(args) -> int:
     if not ok:
         bad = [f"{r['force']}" for r in recs if not r["stable"]]
         print(f"forces failing in simulation: {', '.join(bad)}")
+    return 0 if ok else 1
+
+
+def _simulate_with_trajectories(args, plan: Plan) -> int:
+    """``simulate --trajectories``: the forces, then each timed regrasp replayed; for a
+    regrasp outside the rule, the fastest of 1/2, 1/4, 1/8 of ``--speed`` within it."""
+    from forceplan.envs.scene.plan import board_of
+    from forceplan.envs.scene.replay import passing_speed, replay_trajectory
+    from forceplan.planner.errors import TaskFileError
+
+    if not plan.trajectories:
+        raise TaskFileError(str(args.plan), "trajectories", "no trajectories to replay")
+    for ti, traj in enumerate(plan.trajectories):
+        for si, seg in enumerate(traj.segments):
+            if any(w.t is None for w in seg.waypoints):
+                raise TaskFileError(
+                    str(args.plan),
+                    f"trajectories[{ti}].segments[{si}]",
+                    "waypoints without t: the plan is not timed",
+                )
+    recs = simulate_plan(plan, args.horizon)
+    for r in recs:
+        print(
+            f"configuration {r['configuration']} force {r['force']}: "
+            f"{'stable' if r['stable'] else 'FAILS'} "
+            f"(moved {1000 * r['max_displacement_m']:.2f} mm, {r['max_rotation_deg']:.2f} deg)"
+        )
+    board = board_of(plan)
+    regrasps = []
+    for traj in plan.trajectories:
+        rr = replay_trajectory(board, traj, args.speed).to_dict()
+        if not rr["within_rule"]:
+            s = args.speed
+            rr["passing_speed"] = passing_speed(board, traj, (s / 2, s / 4, s / 8))
+        regrasps.append(rr)
+        slips = ", ".join(
+            f"{a} {1000 * rr['slip_m'][a]:.2f} mm {rr['slip_deg'][a]:.2f} deg" for a in rr["slip_m"]
+        )
+        print(
+            f"regrasp {rr['from']}->{rr['to']} ({rr['duration_s']:.2f} s at speed "
+            f"{args.speed:g}): {'within 1 cm / 5 deg' if rr['within_rule'] else 'SLIPS'} "
+            f"({slips})"
+            + (f"; passes at speed {rr['passing_speed']}" if "passing_speed" in rr else "")
+        )
+    ok = all(r["stable"] for r in recs) and all(r["within_rule"] for r in regrasps)
+    if args.out is not None:
+        write_atomic(
+            Path(args.out),
+            json.dumps(
+                {
+                    "plan": str(args.plan),
+                    "stable": ok,
+                    "forces": recs,
+                    "speed": args.speed,
+                    "regrasps": regrasps,
+                },
+                indent=1,
+            ),
+        )
     return 0 if ok else 1
 
 
