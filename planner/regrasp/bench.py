@@ -61,6 +61,9 @@ def _one(category: str, i: int, task, mass: str, seed: int, time_limit: float) -
             timing_s=mp.timing_s,
             intermediate_poses=[r["intermediate_pose"] for r in mp.regrasps if r["from"] >= 1],
             verify_errors=errs[:5],
+            # the robot's time regrasping [s]: the plan's total and each trajectory's
+            execution_s=plan.extra.get("execution_s"),
+            regrasp_execution_s=[t.duration_s for t in plan.trajectories or ()],
         )
     except InfeasibleTaskError as e:
         rec["error"] = f"{type(e).__name__}: {e}"
