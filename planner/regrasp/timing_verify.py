@@ -86,7 +86,10 @@ def verify_timing(plan: dict[str, Any]) -> list[str]:
     opts = TimingOptions.defaults()
     vlim, alim = joint_limits(opts)
     errors: list[str] = []
-    for ti, traj in enumerate(plan.get("trajectories") or []):
+    trajs = plan.get("trajectories") if isinstance(plan, dict) else None
+    if not isinstance(trajs, list):
+        return errors  # the plan's structure is the other checks' to report
+    for ti, traj in enumerate(trajs):
         where = f"trajectories[{ti}]"
         try:
             segs = traj["segments"]
@@ -117,7 +120,7 @@ def verify_timing(plan: dict[str, Any]) -> list[str]:
                 t = np.array([float(w["t"]) for w in seg["waypoints"]])
                 for e in _segment_limits(q, t, vlim, alim, opts.verify_tolerance):
                     errors.append(f"{where}.segments[{si}]: {e}")
-        except (KeyError, TypeError, ValueError) as e:
+        except (KeyError, TypeError, ValueError, AttributeError, IndexError) as e:
             errors.append(f"{where}: unreadable for the timing check ({type(e).__name__}: {e})")
     return errors
 

@@ -122,3 +122,9 @@ def test_limits_are_the_urdf_velocities_and_the_configured_accelerations():
     assert v[JOINTS.index("left_s0")] == pytest.approx(1.5)
     assert v[JOINTS.index("right_w2")] == pytest.approx(4.0)
     assert a[:7] == pytest.approx(a[7:])
+
+
+def test_verify_timing_reports_junk_instead_of_crashing():
+    assert verify_timing({"trajectories": 3}) == []
+    errs = verify_timing({"trajectories": [{"segments": [{"waypoints": [{"t": "x"}]}]}]})
+    assert len(errs) == 1 and errs[0].startswith("trajectories[0]")
