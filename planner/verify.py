@@ -192,7 +192,7 @@ def verify_plan(
         errors += verify_trajectories(plan, task=task, complete=True, dense=not errors)
         from forceplan.planner.regrasp.timing_verify import verify_timing
 
-        errors += verify_timing(plan)
+        errors += verify_timing(plan, task.board)
     return errors
 
 

@@ -13,6 +13,12 @@ consecutive waypoints of a segment:
   outside the segment, so a start from rest with constant acceleration a over the first
   interval is measured as exactly a.
 
+While the board is held (a segment with ``grasps``), the board's weight plus its inertial
+wrench, from the waypoints' finite-difference velocities and accelerations (the same
+differences, central), divided by (1 + tol), must be held by the segment's grips (the
+reference ``linprog`` of Eq. 1), at every waypoint where the weight alone is held (the
+plan's gravity claim is :mod:`forceplan.planner.regrasp.verify`'s to check).
+
 ``tol`` is ``timing.verify_tolerance`` (5%): the plan's path is the spline through the
 waypoints and its limits hold on the timing grid; the finite differences are interval
 averages of the spline's speeds, within that slack of the limits. An absolute slack of
@@ -25,6 +31,7 @@ from typing import Any
 
 import numpy as np
 
+from forceplan.planner.model.board import Board
 from forceplan.planner.model.robot import ARM_JOINTS
 
 JOINTS = ARM_JOINTS["left"] + ARM_JOINTS["right"]
@@ -72,11 +79,54 @@ def _segment_limits(
     return out
 
 
-def verify_timing(plan: dict[str, Any]) -> list[str]:
+def _grip_violation(seg: dict, q: np.ndarray, t: np.ndarray, board: Board, tol: float) -> str:
+    """The first waypoint whose inertial wrench the grips do not hold ('' if none)."""
+    from forceplan.planner.config import load_defaults
+    from forceplan.planner.model.geometry import pose_to_se3
+    from forceplan.planner.model.robot import load_baxter
+    from forceplan.planner.regrasp.timing import _GripCheck
+    from forceplan.planner.stability.gravity import GravityStability
+
+    holding = {"both": ("left", "right"), "none": ()}.get(seg["holding"], (seg["holding"],))
+    grasps = seg.get("grasps") or {}
+    if not holding or any(a not in grasps for a in holding):
+        return ""
+    keep = np.concatenate([[True], np.diff(t) > STAMP_TOL * 0.5])
+    qk, tk = q[keep], t[keep]
+    if len(qk) < 2:
+        return ""
+    idx = np.flatnonzero(keep)
+    v = np.diff(qk, axis=0) / np.diff(tk)[:, None]
+    vz = np.vstack([np.zeros((1, 14)), v, np.zeros((1, 14))])
+    dtk = np.diff(tk)
+    half = np.concatenate([[dtk[0]], dtk[:-1] + dtk[1:], [dtk[-1]]]) / 2.0
+    qd = (vz[:-1] + vz[1:]) / 2.0
+    qdd = np.diff(vz, axis=0) / half[:, None] / (1.0 + tol)
+    gc = _GripCheck(
+        load_baxter(),
+        board,
+        holding,
+        {a: pose_to_se3(np.asarray(grasps[a]["pose_in_object"], dtype=float)) for a in holding},
+    )
+    gc.stab = GravityStability(gc.robot, board, load_defaults().wrench_box, reference=True)
+    configs, w0, w1 = gc.wrenches(qk, qd / np.sqrt(1.0 + tol), qdd)
+    held = gc.holds(configs, w0)
+    ok = gc.holds(configs, w1) | ~held
+    if ok.all():
+        return ""
+    i = int(np.flatnonzero(~ok)[0])
+    return (
+        f"waypoint {idx[i]}: the grips do not hold the board's weight and inertial wrench "
+        "(too fast for the grasp wrench box)"
+    )
+
+
+def verify_timing(plan: dict[str, Any], board: Board | None = None) -> list[str]:
     """Every violated timing claim of a plan file's content (empty: none, or untimed).
 
     Args:
         plan: The plan file's content (``trajectories`` as the file gives them).
+        board: The object, for the grip's wrench check (None: that check is skipped).
 
     Returns:
         One message per problem, naming the trajectory, segment and waypoint.
@@ -118,7 +168,11 @@ def verify_timing(plan: dict[str, Any]) -> list[str]:
                     [[float(w["joint_positions"][n]) for n in JOINTS] for w in seg["waypoints"]]
                 )
                 t = np.array([float(w["t"]) for w in seg["waypoints"]])
-                for e in _segment_limits(q, t, vlim, alim, opts.verify_tolerance):
+                errs = _segment_limits(q, t, vlim, alim, opts.verify_tolerance)
+                if not errs and board is not None:
+                    e = _grip_violation(seg, q, t, board, opts.verify_tolerance)
+                    errs = [e] if e else []
+                for e in errs:
                     errors.append(f"{where}.segments[{si}]: {e}")
         except (KeyError, TypeError, ValueError, AttributeError, IndexError) as e:
             errors.append(f"{where}: unreadable for the timing check ({type(e).__name__}: {e})")

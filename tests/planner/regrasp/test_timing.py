@@ -128,3 +128,17 @@ def test_verify_timing_reports_junk_instead_of_crashing():
     assert verify_timing({"trajectories": 3}) == []
     errs = verify_timing({"trajectories": [{"segments": [{"waypoints": [{"t": "x"}]}]}]})
     assert len(errs) == 1 and errs[0].startswith("trajectories[0]")
+
+
+def test_verify_timing_checks_the_grip_with_the_board():
+    """Timed for the 0.4 kg board, the golden regrasp is too fast for a 1.5 kg one: the
+    grips hold its weight (at some waypoints) but not weight plus inertia."""
+    traj, task = _golden_trajectory()
+    board = task_from_dict(task).board
+    d = _timed_dict(time_trajectory(traj, board))
+    assert verify_timing(d, board) == []
+    errs = verify_timing(d, replace(board, mass=1.5))
+    assert errs and all("inertial wrench" in e for e in errs), errs
+    slow = time_trajectory(traj, replace(board, mass=1.5))
+    assert slow.duration_s > d["trajectories"][0]["duration_s"]
+    assert verify_timing(_timed_dict(slow), replace(board, mass=1.5)) == []
