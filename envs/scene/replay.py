@@ -257,7 +257,7 @@ def replay_trajectory(
         d.ctrl[act] = qr + kff * vr
         mujoco.mj_step(m, d)
         if d.warning[mujoco.mjtWarning.mjWARN_BADQACC].number or not np.all(np.isfinite(d.qpos)):
-            log.warning("replay diverged at t=%.3f s", d.time)
+            log.warning("replay diverged at t=%.3f s (the board slipped away)", t)
             finite = False
             break
         track = max(track, float(np.max(np.abs(d.qpos[qadr] - qr))))
