@@ -358,6 +358,7 @@ class MotionSequencePlanner:
         self.blocked = o.release_penalty * np.stack(
             [~cor["left"][pairs[:, 0]], ~cor["right"][pairs[:, 1]]], axis=1
         )
+        self.travel = o.execution_weight * self._travel_seconds() if o.execution_weight else 0.0
         self.t_layer1 += time.perf_counter() - t_direct  # part of the layered search's costs
         self.release_rounds = 0
         if not (h["left"].any() or h["right"].any()):
@@ -366,6 +367,20 @@ class MotionSequencePlanner:
             # (it switched itself off after two rounds, ~6 s, on every heavy task): off at once
             log.info("release filter off: no arm state holds the board alone at x")
             self.release_rounds = o.release_filter_rounds
+
+    def _travel_seconds(self) -> np.ndarray:
+        """Expected travel of each gripper of each sampled pair, to or from the side posture,
+        at the URDF's velocity limits (the slowest joint). Shape (n, 2) [s]."""
+        from forceplan.planner.regrasp.common import SIDE_POSTURE
+
+        out = np.zeros((len(self.pairs), 2))
+        for k, arm in enumerate(ARMS):
+            vmax = np.asarray(self.problem.robot.arms[arm].model.velocityLimit, dtype=float)
+            side = np.asarray(SIDE_POSTURE[arm], dtype=float)
+            states = self.problem.reach.states[arm]
+            t = np.array([np.max(np.abs(st.q - side) / vmax) for st in states])
+            out[:, k] = t[self.pairs[:, k]]
+        return out
 
     def _search_sequence(self) -> tuple[StableSequence, np.ndarray | None]:
         """Alg. 1 lines 2-3: the next stable sequence Q and the search's chosen sample per
@@ -383,8 +398,8 @@ class MotionSequencePlanner:
                 np.array([1.0, 1.0]),
                 allowed=self.allowed,
                 hold_cost=self.hold_cost,
-                leave_cost=self.blocked + self.leave_extra + self.fail_leave,
-                enter_cost=self.blocked + self.enter_extra + self.fail_enter,
+                leave_cost=self.blocked + self.leave_extra + self.fail_leave + self.travel,
+                enter_cost=self.blocked + self.enter_extra + self.fail_enter + self.travel,
             )
             if path is None:
                 raise RegraspFailedError(

@@ -92,6 +92,12 @@ class RegraspOptions:
             loop searches another stable sequence (None: no bound).
         max_config_failures: Failed regrasps blamed on one configuration before the outer
             loop removes it from the layered graph.
+        execution_weight: Weigh each gripper move by its expected execution time as well
+            as counting it: the layered search adds this many gripper moves per second of
+            the moved arm's expected travel, estimated as the time at the URDF's velocity
+            limits from its grasp posture to the side posture and from there to its next
+            grasp (a proxy: the free arm's path is planned only later). 0: moves only (the
+            paper's cost).
         regrasp_checks: Budget of one regrasp (PlanRegrasp) in state validity checks
             (counted in checks so that plans do not depend on the machine's speed); when it
             runs out the regrasp fails and the outer loop searches another stable sequence.
@@ -126,6 +132,7 @@ class RegraspOptions:
     regrasp_projections: int
     release_filter_min_pass: float
     release_projections: int
+    execution_weight: float
 
     @classmethod
     def defaults(cls, **overrides) -> RegraspOptions:
