@@ -46,7 +46,12 @@ ik:
   distinct_threshold: 0.3  # [rad] joint-space distance for two solutions to count as distinct
 
 layer1:
-  samples: 1500            # grasp-pair samples (configurations) per task
+  # Layer 1 takes every reachable, collision-free grasp pair at the pose (then
+  # min-regrasp is the exact optimum over the grasp candidates) when there are at
+  # most max_exhaustive of them; above that it samples `samples` of them, and the
+  # plan records `exhaustive: false`. An explicit --samples always samples.
+  max_exhaustive: 60000
+  samples: 1500            # grasp-pair samples (configurations) where the set is sampled
 
 tasks:
   drill_force: [10.0, 15.0]      # [N], normal into the board (Sec. IV)

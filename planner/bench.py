@@ -69,6 +69,9 @@ def _run_task(args: tuple) -> list[dict[str, Any]]:
             )
             if s.samples_per_force is not None:
                 rec["samples_per_force"] = s.samples_per_force
+            if s.candidates is not None:
+                rec["exhaustive"] = s.exhaustive
+                rec["candidates"] = s.candidates
         except InfeasibleTaskError as e:
             rec.update(
                 success=False,
@@ -109,7 +112,9 @@ def bench_regrasps(
     from forceplan.planner.config import load_defaults
     from forceplan.planner.taskgen import generate_tasks
 
-    n_samples = samples or load_defaults().samples
+    # None: min-regrasp and greedy take the whole candidate set where it is at most
+    # layer1.max_exhaustive pairs (each record says whether it was); a number samples
+    n_samples = samples
     work = []
     for ci, cat in enumerate(categories):
         for ti, t in enumerate(generate_tasks(cat, tasks, seed + ci)):
@@ -129,7 +134,7 @@ def bench_regrasps(
                     bar.update()
     if bar:
         bar.close()
-    density = density_check(records, work, n_samples) if density_tasks else []
+    density = density_check(records, work, n_samples) if density_tasks and n_samples else []
     out_dir.mkdir(parents=True, exist_ok=True)
     write_json(out_dir / "results.json", records)
     text = summary_regrasps(records, tasks, seed, n_samples)
@@ -229,14 +234,27 @@ def _planner_table(records: list[dict[str, Any]], cats: list[str], cell) -> list
     return lines
 
 
-def summary_regrasps(records: list[dict[str, Any]], tasks: int, seed: int, samples: int) -> str:
-    """The Table I markdown summary."""
+def summary_regrasps(
+    records: list[dict[str, Any]], tasks: int, seed: int, samples: int | None
+) -> str:
+    """The Table I markdown summary (``samples`` None: the candidate sets were taken whole
+    where small enough, see each record's ``exhaustive``)."""
     cats = list(dict.fromkeys(r["category"] for r in records))
+    mr = [r for r in records if r["planner"] == "min-regrasp" and "exhaustive" in r]
+    n_exh = sum(bool(r["exhaustive"]) for r in mr)
+    if samples:
+        pool = f"{samples} sampled configurations per task"
+    else:
+        pool = (
+            f"every reachable, collision-free grasp pair at the pose ({n_exh} of {len(mr)} "
+            "planned min-regrasp tasks exhaustive, the rest sampled)"
+        )
     lines = [
         "# Table I: number of gripper moves (regrasps), mean (std)",
         "",
-        f"{tasks} tasks per category, seed {seed}, {samples} sampled configurations per task "
-        "(min-regrasp and greedy share the samples; random draws its own). Paper's figures in brackets.",
+        f"{tasks} tasks per category, seed {seed}, {pool} "
+        "(min-regrasp and greedy share the candidates; random draws its own). "
+        "Paper's figures in brackets.",
         "",
     ]
 

@@ -90,7 +90,12 @@ class Limits:
 
 @dataclass(frozen=True)
 class Defaults:
-    """Every default of configs/defaults.yaml."""
+    """Every default of configs/defaults.yaml.
+
+    ``samples``: grasp-pair samples of layer 1 where the candidate set is sampled;
+    ``max_exhaustive``: the largest candidate set (reachable, collision-free pairs at the
+    pose) that layer 1 takes whole instead of sampling it.
+    """
 
     box_size: tuple[float, float, float]
     disc_size: tuple[float, float]
@@ -101,6 +106,7 @@ class Defaults:
     wrench_box: WrenchBox
     ik: IKOptions
     samples: int
+    max_exhaustive: int
     tasks: TaskGenOptions
     limits: Limits
 
@@ -152,6 +158,7 @@ def load_defaults(path: str | None = None) -> Defaults:
             float(ik["distinct_threshold"]),
         ),
         samples=int(d["layer1"]["samples"]),
+        max_exhaustive=int(d["layer1"]["max_exhaustive"]),
         tasks=TaskGenOptions(
             drill_force=_f2(t["drill_force"]),
             cut_force=_f2(t["cut_force"]),

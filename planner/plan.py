@@ -57,6 +57,9 @@ def plan_dict(
     }
     if seq.samples_per_force is not None:
         d["stats"]["samples_per_force"] = seq.samples_per_force
+    if seq.candidates is not None:
+        d["stats"]["exhaustive"] = seq.exhaustive
+        d["stats"]["candidates"] = seq.candidates
     return d
 
 

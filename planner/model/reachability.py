@@ -174,6 +174,55 @@ class Reachability:
             self._pair_free[key] = v
         return v
 
+    def free_matrix(self) -> np.ndarray:
+        """free[l, r]: the pair (left state l, right state r) is compatible and collision-free.
+
+        Vectorised: a pair whose arm chains' bounding boxes, or else whose chain points, are
+        more than :data:`ARM_CLEARANCE` apart is free without a check; the rest go through
+        :meth:`pair_free`. Cached on disk beside the IK solutions (``pairs``) when the
+        reachability came from :func:`reachability`.
+
+        Returns:
+            Shape (n_left, n_right) bool.
+        """
+        F = getattr(self, "_free", None)
+        if F is not None:
+            return F
+        path = getattr(self, "_free_path", None)
+        if path is not None:
+            z = load_npz(
+                path,
+                version=CACHE_VERSION,
+                schema={"free": ("b", self.compatible.shape)},
+                check=self._check_free,
+            )
+            if z is not None:
+                self._free = z["free"].astype(bool)
+                return self._free
+        F = self.compatible.copy()
+        cand = np.argwhere(F)
+        if len(cand):
+            pl, pr = self._arm_points("left"), self._arm_points("right")
+            lo_l, hi_l = pl.min(axis=1), pl.max(axis=1)
+            lo_r, hi_r = pr.min(axis=1), pr.max(axis=1)
+            a, b = cand[:, 0], cand[:, 1]
+            gap = np.maximum(0.0, np.maximum(lo_r[b] - hi_l[a], lo_l[a] - hi_r[b]))
+            close = cand[(gap**2).sum(axis=1) <= ARM_CLEARANCE**2]
+            for s0 in range(0, len(close), 512):
+                c = close[s0 : s0 + 512]
+                d2 = ((pl[c[:, 0], :, None, :] - pr[c[:, 1], None, :, :]) ** 2).sum(-1)
+                near = c[d2.reshape(len(c), -1).min(axis=1) <= ARM_CLEARANCE**2]
+                for i, j in near:
+                    F[i, j] = self.pair_free(int(i), int(j))
+        self._free = F
+        if path is not None and not save_npz(path, {"free": F}, version=CACHE_VERSION):
+            log.debug("pair cache not written: %s", path)
+        return F
+
+    def _check_free(self, arrays: dict[str, np.ndarray]) -> None:
+        if (arrays["free"] & ~self.compatible).any():
+            raise CacheEntryError("a pair marked free is not compatible")
+
     def reachable_grasps(self, arm: str) -> list[int]:
         return sorted(self.by_grasp[arm])
 
@@ -294,6 +343,8 @@ def reachability(
         r = Reachability(robot, grasps, pose, np.random.default_rng(seed), ik, solutions=sols)
         if sols is None and path is not None:
             _save(path, r)
+        if path is not None:
+            r._free_path = path.with_name(path.stem + "-pairs.npz")
         _CACHE[key] = r
     return r
 

@@ -28,20 +28,24 @@ __all__ = [
 
 
 def plan_stable_sequence(task, planner: str, seed: int, samples: int | None = None, proposer=None):
-    """Run one layer-1 planner by name. Returns (StableSequence, Layer1Problem)."""
+    """Run one layer-1 planner by name. Returns (StableSequence, Layer1Problem).
+
+    ``samples`` None: min-regrasp and greedy take the whole candidate set where it has at
+    most ``layer1.max_exhaustive`` pairs (configs/defaults.yaml), else sample
+    ``layer1.samples``; a number: they sample that many."""
     import numpy as np
 
     from forceplan.planner.sequence.problem import Layer1Problem
 
     problem = Layer1Problem(task)
     rng = np.random.default_rng(seed)
-    n = samples or problem.defaults.samples
     if planner == "min-regrasp":
+        n = samples if samples or proposer is None else problem.defaults.samples
         return plan_min_regrasp(
-            problem, rng, MinRegraspOptions(samples=n), proposer=proposer
+            problem, rng, MinRegraspOptions(samples=n or None), proposer=proposer
         ), problem
     if planner == "greedy":
-        return plan_greedy(problem, rng, GreedyOptions(samples=n)), problem
+        return plan_greedy(problem, rng, GreedyOptions(samples=samples or None)), problem
     if planner == "random":
         return plan_random(problem, rng, RandomOptions()), problem
     raise ValueError(f"unknown planner {planner!r}; one of {PLANNERS}")

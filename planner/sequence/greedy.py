@@ -21,10 +21,13 @@ class GreedyOptions:
     """Options of :func:`plan_greedy`.
 
     Attributes:
-        samples: Grasp-pair configurations sampled at x (the same pool min-regrasp uses).
+        samples: Grasp-pair configurations sampled at x; None: the same pool min-regrasp
+            uses (the whole candidate set where it is small enough).
+        max_exhaustive: Largest candidate set taken whole; None: configs/defaults.yaml.
     """
 
-    samples: int = 1500
+    samples: int | None = None
+    max_exhaustive: int | None = None
 
 
 def plan_greedy(
@@ -37,7 +40,7 @@ def plan_greedy(
     is revealed: the planner never looks ahead.
     """
     clock = timed()
-    pairs = problem.sample_pairs(options.samples, rng)
+    pairs, exhaustive = problem.candidate_pairs(rng, options.max_exhaustive, options.samples)
     table = problem.table(pairs)
     cur = -1
     nodes: list[int] = []
@@ -53,7 +56,7 @@ def plan_greedy(
             f = problem.task.forces[i]
             raise InfeasibleTaskError(
                 f"force {i} ({f.kind} {list(f.force)} N at {list(f.point)} m) is resisted by none of "
-                f"the {len(pairs)} sampled configurations",
+                f"the {len(pairs)} {'candidate' if exhaustive else 'sampled'} configurations",
                 force_index=i,
             )
         if cur < 0:
@@ -73,6 +76,8 @@ def plan_greedy(
         len(pairs),
         None,
         {"stable_sequence": clock() + problem.setup_s},
+        exhaustive=exhaustive,
+        candidates=problem.candidate_count(),
     )
 
 

@@ -15,7 +15,7 @@ from forceplan.planner.sequence.problem import (
     raise_uncovered,
     timed,
 )
-from forceplan.planner.sequence.search import search_layers
+from forceplan.planner.sequence.search import LayeredPath, search_layers
 
 
 @dataclass(frozen=True)
@@ -23,12 +23,15 @@ class MinRegraspOptions:
     """Options of :func:`plan_min_regrasp`.
 
     Attributes:
-        samples: Grasp-pair configurations sampled at x.
+        samples: Grasp-pair configurations sampled at x; None: the whole candidate set
+            when it has at most ``max_exhaustive`` pairs (else ``layer1.samples`` samples).
         mix: With a proposer, the fraction of samples still drawn uniformly.
+        max_exhaustive: Largest candidate set taken whole; None: configs/defaults.yaml.
     """
 
-    samples: int = 1500
+    samples: int | None = None
     mix: float = 0.5
+    max_exhaustive: int | None = None
 
 
 def compress(nodes: np.ndarray, pairs: np.ndarray) -> tuple[SelectedConfiguration, ...]:
@@ -46,26 +49,80 @@ def compress(nodes: np.ndarray, pairs: np.ndarray) -> tuple[SelectedConfiguratio
     return tuple(out)
 
 
+def lazy_search(
+    problem: Layer1Problem, pairs: np.ndarray, max_rounds: int = 30
+) -> tuple[np.ndarray, int, LayeredPath | None]:
+    """The minimum-move path over ``pairs`` with stability decided lazily.
+
+    The cheap exact stages (:meth:`StabilityTable.decide_cheap`) leave some (configuration,
+    force) verdicts undecided. The search runs on the optimistic matrix (undecided counted
+    stable), whose optimum bounds the true one from below; the undecided verdicts on its
+    path are resolved exactly and the search repeats, until the path uses certified
+    verdicts only: then it is optimal for the exact matrix. After ``max_rounds`` every
+    remaining verdict is resolved at once.
+
+    Args:
+        pairs: Candidate configurations. Shape (N, 2) int.
+
+    Returns:
+        stable: Certified verdicts (undecided ones left False). Shape (N, m) bool.
+        checks: Verdicts decided (cheap stages count every pair).
+        path: The optimal path, or None when some force has no stable candidate.
+    """
+    table = problem.table(pairs)
+    W = problem.wrenches
+    stable, und = table.decide_cheap(W)
+    weights = np.array([1.0, 1.0])
+    m = W.shape[0]
+    for _ in range(max_rounds):
+        path = search_layers(stable | und, pairs, weights)
+        if path is None:
+            break
+        used = und[path.nodes, np.arange(m)]
+        if not used.any():
+            return stable, stable.size, path
+        c, j = path.nodes[used], np.flatnonzero(used)
+        # resolve the whole column of each configuration on the path: its neighbours in
+        # the next round are mostly the same configurations
+        cc, jj = np.nonzero(und[np.unique(c)])
+        cc = np.unique(c)[cc]
+        v = table.resolve(cc, jj, W)
+        stable[cc[v], jj[v]] = True
+        und[cc, jj] = False
+    c, j = np.nonzero(und)
+    stable[c, j] = table.resolve(c, j, W)
+    return stable, stable.size, search_layers(stable, pairs, weights)
+
+
 def plan_min_regrasp(
     problem: Layer1Problem,
     rng: np.random.Generator,
     options: MinRegraspOptions = MinRegraspOptions(),
     proposer: Proposer | None = None,
 ) -> StableSequence:
-    """The stable sequence with the fewest gripper moves among the samples.
+    """The stable sequence with the fewest gripper moves among the candidate configurations
+    (all of them, or samples: :meth:`Layer1Problem.candidate_pairs`).
 
     Raises:
-        InfeasibleTaskError: a force no sample resists.
+        InfeasibleTaskError: a force no candidate resists.
     """
     clock = timed()
-    pairs = problem.sample_pairs(options.samples, rng, proposer, options.mix)
-    S, checks = problem.stability(pairs)
-    raise_uncovered(problem.task, S, len(pairs))
-    path = search_layers(S, pairs, np.array([1.0, 1.0]))
+    pairs, exhaustive = problem.candidate_pairs(
+        rng, options.max_exhaustive, options.samples, proposer, options.mix
+    )
+    S, checks, path = lazy_search(problem, pairs)
+    raise_uncovered(problem.task, S, len(pairs), exhaustive=exhaustive)
     assert path is not None
     seq = compress(path.nodes, pairs)
     moves = count_moves(seq)
     assert moves == round(path.cost), (moves, path.cost)
     return StableSequence(
-        seq, moves, checks, len(pairs), None, {"stable_sequence": clock() + problem.setup_s}
+        seq,
+        moves,
+        checks,
+        len(pairs),
+        None,
+        {"stable_sequence": clock() + problem.setup_s},
+        exhaustive=exhaustive,
+        candidates=problem.candidate_count(),
     )

@@ -11,7 +11,7 @@ from __future__ import annotations
 import functools
 import logging
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -56,9 +56,13 @@ class StableSequence:
         configurations: The sequence Q.
         gripper_moves: Arm-state changes between consecutive configurations.
         stability_checks: (configuration, force) verdicts computed.
-        samples: Configurations sampled.
+        samples: Configurations sampled (the whole candidate set when ``exhaustive``).
         samples_per_force: Random baseline only: samples drawn per force that needed sampling.
         timing_s: Seconds spent, key ``stable_sequence``.
+        exhaustive: Whether the planner searched every reachable, collision-free grasp pair at
+            the pose (then min-regrasp is the exact optimum over the grasp candidates) rather
+            than a sample of them.
+        candidates: Size of the whole candidate set (reachable, collision-free pairs).
     """
 
     configurations: tuple[SelectedConfiguration, ...]
@@ -67,6 +71,8 @@ class StableSequence:
     samples: int
     samples_per_force: float | None = None
     timing_s: dict[str, float] = field(default_factory=dict)
+    exhaustive: bool = False
+    candidates: int | None = None
 
 
 def count_moves(seq: list[SelectedConfiguration] | tuple[SelectedConfiguration, ...]) -> int:
@@ -206,6 +212,41 @@ class Layer1Problem:
             return np.zeros((0, 2), dtype=int)
         return np.array(out, dtype=int)
 
+    def all_pairs(self) -> np.ndarray:
+        """Every compatible, collision-free (left state, right state) pair at the pose, in
+        row-major order. Shape (n, 2) int."""
+        return np.argwhere(self.reach.free_matrix())
+
+    def candidate_count(self) -> int:
+        """Reachable, collision-free pairs at the pose (the whole candidate set)."""
+        return int(self.reach.free_matrix().sum())
+
+    def candidate_pairs(
+        self,
+        rng: np.random.Generator,
+        max_exhaustive: int | None = None,
+        samples: int | None = None,
+        proposer: Proposer | None = None,
+        mix: float = 0.5,
+    ) -> tuple[np.ndarray, bool]:
+        """The configurations a planner searches: every reachable, collision-free pair when
+        there are at most ``max_exhaustive`` of them (default configs/defaults.yaml
+        ``layer1.max_exhaustive``) and neither ``samples`` nor a proposer is given; else
+        :meth:`sample_pairs` of ``samples`` (default ``layer1.samples``).
+
+        Returns:
+            pairs: Shape (n, 2) int.
+            exhaustive: Whether ``pairs`` is the whole candidate set.
+        """
+        limit = self.defaults.max_exhaustive if max_exhaustive is None else max_exhaustive
+        if samples is None and proposer is None:
+            allp = self.all_pairs()
+            if len(allp) <= limit:
+                return allp, True
+        n = self.defaults.samples if samples is None else samples
+        pairs = self.sample_pairs(n, rng, proposer, mix)
+        return pairs, False
+
     def grips(self, left: int, right: int) -> list[Grip]:
         """The two :class:`Grip` of configuration (left state, right state)."""
         sl = self.reach.states["left"][left]
@@ -216,18 +257,53 @@ class Layer1Problem:
         ]
 
     def table(self, pairs: np.ndarray) -> StabilityTable:
-        """A :class:`StabilityTable` for the configurations ``pairs`` (n, 2)."""
-        geoms = []
-        grips = []
-        keys = []
-        L, R = self.reach.states["left"], self.reach.states["right"]
-        for left, right in pairs:
-            gr = self.grips(int(left), int(right))
-            key = (L[left].grasp, R[right].grasp)
-            geoms.append(self._pair_cache.get(key, gr[0].grasp, gr[1].grasp))
-            grips.append(gr)
-            keys.append(key)
-        return StabilityTable(geoms, grips, self.box, keys=keys, cache=self._pair_cache)
+        """A :class:`StabilityTable` for the configurations ``pairs`` (n, 2), built from
+        arrays: one geometry per distinct grasp pair, Jᵀ and effort limits per configuration,
+        the :class:`Grip` objects only for the configurations the LP decides."""
+        pairs = np.asarray(pairs, dtype=int).reshape(-1, 2)
+        gl = self.reach.grasp_of["left"][pairs[:, 0]]
+        gr = self.reach.grasp_of["right"][pairs[:, 1]]
+        code = gl * len(self.grasps) + gr
+        ucode, pair_index = np.unique(code, return_inverse=True)
+        ul, ur = ucode // len(self.grasps), ucode % len(self.grasps)
+        keys = list(zip(ul.tolist(), ur.tolist(), strict=True))
+        H = self._grasp_poses()
+        geoms = self._pair_cache.get_many(keys, H[ul], H[ur])
+        JL, JR = self._jacobians("left"), self._jacobians("right")
+        A = np.zeros((len(pairs), 14, 12))
+        A[:, :7, :6] = JL[pairs[:, 0]].transpose(0, 2, 1)
+        A[:, 7:, 6:] = JR[pairs[:, 1]].transpose(0, 2, 1)
+        t = np.concatenate([self.robot.arms["left"].effort, self.robot.arms["right"].effort])
+        effort = np.broadcast_to(t, (len(pairs), 14))
+        return StabilityTable(
+            geoms,
+            _LazyGrips(self, pairs),
+            self.box,
+            keys=keys,
+            cache=self._pair_cache,
+            pair_index=pair_index.reshape(-1),
+            A=A,
+            effort=effort,
+        )
+
+    def _grasp_poses(self) -> np.ndarray:
+        """object_T_gripper of every grasp candidate, homogeneous. Shape (n_grasps, 4, 4)."""
+        H = getattr(self, "_H", None)
+        if H is None:
+            H = self._H = np.array([g.se3.homogeneous for g in self.grasps.grasps]).reshape(
+                -1, 4, 4
+            )
+        return H
+
+    def _jacobians(self, arm: str) -> np.ndarray:
+        """Gripper Jacobians of the arm's states. Shape (n_arm, 6, 7)."""
+        cache = self.__dict__.setdefault("_J", {})
+        J = cache.get(arm)
+        if J is None:
+            J = cache[arm] = np.array([s.jacobian for s in self.reach.states[arm]]).reshape(
+                -1, 6, 7
+            )
+        return J
 
     def stability(self, pairs: np.ndarray) -> tuple[np.ndarray, int]:
         """stable[c, i] for configurations ``pairs`` and every task force, and the checks spent."""
@@ -249,6 +325,22 @@ class Layer1Problem:
         """
         w = self.task.board.gravity_wrench(np.array(self.task.pose))
         return self.table(pairs).check(np.asarray(w, dtype=float).reshape(1, 6))[:, 0]
+
+
+class _LazyGrips(Sequence):
+    """The :class:`Grip` pairs of configurations, built when read."""
+
+    def __init__(self, problem: Layer1Problem, pairs: np.ndarray) -> None:
+        self._problem, self._pairs = problem, pairs
+
+    def __len__(self) -> int:
+        return len(self._pairs)
+
+    def __getitem__(self, i):  # type: ignore[override]
+        if isinstance(i, slice):
+            return [self[j] for j in range(*i.indices(len(self)))]
+        a, b = self._pairs[i]
+        return self._problem.grips(int(a), int(b))
 
 
 def first_uncovered(S: np.ndarray) -> int | None:
@@ -283,16 +375,21 @@ def force_no_pair_holds(problem: Layer1Problem, chunk: int = 4000) -> int | None
     return int(np.flatnonzero(~covered)[0])
 
 
-def raise_uncovered(task: Task, S: np.ndarray, n: int, which: str = "") -> None:
-    """Raise :class:`InfeasibleTaskError` if some force is resisted by no sample.
+def raise_uncovered(
+    task: Task, S: np.ndarray, n: int, which: str = "", exhaustive: bool = False
+) -> None:
+    """Raise :class:`InfeasibleTaskError` if some force is resisted by no candidate.
 
-    ``which`` qualifies the samples in the message (e.g. "that hold the board ...")."""
+    ``which`` qualifies the candidates in the message (e.g. "that hold the board ...");
+    ``exhaustive``: they are every reachable, collision-free pair at the pose, not samples."""
     i = first_uncovered(S)
     if i is not None:
         f = task.forces[i]
+        kind = "reachable, collision-free" if exhaustive else "sampled"
         raise InfeasibleTaskError(
             f"force {i} ({f.kind} {list(f.force)} N at {list(f.point)} m) is resisted by none of "
-            f"the {n} sampled configurations{' ' + which if which else ''} "
+            f"the {n} {kind} configurations at pose {list(task.pose)}"
+            f"{' ' + which if which else ''} "
             f"(weight {task.board.mass} kg included)",
             force_index=i,
         )

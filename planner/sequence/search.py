@@ -37,11 +37,11 @@ def _group_min(keys: np.ndarray, values: np.ndarray, n_keys: int) -> tuple[np.nd
     """Per key: minimum value and the smallest node index attaining it."""
     best = np.full(n_keys, INF)
     np.minimum.at(best, keys, values)
-    arg = np.full(n_keys, -1, dtype=int)
     hit = np.flatnonzero(np.isfinite(values) & (values == best[keys]))
     # smallest index attaining the minimum (deterministic tie-break)
-    for i in hit[::-1]:
-        arg[keys[i]] = i
+    arg = np.full(n_keys, np.iinfo(np.int64).max, dtype=np.int64)
+    np.minimum.at(arg, keys[hit], hit)
+    arg[arg == np.iinfo(np.int64).max] = -1
     return best, arg
 
 

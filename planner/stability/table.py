@@ -26,7 +26,13 @@ import pinocchio as pin
 from forceplan.planner.model.wrench import WrenchBox
 from forceplan.planner.stability.base import Configuration, StabilityCheck, grasp_key
 from forceplan.planner.stability.lp import TOL, CheckCounters, ConfigurationCheck, Grip
-from forceplan.planner.stability.zonotope import Facets, PairGeometry, pair_facets, pair_geometry
+from forceplan.planner.stability.zonotope import (
+    Facets,
+    PairGeometry,
+    pair_facets,
+    pair_geometries,
+    pair_geometry,
+)
 
 log = logging.getLogger(__name__)
 
@@ -50,6 +56,18 @@ class GraspPairCache:
             self._d[key] = g
         return g
 
+    def get_many(
+        self, keys: list[tuple[int, int]], gl: np.ndarray, gr: np.ndarray
+    ) -> list[PairGeometry]:
+        """:meth:`get` of many pairs; ``gl``, ``gr`` are their object_T_gripper, homogeneous,
+        shape (len(keys), 4, 4)."""
+        missing = [i for i, k in enumerate(keys) if k not in self._d]
+        if missing:
+            new = pair_geometries(gl[missing], gr[missing], self.box)
+            for i, g in zip(missing, new, strict=True):
+                self._d[keys[i]] = g
+        return [self._d[k] for k in keys]
+
     def facets(self, keys: list[tuple[int, int]]) -> list[Facets]:
         missing = [k for k in dict.fromkeys(keys) if k not in self._f]
         for k, f in zip(missing, pair_facets([self._d[k] for k in missing]), strict=True):
@@ -71,6 +89,14 @@ class StabilityTable:
         keys: Grasp-pair key of each configuration, to share facets through ``cache``.
         cache: Per grasp-pair factorisations shared across tables.
         project_iterations: Sweeps of the projection certificate before the null-space one.
+        pair_index: With it, ``geometries`` (and ``keys``) are one per distinct grasp pair and
+            configuration c uses geometry ``pair_index[c]``. Shape (C,) int.
+        A: Block-diagonal Jᵀ of each configuration, instead of reading ``grips``.
+            Shape (C, 14, 12).
+        effort: Joint effort limits of each configuration. Shape (C, 14) [N·m].
+
+    ``grips`` may be any sequence (e.g. built on demand): only the configurations the LP
+    decides are read from it when ``A`` and ``effort`` are given.
     """
 
     def __init__(
@@ -82,32 +108,50 @@ class StabilityTable:
         keys: list[tuple[int, int]] | None = None,
         cache: GraspPairCache | None = None,
         project_iterations: int = 200,
+        pair_index: np.ndarray | None = None,
+        A: np.ndarray | None = None,
+        effort: np.ndarray | None = None,
     ) -> None:
         self.project_iterations = project_iterations
-        self._keys = keys
-        self._cache = cache
         self.box = box
         self.grips = grips
-        self.C = len(geometries)
+        if pair_index is None:
+            pair_index = np.arange(len(geometries))
+        self._pair = np.asarray(pair_index, dtype=int)
+        self._keys = keys
+        self._cache = cache
+        self.C = len(self._pair)
         self.chunk = chunk
-        self.f0 = np.array([g.f0 for g in geometries]).reshape(self.C, 12)
-        self.K = np.array([g.K for g in geometries]).reshape(self.C, 12, 6)
-        A = np.zeros((self.C, 14, 12))
-        for i, gg in enumerate(grips):
-            A[i, :7, :6] = gg[0].jacobian.T
-            A[i, 7:, 6:] = gg[1].jacobian.T
-        self.A = A
-        self.t = np.array([np.concatenate([gg[0].effort, gg[1].effort]) for gg in grips]).reshape(
-            self.C, 14
-        )
-        self.geoms = geometries
-        self.line_dir = np.array([g.line_dir for g in geometries]).reshape(self.C, 6)
-        self.line_limit = np.array([g.line_limit for g in geometries])
+        self._ugeoms = geometries
+        U = len(geometries)
+        f0u = np.array([g.f0 for g in geometries]).reshape(U, 12)
+        Ku = np.array([g.K for g in geometries]).reshape(U, 12, 6)
+        self._line_u = np.array([g.line_dir for g in geometries]).reshape(U, 6)
+        self._limit_u = np.array([g.line_limit for g in geometries]).reshape(U)
+        self._f0u, self._Ku = f0u, Ku
+        self.f0, self.K = f0u[self._pair], Ku[self._pair]
+        if A is None or effort is None:
+            A = np.zeros((self.C, 14, 12))
+            for i, gg in enumerate(grips):
+                A[i, :7, :6] = gg[0].jacobian.T
+                A[i, 7:, 6:] = gg[1].jacobian.T
+            effort = np.array(
+                [np.concatenate([gg[0].effort, gg[1].effort]) for gg in grips]
+            ).reshape(self.C, 14)
+        self.A = np.asarray(A, dtype=float)
+        self.t = np.asarray(effort, dtype=float).reshape(self.C, 14)
+        self.line_dir = self._line_u[self._pair]
+        self.line_limit = self._limit_u[self._pair]
         self.lo = np.tile(box.lower, 2)
         self.hi = np.tile(box.upper, 2)
         self._scale = np.maximum(np.abs(self.lo), np.abs(self.hi))
         self.counters = CheckCounters()
         self._lp: dict[int, ConfigurationCheck] = {}
+
+    @property
+    def geoms(self) -> list[PairGeometry]:
+        """The :class:`PairGeometry` of each configuration."""
+        return [self._ugeoms[int(u)] for u in self._pair]
 
     def _candidates(self) -> None:
         """Torque-aware least-norm candidate map per configuration (lazily built).
@@ -120,7 +164,8 @@ class StabilityTable:
         At = self.A / self.t[:, :, None]
         H = np.einsum("cki,ckj->cij", At, At) + np.diag(D2)[None]
         Hinv = np.linalg.inv(H)
-        W = np.array([g.W for g in self.geoms]).reshape(self.C, 6, 12)
+        U = len(self._ugeoms)
+        W = np.array([g.W for g in self._ugeoms]).reshape(U, 6, 12)[self._pair]
         HW = Hinv @ W.transpose(0, 2, 1)  # (C,12,6)
         S = np.linalg.inv(W @ HW)  # (C,6,6)
         hb = Hinv @ (D2 * c)  # (C,12)
@@ -147,10 +192,11 @@ class StabilityTable:
         uniq, inv = np.unique(c, return_inverse=True)
         need = [int(k) for k in uniq if int(k) not in self._facets]
         if need:
+            us = [int(self._pair[k]) for k in need]
             if self._cache is not None and self._keys is not None:
-                fs = self._cache.facets([self._keys[k] for k in need])
+                fs = self._cache.facets([self._keys[u] for u in us])
             else:
-                fs = pair_facets([self.geoms[k] for k in need])
+                fs = pair_facets([self._ugeoms[u] for u in us])
             self._facets.update(zip(need, fs, strict=True))
         out = np.zeros(len(c), dtype=bool)
         order = np.argsort(inv, kind="stable")
@@ -280,46 +326,113 @@ class StabilityTable:
         Returns:
             Shape (C, m) bool.
         """
+        stable, undecided = self.decide_cheap(wrenches)
+        c, j = np.nonzero(undecided)
+        stable[c, j] = self.resolve(c, j, wrenches)
+        return stable
+
+    def decide_cheap(self, wrenches: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The cheap exact stages of :meth:`check`: grasp-only rejections per grasp pair and
+        acceptance by two closed-form candidates. What they leave is undecided
+        (:meth:`resolve` decides it), so a search can resolve only what it needs.
+
+        Args:
+            wrenches: Shape (m, 6) [N, N·m], weight included.
+
+        Returns:
+            stable: Shape (C, m) bool, certified stable.
+            undecided: Shape (C, m) bool, neither certified nor rejected.
+        """
         if not hasattr(self, "_K2"):
             self._candidates()
         w = np.atleast_2d(np.asarray(wrenches, dtype=float))
         m = w.shape[0]
         out = np.zeros((self.C, m), dtype=bool)
-        # 1. exact rejection by the moment about the grasp line (cheapest)
-        line = np.abs(self.line_dir @ w.T) > self.line_limit[:, None] * (1 + 1e-7) + 1e-7
-        self.counters.rejected_by_zonotope += int(line.sum())
-        ci, mi = np.nonzero(~line)
-        # 2. exact acceptance by two candidate solutions
-        f = self.f0[ci] + np.einsum("pij,pj->pi", self.K[ci], w[mi])
-        acc = self._feasible(f, ci)
-        r = ~acc
-        f2 = self._f02[ci[r]] + np.einsum("pij,pj->pi", self._K2[ci[r]], w[mi[r]])
-        acc[np.flatnonzero(r)[self._feasible(f2, ci[r])]] = True
-        out[ci[acc], mi[acc]] = True
-        self.counters.accepted_by_certificate += int(acc.sum())
-        ci, mi = ci[~acc], mi[~acc]
-        # 3. exact rejection by the facets of W(box)
-        for s in range(0, ci.size, self.chunk):
-            c, j = ci[s : s + self.chunk], mi[s : s + self.chunk]
-            outside = self._outside_zonotope(c, w[j])
-            self.counters.rejected_by_zonotope += int(outside.sum())
-            c, j = c[~outside], j[~outside]
-            # 4. exact acceptance by alternating projections (affine set <-> shrunken box)
-            if c.size:
-                ok = self._project(c, w[j], self.project_iterations)
-                ok[~ok] = self._nullspace(c[~ok], w[j][~ok])
-                out[c[ok], j[ok]] = True
-                self.counters.accepted_by_certificate += int(ok.sum())
-                c, j = c[~ok], j[~ok]
-            # 5. the LP for what remains
-            for k, jj in zip(c, j, strict=True):
-                chk = self._lp.get(int(k))
+        undecided = np.zeros((self.C, m), dtype=bool)
+        # 1. exact rejections that depend on the grasp pair only, once per distinct pair
+        rejected = self._reject_pairs(w)[self._pair]  # (C, m)
+        self.counters.rejected_by_zonotope += int(rejected.sum())
+        ci_all, mi_all = np.nonzero(~rejected)
+        step = max(self.chunk, 1) * 16
+        for s0 in range(0, ci_all.size, step):
+            ci, mi = ci_all[s0 : s0 + step], mi_all[s0 : s0 + step]
+            # 2. exact acceptance by two candidate solutions
+            f = self.f0[ci] + np.einsum("pij,pj->pi", self.K[ci], w[mi])
+            acc = self._feasible(f, ci)
+            r = ~acc
+            f2 = self._f02[ci[r]] + np.einsum("pij,pj->pi", self._K2[ci[r]], w[mi[r]])
+            acc[np.flatnonzero(r)[self._feasible(f2, ci[r])]] = True
+            out[ci[acc], mi[acc]] = True
+            self.counters.accepted_by_certificate += int(acc.sum())
+            undecided[ci[~acc], mi[~acc]] = True
+        return out, undecided
+
+    def resolve(self, c: np.ndarray, j: np.ndarray, wrenches: np.ndarray) -> np.ndarray:
+        """Exact verdicts of pairs (configuration c, wrench j) inside the zonotope W(box)
+        (those :meth:`decide_cheap` leaves undecided): projections, the null-space search,
+        then the LP.
+
+        Args:
+            c: Configuration indices. Shape (P,) int.
+            j: Wrench indices. Shape (P,) int.
+            wrenches: Shape (m, 6).
+
+        Returns:
+            Shape (P,) bool.
+        """
+        if not hasattr(self, "_K2"):
+            self._candidates()
+        w = np.atleast_2d(np.asarray(wrenches, dtype=float))
+        c, j = np.asarray(c, dtype=int), np.asarray(j, dtype=int)
+        res = np.zeros(c.size, dtype=bool)
+        for s in range(0, c.size, self.chunk):
+            idx = np.arange(s, min(s + self.chunk, c.size))
+            cc, jj = c[idx], j[idx]
+            # 3. exact acceptance by alternating projections (affine set <-> shrunken box)
+            ok = self._project(cc, w[jj], self.project_iterations)
+            ok[~ok] = self._nullspace(cc[~ok], w[jj][~ok])
+            res[idx[ok]] = True
+            self.counters.accepted_by_certificate += int(ok.sum())
+            # 4. the LP for what remains
+            for i in idx[~ok]:
+                k = int(c[i])
+                chk = self._lp.get(k)
                 if chk is None:
-                    chk = ConfigurationCheck(self.grips[int(k)], self.box, lp_only=True)
-                    self._lp[int(k)] = chk
+                    chk = ConfigurationCheck(self.grips[k], self.box, lp_only=True)
+                    self._lp[k] = chk
                 self.counters.lp += 1
-                out[k, jj] = chk.lp(w[jj])
-        return out
+                res[i] = chk.lp(w[j[i]])
+        return res
+
+    def _reject_pairs(self, w: np.ndarray) -> np.ndarray:
+        """Exact grasp-only rejections per distinct grasp pair: the moment about the grasp
+        line beyond what the grippers' moments bear, or -w outside the zonotope W(box).
+
+        The facets are needed only where the line test does not reject and the grasp-only
+        least-norm candidate leaves the box (inside it, -w lies in W(box)).
+
+        Args:
+            w: Wrenches. Shape (m, 6).
+
+        Returns:
+            Shape (U, m) bool, U distinct grasp pairs.
+        """
+        line = np.abs(self._line_u @ w.T) > self._limit_u[:, None] * (1 + 1e-7) + 1e-7
+        fg = self._f0u[:, None, :] + np.einsum("uij,mj->umi", self._Ku, w)  # (U, m, 12)
+        inside = np.all((fg >= self.lo) & (fg <= self.hi), axis=-1)
+        need = ~line & ~inside
+        rejected = line.copy()
+        us = np.flatnonzero(need.any(axis=1))
+        if us.size:
+            if self._cache is not None and self._keys is not None:
+                fs = self._cache.facets([self._keys[int(u)] for u in us])
+            else:
+                fs = pair_facets([self._ugeoms[int(u)] for u in us])
+            for u, fc in zip(us, fs, strict=True):
+                rows = np.flatnonzero(need[u])
+                d = np.abs(-w[rows] @ fc.normals.T - fc.center)
+                rejected[u, rows] = np.any(d > fc.halfwidth * (1 + 1e-7) + 1e-7, axis=1)
+        return rejected
 
 
 class TableCheck(StabilityCheck):
