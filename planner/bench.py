@@ -109,7 +109,6 @@ def bench_regrasps(
     min-regrasp and greedy, which thus share their samples, k = 0 for random), so
     ``jobs`` changes only the wall time, never a result.
     """
-    from forceplan.planner.config import load_defaults
     from forceplan.planner.taskgen import generate_tasks
 
     # None: min-regrasp and greedy take the whole candidate set where it is at most

@@ -46,24 +46,34 @@ def plan_greedy(
     nodes: list[int] = []
     checks = 0
     for i, w in enumerate(problem.wrenches):
-        col = table.check(w[None])[:, 0]
+        # force i revealed: the cheap exact stages for its column, the rest only as needed
+        col, und = (x[:, 0] for x in table.decide_cheap(w[None]))
         checks += col.size
-        if cur >= 0 and col[cur]:
+        if cur >= 0 and (col[cur] or (und[cur] and table.resolve([cur], [0], w[None])[0])):
             nodes.append(cur)
             continue
-        cand = np.flatnonzero(col)
-        if cand.size == 0:
+        live = np.flatnonzero(col | und)
+        if cur < 0:
+            cost = np.zeros(live.size, dtype=int)
+        else:
+            cost = (pairs[live, 0] != pairs[cur, 0]).astype(int) + (pairs[live, 1] != pairs[cur, 1])
+        best = np.zeros(0, dtype=int)
+        for tier in np.unique(cost):
+            cand = live[cost == tier]
+            todo = cand[und[cand]]
+            ok = col[cand].copy()
+            if todo.size:
+                ok[und[cand]] = table.resolve(todo, np.zeros(todo.size, dtype=int), w[None])
+            best = cand[ok]
+            if best.size:
+                break
+        if best.size == 0:
             f = problem.task.forces[i]
             raise InfeasibleTaskError(
                 f"force {i} ({f.kind} {list(f.force)} N at {list(f.point)} m) is resisted by none of "
                 f"the {len(pairs)} {'candidate' if exhaustive else 'sampled'} configurations",
                 force_index=i,
             )
-        if cur < 0:
-            cost = np.zeros(cand.size)
-        else:
-            cost = (pairs[cand, 0] != pairs[cur, 0]).astype(int) + (pairs[cand, 1] != pairs[cur, 1])
-        best = cand[cost == cost.min()]
         cur = int(best[rng.integers(best.size)])
         nodes.append(cur)
     from forceplan.planner.sequence.min_regrasp import compress
