@@ -24,15 +24,45 @@ except PackageNotFoundError:  # pragma: no cover - running from a bare checkout
 
 
 def _register_envs() -> None:
-    try:
-        import gymnasium  # noqa: F401
-    except ImportError:  # pragma: no cover - the planner alone
-        return
     from forceplan.envs.registration import register_envs
 
     register_envs()
 
 
-_register_envs()
+class _RegisterOnImport:
+    """A meta-path finder that registers the environments right after Gymnasium is first
+    imported, so that ``import forceplan`` stays cheap (the command line never needs
+    Gymnasium for most commands) and ``gymnasium.make`` still finds them."""
+
+    def find_spec(self, name, path=None, target=None):  # noqa: ANN001, ANN201
+        if name != "gymnasium":
+            return None
+        import importlib.util
+        import sys
+
+        sys.meta_path.remove(self)
+        spec = importlib.util.find_spec(name)
+        if spec is None or spec.loader is None:
+            return spec
+        exec_module = spec.loader.exec_module
+
+        def exec_and_register(module) -> None:  # noqa: ANN001
+            exec_module(module)
+            _register_envs()
+
+        spec.loader.exec_module = exec_and_register  # type: ignore[method-assign]
+        return spec
+
+
+def _register_lazily() -> None:
+    import sys
+
+    if "gymnasium" in sys.modules:
+        _register_envs()
+    elif not any(isinstance(f, _RegisterOnImport) for f in sys.meta_path):
+        sys.meta_path.insert(0, _RegisterOnImport())
+
+
+_register_lazily()
 
 __all__ = ["__version__"]

@@ -6,13 +6,12 @@ import functools
 import os
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import yaml
-
-from forceplan.planner.model.board import Board
-from forceplan.planner.model.ik import IKOptions
-from forceplan.planner.model.wrench import WrenchBox
+if TYPE_CHECKING:  # imported where used: configs_dir() stays cheap for the command line
+    from forceplan.planner.model.board import Board
+    from forceplan.planner.model.ik import IKOptions
+    from forceplan.planner.model.wrench import WrenchBox
 
 
 def configs_dir() -> Path:
@@ -112,6 +111,8 @@ class Defaults:
 
     def board(self, shape: str, mass: str | float | None) -> Board:
         """The default board of a shape with a named (light/heavy) or numeric mass."""
+        from forceplan.planner.model.board import Board
+
         if mass is None:
             mass = self.default_mass
         m = self.masses[mass] if isinstance(mass, str) else float(mass)
@@ -126,6 +127,11 @@ def _f2(v: Any) -> tuple[float, float]:
 @functools.lru_cache(maxsize=4)
 def load_defaults(path: str | None = None) -> Defaults:
     """Parse configs/defaults.yaml."""
+    import yaml
+
+    from forceplan.planner.model.ik import IKOptions
+    from forceplan.planner.model.wrench import WrenchBox
+
     p = Path(path) if path else configs_dir() / "defaults.yaml"
     d = yaml.safe_load(p.read_text())
     g = d["grasps"]

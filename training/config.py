@@ -12,7 +12,6 @@ import yaml
 
 from forceplan.planner.config import configs_dir
 from forceplan.planner.errors import ForceplanError
-from forceplan.planner.taskgen import CATEGORIES
 
 DEFAULT_CONFIG = configs_dir() / "forceplan.training.yaml"
 
@@ -188,6 +187,8 @@ def load_config(path: str | Path | None = None) -> TrainingConfig:
     if bad:
         raise TrainingConfigError(f"{p}: key '{sorted(bad)[0]}': unknown")
     env = _section(p, "env", EnvConfig, raw.get("env"))
+    from forceplan.planner.taskgen import CATEGORIES
+
     for c in env.categories:
         if c not in CATEGORIES:
             raise TrainingConfigError(f"{p}: key 'env.categories': unknown category {c!r}")
