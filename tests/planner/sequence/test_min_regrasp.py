@@ -39,7 +39,7 @@ def test_lazy_search_on_a_tiny_candidate_set_equals_brute_force(problem):
     allp = problem.all_pairs()
     full = problem.table(allp).check(problem.wrenches)
     found = 0
-    for trial in range(40):
+    for _ in range(40):
         pick = allp[rng.choice(len(allp), 9, replace=False)]
         S = problem.table(pick).check(problem.wrenches)
         if not S.any(axis=0).all():
