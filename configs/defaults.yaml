@@ -25,6 +25,25 @@ board:
 # of 60 N cuts in 8 directions (box); at [0.70, 0, 0.05]: 100%, 88%, 58%.
 pose: [0.62, 0.0, 0.15, 0.0, 0.0, 0.0, 1.0]
 
+# Where layer 1 may place the board when it chooses the pose (`forceplan plan
+# --choose-pose`, `pose: auto` in a task file; a task's own `pose_region` overrides
+# any of these keys). In `base` (Baxter's pedestal top, about 0.9 m above the floor):
+# a board 0.45-0.85 m in front of the robot at 0.85-1.15 m above the floor, where a
+# standing person in front of the robot drills and cuts at about elbow height.
+# Orientation R = Rz(yaw) Ry(tilt): yaw about the vertical, tilt about base y.
+pose_region:
+  position_min: [0.50, -0.10, -0.05]
+  position_max: [0.80, 0.10, 0.25]
+  yaw_deg: [-30.0, 30.0]
+  tilt_deg: [-20.0, 20.0]
+
+pose_search:
+  # Candidate poses per axis of the region, evenly spaced (1: the middle); the
+  # planner evaluates every candidate exactly (all forces resisted, then fewest
+  # gripper moves, then the largest stability margin). IK of each candidate pose
+  # is cached on disk, so only the first task at a pose pays for it (~5 s each).
+  grid: {x: 3, y: 1, z: 3, yaw: 1, tilt: 1}
+
 grasps:
   spacing: 0.03            # [m] between grasp points along the edge / rim (5 cm: Table I min-regrasp 5.55 on random drilling, 3 cm: 4.85; see README)
   corner_margin: 0.04      # [m] no grasp point closer than this to a corner

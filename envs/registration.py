@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import gymnasium
-
 #: The online grasp-selection environment.
 ENV_ID = "forceplan/BaxterForceSequence-v0"
 
@@ -13,6 +11,8 @@ def register_envs() -> None:
 
     The environment module itself is imported only by ``gymnasium.make``.
     """
+    import gymnasium
+
     if ENV_ID not in gymnasium.registry:
         gymnasium.register(
             id=ENV_ID, entry_point="forceplan.envs.force_sequence:BaxterForceSequenceEnv"

@@ -182,9 +182,8 @@ class EnvStabilityTable(StabilityTable):
         Returns:
             Shape (P,) bool.
         """
-        if not hasattr(self, "_K2"):
-            self._candidates()
         c = np.asarray(c, dtype=int)
+        self._candidates(c)
         w = np.atleast_2d(np.asarray(w, dtype=float))
         out = np.zeros(len(c), dtype=bool)
         line = np.einsum("pj,pj->p", self.line_dir[c], w)

@@ -53,8 +53,18 @@ def _cmd_plan(args: argparse.Namespace) -> int:
 
         d = load_defaults()
         task = replace(task, board=replace(task.board, mass=d.masses[args.object]))
+    chosen = None
+    if args.choose_pose or task.pose_auto:
+        from forceplan.planner.sequence.pose_search import plan_at_chosen_pose
+
+        chosen = plan_at_chosen_pose(task, args.planner, args.seed, samples=args.samples)
+        task = chosen[2].task  # the motion, too, is planned at the chosen pose
     if args.no_motion:
-        seq, problem = plan_stable_sequence(task, args.planner, args.seed, samples=args.samples)
+        seq, problem = (
+            chosen[:2]
+            if chosen
+            else plan_stable_sequence(task, args.planner, args.seed, samples=args.samples)
+        )
         plan = plan_dict(problem, seq, args.planner, args.seed)
     else:
         try:
@@ -268,6 +278,11 @@ def build_parser() -> argparse.ArgumentParser:
     )
     s.add_argument(
         "--no-motion", action="store_true", help="stop after the stable sequence (layer 1)"
+    )
+    s.add_argument(
+        "--choose-pose",
+        action="store_true",
+        help="layer 1 chooses the board's pose in the task's pose_region (as `pose: auto`)",
     )
     s.add_argument(
         "--time-limit", type=positive_float, default=300.0, help="planning budget [s] (default 300)"

@@ -11,6 +11,7 @@ from typing import TYPE_CHECKING, Any
 if TYPE_CHECKING:  # imported where used: configs_dir() stays cheap for the command line
     from forceplan.planner.model.board import Board
     from forceplan.planner.model.ik import IKOptions
+    from forceplan.planner.model.pose_region import PoseRegion
     from forceplan.planner.model.wrench import WrenchBox
 
 
@@ -34,6 +35,18 @@ class GraspOptions:
     yaws_deg: tuple[float, ...] = (-45.0, 0.0, 45.0)
     flips: tuple[int, ...] = (1, -1)
     min_separation: float = 0.12
+
+
+@dataclass(frozen=True)
+class PoseSearchOptions:
+    """How layer 1 chooses the board's pose (``forceplan plan --choose-pose``).
+
+    Attributes:
+        grid: Candidate poses along (x, y, z, yaw, tilt) of the region
+            (:meth:`forceplan.planner.model.pose_region.PoseRegion.grid`).
+    """
+
+    grid: tuple[int, int, int, int, int] = (3, 1, 3, 1, 1)
 
 
 @dataclass(frozen=True)
@@ -101,6 +114,8 @@ class Defaults:
     masses: dict[str, float]
     default_mass: str
     pose: tuple[float, ...]
+    pose_region: PoseRegion
+    pose_search: PoseSearchOptions
     grasps: GraspOptions
     wrench_box: WrenchBox
     ik: IKOptions
@@ -130,6 +145,7 @@ def load_defaults(path: str | None = None) -> Defaults:
     import yaml
 
     from forceplan.planner.model.ik import IKOptions
+    from forceplan.planner.model.pose_region import region_from_dict
     from forceplan.planner.model.wrench import WrenchBox
 
     p = Path(path) if path else configs_dir() / "defaults.yaml"
@@ -144,6 +160,12 @@ def load_defaults(path: str | None = None) -> Defaults:
         masses={k: float(v) for k, v in d["board"]["masses"].items()},
         default_mass=str(d["board"]["default_mass"]),
         pose=tuple(float(x) for x in d["pose"]),
+        pose_region=region_from_dict(
+            d["pose_region"], "pose_region", None, lambda f, r: ValueError(f"{p}: {f}: {r}")
+        ),
+        pose_search=PoseSearchOptions(
+            tuple(int(d["pose_search"]["grid"][k]) for k in ("x", "y", "z", "yaw", "tilt"))  # type: ignore[arg-type]
+        ),
         grasps=GraspOptions(
             float(g["spacing"]),
             float(g["corner_margin"]),

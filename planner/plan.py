@@ -60,6 +60,8 @@ def plan_dict(
     if seq.candidates is not None:
         d["stats"]["exhaustive"] = seq.exhaustive
         d["stats"]["candidates"] = seq.candidates
+    if seq.pose_search is not None:
+        d["stats"]["pose_search"] = seq.pose_search
     return d
 
 

@@ -11,6 +11,7 @@ import numpy as np
 
 from forceplan.planner.errors import TaskFileError
 from forceplan.planner.model.board import Board
+from forceplan.planner.model.pose_region import PoseRegion
 from forceplan.planner.safeload import load_data, short
 from forceplan.planner.stability.lp import force_wrench
 
@@ -57,21 +58,33 @@ class Task:
 
     Attributes:
         board: The object.
-        pose: Desired object pose x in ``base`` [x y z qx qy qz qw].
+        pose: Desired object pose x in ``base`` [x y z qx qy qz qw], or ``"auto"``: the
+            planner chooses it within ``pose_region`` (``forceplan plan --choose-pose``).
         forces: The sequence F.
         start: Start joint positions {name: rad}, or None for the robot's default.
         name: Free-form label (file stem).
+        pose_region: Where the planner may place the board when it chooses the pose (None:
+            configs/defaults.yaml ``pose_region``); a plan's task copy carries the region
+            its pose was chosen in.
     """
 
     board: Board
-    pose: tuple[float, ...]
+    pose: tuple[float, ...] | str
     forces: tuple[Force, ...]
     start: dict[str, float] | None = None
     name: str = "task"
     category: str = field(default="", compare=False)
+    pose_region: PoseRegion | None = None
+
+    @property
+    def pose_auto(self) -> bool:
+        """Whether the task leaves the pose to the planner (``pose: auto``)."""
+        return isinstance(self.pose, str)
 
     def wrenches(self) -> np.ndarray:
         """Every force's wrench plus the weight. Shape (m, 6) [N, N·m]."""
+        if self.pose_auto:
+            raise ValueError("the task's pose is 'auto': choose a pose first")
         g = self.board.gravity_wrench(np.array(self.pose))
         return np.array([f.wrench() + g for f in self.forces]).reshape(-1, 6)
 
@@ -79,10 +92,12 @@ class Task:
         b = self.board
         d: dict[str, Any] = {
             "object": {"shape": b.shape, "size": list(b.size), "mass": b.mass, "com": list(b.com)},
-            "pose": list(self.pose),
+            "pose": self.pose if self.pose_auto else list(self.pose),
             "start": self.start,
             "forces": [f.to_dict() for f in self.forces],
         }
+        if self.pose_region is not None:
+            d["pose_region"] = self.pose_region.to_dict()
         if self.category:
             d["category"] = self.category
         return d
@@ -265,7 +280,9 @@ def task_from_dict(
         raise TaskFileError(
             path, "<root>", "expected a mapping with keys object, pose, start, forces"
         )
-    unknown = _unknown(d, {"object", "pose", "start", "forces", "category", "name"})
+    unknown = _unknown(
+        d, {"object", "pose", "pose_region", "start", "forces", "category", "name"}
+    )
     if unknown:
         raise TaskFileError(path, unknown, "unknown key")
     defaults = cfg.load_defaults()
@@ -289,20 +306,39 @@ def task_from_dict(
         board = default_board or defaults.board("box", None)
     else:
         board = _board(path, obj, defaults, lim)
-    if "pose" in d and d["pose"] is not None:
+    pose: tuple[float, ...] | str
+    if isinstance(d.get("pose"), str):
+        if d["pose"] != "auto":
+            raise TaskFileError(
+                path, "pose", f"expected a list of 7 numbers or 'auto', got {short(d['pose'])}"
+            )
+        pose = "auto"
+    elif "pose" in d and d["pose"] is not None:
         pose = _vec(path, "pose", d["pose"], 7)
     else:
         pose = tuple(default_pose or defaults.pose)
-    for i in range(3):
-        if abs(pose[i]) > lim.workspace:
-            raise TaskFileError(
-                path,
-                f"pose[{i}]",
-                f"{pose[i]:.6g} m is outside the plausible workspace (|x|, |y|, |z| <= {lim.workspace:g} m)",
-            )
-    qn = math.hypot(*pose[3:])
-    if abs(qn - 1.0) > QUAT_TOL:
-        raise TaskFileError(path, "pose", f"quaternion is not normalised (norm {qn:.10g})")
+    if not isinstance(pose, str):
+        for i in range(3):
+            if abs(pose[i]) > lim.workspace:
+                raise TaskFileError(
+                    path,
+                    f"pose[{i}]",
+                    f"{pose[i]:.6g} m is outside the plausible workspace (|x|, |y|, |z| <= {lim.workspace:g} m)",
+                )
+        qn = math.hypot(*pose[3:])
+        if abs(qn - 1.0) > QUAT_TOL:
+            raise TaskFileError(path, "pose", f"quaternion is not normalised (norm {qn:.10g})")
+    region = None
+    if d.get("pose_region") is not None:
+        from forceplan.planner.model.pose_region import region_from_dict
+
+        region = region_from_dict(
+            d["pose_region"],
+            "pose_region",
+            defaults.pose_region,
+            lambda f, r: TaskFileError(path, f, r),
+            lim.workspace,
+        )
     start = d.get("start")
     if start is not None:
         start = _start(path, start)
@@ -314,7 +350,7 @@ def task_from_dict(
             path, "forces", f"{len(forces_raw)} forces; at most {lim.forces} are plausible"
         )
     forces = tuple(_force(path, i, fr, board, lim) for i, fr in enumerate(forces_raw))
-    return Task(board, pose, forces, start, name, category)
+    return Task(board, pose, forces, start, name, category, pose_region=region)
 
 
 def load_task(path: str | Path) -> Task:

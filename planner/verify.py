@@ -11,7 +11,8 @@ plan's own task is used.
 Layer-1 claims are re-derived from the file alone: the robot model, the
 joint positions and the task. For each configuration: joint limits; forward
 kinematics puts each gripper at its stated grasp on the object at the stated
-pose; the object sits at the task's pose x; the reference ``linprog``
+pose; the object sits at the task's pose x (inside the task's ``pose_region`` when it
+has one: the region the planner chose the pose in); the reference ``linprog``
 formulation of Eq. 1 (not the planner's fast check) resists each of its forces
 with the weight; the forces are covered exactly once, in order; the gripper
 move count is right.
@@ -60,7 +61,7 @@ def _close(a: Any, b: Any) -> bool:
 
 def _pose_chosen_by_planner(task: Task) -> bool:
     """Whether the task leaves the object pose to the planner (``pose: auto``)."""
-    return task.pose is None or isinstance(task.pose, str)
+    return task.pose is None or task.pose_auto
 
 
 def task_differences(planned: Task, given: Task) -> list[str]:
@@ -167,6 +168,7 @@ def verify_plan(plan: dict[str, Any], path: str = "<plan>", task: Task | None = 
     except TaskFileError as e:
         own = None
         errors.append(f"task.{e.field}: {e.reason}")
+    given = task
     if task is None:
         if own is None:
             return errors
@@ -177,6 +179,18 @@ def verify_plan(plan: dict[str, Any], path: str = "<plan>", task: Task | None = 
             task = replace(task, pose=own.pose)
     elif _pose_chosen_by_planner(task):
         return errors  # no pose to check against
+    # the region the pose had to be chosen in: a given task's own (the configured default
+    # when it says only `pose: auto`), else the one the plan's task copy carries
+    if given is not None and given.pose_auto:
+        from forceplan.planner.config import load_defaults
+
+        region = given.pose_region or load_defaults().pose_region
+    else:
+        region = task.pose_region or (own.pose_region if own is not None else None)
+    if region is not None:
+        why = region.violation(task.pose)
+        if why is not None:
+            errors.append(f"task.pose: {list(task.pose)} is outside the task's pose_region: {why}")
     errors += _verify_configurations(plan, task)
     if "trajectories" in plan:
         from forceplan.planner.regrasp.verify import verify_trajectories

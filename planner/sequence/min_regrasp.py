@@ -50,8 +50,11 @@ def compress(nodes: np.ndarray, pairs: np.ndarray) -> tuple[SelectedConfiguratio
 
 
 def lazy_search(
-    problem: Layer1Problem, pairs: np.ndarray, max_rounds: int = 30
-) -> tuple[np.ndarray, int, LayeredPath | None]:
+    problem: Layer1Problem,
+    pairs: np.ndarray,
+    max_rounds: int = 30,
+    with_optimistic: bool = False,
+) -> tuple:
     """The minimum-move path over ``pairs`` with stability decided lazily.
 
     The cheap exact stages (:meth:`StabilityTable.decide_cheap`) leave some (configuration,
@@ -68,19 +71,27 @@ def lazy_search(
         stable: Certified verdicts (undecided ones left False). Shape (N, m) bool.
         checks: Verdicts decided (cheap stages count every pair).
         path: The optimal path, or None when some force has no stable candidate.
+        optimistic: With ``with_optimistic``, also the verdicts with the undecided ones
+            counted stable (a force without any there is resisted by no candidate).
     """
     table = problem.table(pairs)
     W = problem.wrenches
     stable, und = table.decide_cheap(W)
     weights = np.array([1.0, 1.0])
     m = W.shape[0]
+    optimistic = stable | und
+
+    def result(path: LayeredPath | None) -> tuple:
+        out = (stable, stable.size, path)
+        return (*out, optimistic) if with_optimistic else out
+
     for _ in range(max_rounds):
         path = search_layers(stable | und, pairs, weights)
-        if path is None:
-            break
+        if path is None:  # some force has no candidate, even counting the undecided
+            return result(None)
         used = und[path.nodes, np.arange(m)]
         if not used.any():
-            return stable, stable.size, path
+            return result(path)
         c, j = path.nodes[used], np.flatnonzero(used)
         # resolve the whole column of each configuration on the path: its neighbours in
         # the next round are mostly the same configurations
@@ -91,7 +102,7 @@ def lazy_search(
         und[cc, jj] = False
     c, j = np.nonzero(und)
     stable[c, j] = table.resolve(c, j, W)
-    return stable, stable.size, search_layers(stable, pairs, weights)
+    return result(search_layers(stable, pairs, weights))
 
 
 def plan_min_regrasp(
@@ -110,8 +121,15 @@ def plan_min_regrasp(
     pairs, exhaustive = problem.candidate_pairs(
         rng, options.max_exhaustive, options.samples, proposer, options.mix
     )
-    S, checks, path = lazy_search(problem, pairs)
-    raise_uncovered(problem.task, S, len(pairs), exhaustive=exhaustive)
+    S, checks, path, optimistic = lazy_search(problem, pairs, with_optimistic=True)
+    if path is None:
+        # a force with no candidate even counting the undecided is resisted by none
+        raise_uncovered(
+            problem.task,
+            optimistic if not optimistic.any(axis=0).all() else S,
+            len(pairs),
+            exhaustive=exhaustive,
+        )
     assert path is not None
     seq = compress(path.nodes, pairs)
     moves = count_moves(seq)

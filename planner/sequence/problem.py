@@ -63,6 +63,8 @@ class StableSequence:
             the pose (then min-regrasp is the exact optimum over the grasp candidates) rather
             than a sample of them.
         candidates: Size of the whole candidate set (reachable, collision-free pairs).
+        pose_search: When layer 1 chose the pose: the poses evaluated, how many resisted
+            every force, and the time the search took (``timing_s`` includes it).
     """
 
     configurations: tuple[SelectedConfiguration, ...]
@@ -73,6 +75,7 @@ class StableSequence:
     timing_s: dict[str, float] = field(default_factory=dict)
     exhaustive: bool = False
     candidates: int | None = None
+    pose_search: dict[str, object] | None = None
 
 
 def count_moves(seq: list[SelectedConfiguration] | tuple[SelectedConfiguration, ...]) -> int:

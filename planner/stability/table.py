@@ -153,28 +153,38 @@ class StabilityTable:
         """The :class:`PairGeometry` of each configuration."""
         return [self._ugeoms[int(u)] for u in self._pair]
 
-    def _candidates(self) -> None:
-        """Torque-aware least-norm candidate map per configuration (lazily built).
+    def _candidates(self, configs: np.ndarray | None = None) -> None:
+        """Torque-aware least-norm candidate map of the configurations ``configs`` (all when
+        None), built once each, when first needed.
 
         Minimises (f-c)ᵀD⁻²(f-c) + fᵀAᵀT⁻²A f subject to W f = -w, which keeps both the
         grip wrenches and the joint torques small relative to their limits.
         """
+        if not hasattr(self, "_K2"):
+            U = len(self._ugeoms)
+            self._W = np.array([g.W for g in self._ugeoms]).reshape(U, 6, 12)[self._pair]
+            self._K2 = np.zeros((self.C, 12, 6))
+            self._f02 = np.zeros((self.C, 12))
+            self._k2_done = np.zeros(self.C, dtype=bool)
+            self._facets: dict[int, Facets] = {}
+            self._null_cache: dict[int, tuple[np.ndarray, ...]] = {}
+        cs = np.arange(self.C) if configs is None else np.unique(np.asarray(configs, dtype=int))
+        cs = cs[~self._k2_done[cs]]
+        if not cs.size:
+            return
         D2 = ((self.hi - self.lo) / 2) ** -2
         c = (self.hi + self.lo) / 2
-        At = self.A / self.t[:, :, None]
+        At = self.A[cs] / self.t[cs][:, :, None]
         H = np.einsum("cki,ckj->cij", At, At) + np.diag(D2)[None]
         Hinv = np.linalg.inv(H)
-        U = len(self._ugeoms)
-        W = np.array([g.W for g in self._ugeoms]).reshape(U, 6, 12)[self._pair]
-        HW = Hinv @ W.transpose(0, 2, 1)  # (C,12,6)
-        S = np.linalg.inv(W @ HW)  # (C,6,6)
-        hb = Hinv @ (D2 * c)  # (C,12)
+        W = self._W[cs]
+        HW = Hinv @ W.transpose(0, 2, 1)  # (n,12,6)
+        S = np.linalg.inv(W @ HW)  # (n,6,6)
+        hb = Hinv @ (D2 * c)  # (n,12)
         # f = hb + HW S (-w - W hb)
-        self._K2 = -HW @ S
-        self._f02 = hb - np.einsum("cij,cj->ci", HW @ S, np.einsum("cij,cj->ci", W, hb))
-        self._W = W
-        self._facets: dict[int, Facets] = {}
-        self._null_cache: dict[int, tuple[np.ndarray, ...]] = {}
+        self._K2[cs] = -HW @ S
+        self._f02[cs] = hb - np.einsum("cij,cj->ci", HW @ S, np.einsum("cij,cj->ci", W, hb))
+        self._k2_done[cs] = True
 
     def _outside_zonotope(self, c: np.ndarray, w: np.ndarray) -> np.ndarray:
         """Whether -w lies outside W(box) for pairs (configuration c, wrench w).
@@ -343,8 +353,7 @@ class StabilityTable:
             stable: Shape (C, m) bool, certified stable.
             undecided: Shape (C, m) bool, neither certified nor rejected.
         """
-        if not hasattr(self, "_K2"):
-            self._candidates()
+        self._candidates(np.zeros(0, dtype=int))
         w = np.atleast_2d(np.asarray(wrenches, dtype=float))
         m = w.shape[0]
         out = np.zeros((self.C, m), dtype=bool)
@@ -360,6 +369,7 @@ class StabilityTable:
             f = self.f0[ci] + np.einsum("pij,pj->pi", self.K[ci], w[mi])
             acc = self._feasible(f, ci)
             r = ~acc
+            self._candidates(ci[r])
             f2 = self._f02[ci[r]] + np.einsum("pij,pj->pi", self._K2[ci[r]], w[mi[r]])
             acc[np.flatnonzero(r)[self._feasible(f2, ci[r])]] = True
             out[ci[acc], mi[acc]] = True
@@ -380,10 +390,9 @@ class StabilityTable:
         Returns:
             Shape (P,) bool.
         """
-        if not hasattr(self, "_K2"):
-            self._candidates()
-        w = np.atleast_2d(np.asarray(wrenches, dtype=float))
         c, j = np.asarray(c, dtype=int), np.asarray(j, dtype=int)
+        self._candidates(c)
+        w = np.atleast_2d(np.asarray(wrenches, dtype=float))
         res = np.zeros(c.size, dtype=bool)
         for s in range(0, c.size, self.chunk):
             idx = np.arange(s, min(s + self.chunk, c.size))

@@ -45,6 +45,25 @@ def test_good_task_loads(tmp_path):
         (lambda d: d["forces"][0].update(kind="hammer"), "forces[0].kind"),
         (lambda d: d["object"].update(mass=-1), "object.mass"),
         (lambda d: d.update(start={"left_s9": 0.0}), "start.left_s9"),
+        (lambda d: d.update(pose="automatic"), "pose"),
+        (lambda d: d.update(pose="auto", pose_region=[0, 1]), "pose_region"),
+        (lambda d: d.update(pose_region={"yaw_deg": [20, -20]}), "pose_region.yaw_deg"),
+        (lambda d: d.update(pose_region={"tilt_deg": [-100, 0]}), "pose_region.tilt_deg"),
+        (lambda d: d.update(pose_region={"size": 1}), "pose_region.size"),
+        (
+            lambda d: d.update(pose_region={"position_min": [0.5, 0.0, "x"]}),
+            "pose_region.position_min[2]",
+        ),
+        (
+            lambda d: d.update(
+                pose_region={"position_min": [0.9, 0, 0], "position_max": [0.5, 0, 0]}
+            ),
+            "pose_region.position_min[0]",
+        ),
+        (
+            lambda d: d.update(pose_region={"position_max": [0.5, 0, 9.0]}),
+            "pose_region.position_max[2]",
+        ),
     ],
 )
 def test_malformed_fields_are_named(tmp_path, mutate, field):
@@ -55,6 +74,20 @@ def test_malformed_fields_are_named(tmp_path, mutate, field):
         load_task(p)
     assert e.value.field == field
     assert str(p) in str(e.value)
+
+
+def test_pose_auto_and_a_partial_region_load_with_the_defaults(tmp_path):
+    from forceplan.planner.config import load_defaults
+
+    d = json.loads(json.dumps(GOOD))
+    d.update(pose="auto", pose_region={"tilt_deg": [0, 0]})
+    t = load_task(write(tmp_path, d))
+    r = load_defaults().pose_region
+    assert t.pose_auto and t.pose_region.tilt_deg == (0.0, 0.0)
+    assert t.pose_region.position_min == r.position_min and t.pose_region.yaw_deg == r.yaw_deg
+    assert t.to_dict()["pose"] == "auto" and t.to_dict()["pose_region"]["tilt_deg"] == [0, 0]
+    with pytest.raises(ValueError, match="auto"):
+        t.wrenches()
 
 
 def test_unreadable_and_bad_yaml(tmp_path):
