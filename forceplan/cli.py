@@ -188,6 +188,7 @@ def _cmd_bench_regrasps(args: argparse.Namespace) -> int:
         samples=args.samples,
         categories=cats,
         density_tasks=not args.no_density_check,
+        choose_pose=args.choose_pose,
     )
     print((Path(args.out) / "summary.md").read_text())
     return 0
@@ -327,6 +328,9 @@ def build_parser() -> argparse.ArgumentParser:
         "--no-density-check",
         action="store_true",
         help="skip re-planning with 2x/4x samples where min-regrasp is above the paper",
+    )
+    s.add_argument(
+        "--choose-pose", action="store_true", help="layer 1 chooses each task's board pose"
     )
     s.add_argument("--out", required=True)
     s.set_defaults(func=_cmd_bench_regrasps)

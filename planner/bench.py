@@ -33,7 +33,8 @@ BENCH_PLANNERS = ("random", "greedy", "min-regrasp")
 
 
 def _run_task(args: tuple) -> list[dict[str, Any]]:
-    category, ci, ti, task_dict, seed, samples = args
+    category, ci, ti, task_dict, seed, samples, *rest = args
+    choose = bool(rest and rest[0])
     from forceplan.planner.sequence import (
         GreedyOptions,
         MinRegraspOptions,
@@ -46,6 +47,39 @@ def _run_task(args: tuple) -> list[dict[str, Any]]:
 
     task = task_from_dict(task_dict, f"{category}[{ti}]")
     out = []
+    chosen: dict[str, Any] = {}
+    if choose:
+        # layer 1 chooses the pose once per task; the three planners then plan there
+        from forceplan.planner.sequence.pose_search import choose_pose
+
+        t0 = time.perf_counter()
+        try:
+            choice = choose_pose(task, np.random.default_rng([seed, ci, ti, 2]))
+        except InfeasibleTaskError as e:
+            return [
+                {
+                    "category": category,
+                    "task": ti,
+                    "planner": planner,
+                    "seed": seed,
+                    "success": False,
+                    "gripper_moves": None,
+                    "reason": e.reason,
+                    "failed_force": e.force_index,
+                    "failed_force_kind": task.forces[e.force_index].kind
+                    if e.force_index is not None
+                    else None,
+                    "pose_search_s": time.perf_counter() - t0,
+                    "timing_s": {"stable_sequence": time.perf_counter() - t0},
+                }
+                for planner in BENCH_PLANNERS
+            ]
+        task = choice.task
+        chosen = {
+            "pose": list(task.pose),
+            "pose_search_s": choice.seconds,
+            "poses_feasible": sum(e.gripper_moves is not None for e in choice.evaluated),
+        }
     for planner in BENCH_PLANNERS:
         # min-regrasp and greedy draw the same samples (same stream); random its own
         rng = np.random.default_rng([seed, ci, ti, 0 if planner == "random" else 1])
@@ -72,6 +106,9 @@ def _run_task(args: tuple) -> list[dict[str, Any]]:
             if s.candidates is not None:
                 rec["exhaustive"] = s.exhaustive
                 rec["candidates"] = s.candidates
+            if chosen:
+                rec.update(chosen)
+                rec["timing_s"]["stable_sequence"] += chosen["pose_search_s"]
         except InfeasibleTaskError as e:
             rec.update(
                 success=False,
@@ -102,8 +139,13 @@ def bench_regrasps(
     categories: tuple[str, ...] = BENCH_CATEGORIES,
     progress: bool = True,
     density_tasks: bool = True,
+    choose_pose: bool = False,
 ) -> list[dict[str, Any]]:
     """Table I: the three planners on the same ``tasks`` tasks per category.
+
+    With ``choose_pose`` layer 1 first chooses each task's pose
+    (:func:`forceplan.planner.sequence.pose_search.choose_pose`); the records then carry
+    ``pose``, ``pose_search_s`` and ``poses_feasible``, and ``timing_s`` includes the search.
 
     Task i of a category draws from ``default_rng([seed, category, i, k])`` (k = 1 for
     min-regrasp and greedy, which thus share their samples, k = 0 for random), so
@@ -117,7 +159,7 @@ def bench_regrasps(
     work = []
     for ci, cat in enumerate(categories):
         for ti, t in enumerate(generate_tasks(cat, tasks, seed + ci)):
-            work.append((cat, ci, ti, t.to_dict(), seed, n_samples))
+            work.append((cat, ci, ti, t.to_dict(), seed, n_samples, choose_pose))
     records: list[dict[str, Any]] = []
     bar = _progress(len(work), "bench regrasps") if progress else None
     if jobs <= 1:
@@ -177,7 +219,7 @@ def density_check(
         }
         for f in factors:
             moves = []
-            for c, ci, ti, td, seed, _ in jobs:
+            for c, ci, ti, td, seed, *_ in jobs:
                 problem = Layer1Problem(task_from_dict(td, f"{c}[{ti}]"))
                 rng = np.random.default_rng([seed, ci, ti, 1])
                 moves.append(
@@ -267,7 +309,7 @@ def summary_regrasps(
     lines += _planner_table(records, cats, moves)
     lines += [
         "",
-        "## Success (a task fails when some force is resisted by no sampled configuration)",
+        "## Success (a task fails when some force is resisted by no candidate configuration)",
         "",
     ]
     lines += _planner_table(
@@ -281,6 +323,15 @@ def summary_regrasps(
         if spf
         else "",
     ]
+    ps = [r for r in records if r["planner"] == "min-regrasp" and "pose_search_s" in r]
+    if ps:
+        secs = [r["pose_search_s"] for r in ps]
+        lines += [
+            "",
+            f"Layer 1 chose each task's pose in the region (`--choose-pose`): pose search "
+            f"median {np.median(secs):.2f} s, max {np.max(secs):.2f} s per task; "
+            f"{sum(r['success'] for r in ps)}/{len(ps)} tasks have a pose resisting every force.",
+        ]
     t = [
         r["timing_s"]["stable_sequence"]
         for r in records
