@@ -181,8 +181,45 @@ def bench_regrasps(
     text = summary_regrasps(records, tasks, seed, n_samples)
     if density:
         text += density_text(density, n_samples)
+    if choose_pose:
+        text += chosen_pose_coverage(records, out_dir, seed)
     write_atomic(out_dir / "summary.md", text)
     return records
+
+
+def chosen_pose_coverage(records: list[dict[str, Any]], out_dir: Path, seed: int) -> str:
+    """The coverage picture (:func:`forceplan.planner.sequence.coverage.measure_coverage`,
+    box board) of the pose layer 1 chose most often, ``coverage_chosen_pose.png`` in
+    ``out_dir``; returns the summary's lines about it."""
+    from collections import Counter
+
+    from forceplan.planner.config import load_defaults
+    from forceplan.planner.sequence.coverage import measure_coverage
+    from forceplan.planner.show import coverage_png
+    from forceplan.planner.task import Task
+
+    poses = Counter(
+        tuple(r["pose"]) for r in records if r["planner"] == "min-regrasp" and r.get("pose")
+    )
+    if not poses:
+        return ""
+    pose, n = poses.most_common(1)[0]
+    board = load_defaults().board("box", None)
+    cov = measure_coverage(Task(board, pose, ()), np.random.default_rng(seed))
+    title = (
+        f"box at {np.round(pose[:3], 3).tolist()} (chosen {n}x): drills "
+        f"{cov.drill_fraction:.0%}, 60 N cuts {cov.cut_fraction:.0%} covered"
+    )
+    write_atomic(out_dir / "coverage_chosen_pose.png", coverage_png(cov, board, title))
+    lines = ["", "## Chosen poses", "", "| pose [x y z qx qy qz qw] | tasks |", "|---|---|"]
+    lines += [f"| {np.round(p, 3).tolist()} | {k} |" for p, k in poses.most_common()]
+    lines += [
+        "",
+        f"Coverage of the most chosen pose (`coverage_chosen_pose.png`): drill points "
+        f"{cov.drill_fraction:.0%}, 60 N cut directions {cov.cut_fraction:.0%}.",
+        "",
+    ]
+    return "\n".join(lines)
 
 
 def density_check(
