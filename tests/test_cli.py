@@ -139,3 +139,21 @@ def test_bench_timing_bad_objects_clear_message_nothing_written(tmp_path):
     assert r.returncode != 0
     assert "Traceback" not in r.stderr and "--objects" in r.stderr
     assert not out.exists()
+
+
+def test_bad_pose_region_one_clear_message_nothing_written(tmp_path):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(
+        "pose: auto\npose_region: {yaw_deg: [30, -30]}\n"
+        "forces:\n  - {kind: drill, point: [0, 0, 0.01], force: [0, 0, -12]}\n"
+    )
+    out = tmp_path / "plan.json"
+    r = run("plan", str(bad), "--no-motion", "--out", str(out))
+    assert r.returncode != 0 and "Traceback" not in r.stderr
+    assert "pose_region.yaw_deg" in r.stderr and str(bad) in r.stderr
+    bad.write_text(
+        "pose: somewhere\nforces:\n  - {kind: drill, point: [0, 0, 0.01], force: [0, 0, -12]}\n"
+    )
+    r = run("plan", str(bad), "--choose-pose", "--no-motion", "--out", str(out))
+    assert r.returncode != 0 and "Traceback" not in r.stderr and "'pose'" in r.stderr
+    assert not out.exists()
