@@ -16,6 +16,7 @@ from forceplan.planner.sequence.problem import (
     timed,
 )
 from forceplan.planner.sequence.search import LayeredPath, search_layers
+from forceplan.planner.stability.table import StabilityTable
 
 
 @dataclass(frozen=True)
@@ -54,6 +55,7 @@ def lazy_search(
     pairs: np.ndarray,
     max_rounds: int = 30,
     with_optimistic: bool = False,
+    table: StabilityTable | None = None,
 ) -> tuple:
     """The minimum-move path over ``pairs`` with stability decided lazily.
 
@@ -66,6 +68,7 @@ def lazy_search(
 
     Args:
         pairs: Candidate configurations. Shape (N, 2) int.
+        table: ``problem.table(pairs)`` when already built.
 
     Returns:
         stable: Certified verdicts (undecided ones left False). Shape (N, m) bool.
@@ -74,7 +77,7 @@ def lazy_search(
         optimistic: With ``with_optimistic``, also the verdicts with the undecided ones
             counted stable (a force without any there is resisted by no candidate).
     """
-    table = problem.table(pairs)
+    table = table if table is not None else problem.table(pairs)
     W = problem.wrenches
     stable, und = table.decide_cheap(W)
     weights = np.array([1.0, 1.0])

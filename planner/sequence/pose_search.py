@@ -80,9 +80,19 @@ def _evaluate(
         return PoseEvaluation(pose, None, 0.0, (False,) * m, 0, True), None, None
     t0 = time.perf_counter()
     pairs, exhaustive = problem.candidate_pairs(rng)
-    S, checks, path, optimistic = lazy_search(problem, pairs, with_optimistic=True)
-    resisted = tuple(bool(x) for x in optimistic.any(axis=0))
     n = problem.candidate_count()
+    # screen: a force every grasp pair reachable here rejects (grasp-only bounds, once per
+    # distinct grasp pair) rules the pose out before any configuration is checked
+    table = problem.table(pairs)
+    screen = ~table.reject_grasp_pairs(problem.wrenches).all(axis=0)
+    if not screen.all():
+        return (
+            PoseEvaluation(pose, None, 0.0, tuple(bool(x) for x in screen), n, exhaustive),
+            None,
+            problem,
+        )
+    S, checks, path, optimistic = lazy_search(problem, pairs, with_optimistic=True, table=table)
+    resisted = tuple(bool(x) for x in optimistic.any(axis=0))
     if path is None:
         resisted = tuple(bool(x) for x in S.any(axis=0)) if all(resisted) else resisted
         return PoseEvaluation(pose, None, 0.0, resisted, n, exhaustive), None, problem

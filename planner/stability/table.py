@@ -359,7 +359,7 @@ class StabilityTable:
         out = np.zeros((self.C, m), dtype=bool)
         undecided = np.zeros((self.C, m), dtype=bool)
         # 1. exact rejections that depend on the grasp pair only, once per distinct pair
-        rejected = self._reject_pairs(w)[self._pair]  # (C, m)
+        rejected = self.reject_grasp_pairs(w)[self._pair]  # (C, m)
         self.counters.rejected_by_zonotope += int(rejected.sum())
         ci_all, mi_all = np.nonzero(~rejected)
         step = max(self.chunk, 1) * 16
@@ -413,7 +413,7 @@ class StabilityTable:
                 res[i] = chk.lp(w[j[i]])
         return res
 
-    def _reject_pairs(self, w: np.ndarray) -> np.ndarray:
+    def reject_grasp_pairs(self, w: np.ndarray) -> np.ndarray:
         """Exact grasp-only rejections per distinct grasp pair: the moment about the grasp
         line beyond what the grippers' moments bear, or -w outside the zonotope W(box).
 
@@ -426,6 +426,10 @@ class StabilityTable:
         Returns:
             Shape (U, m) bool, U distinct grasp pairs.
         """
+        w = np.atleast_2d(np.asarray(w, dtype=float))
+        memo = getattr(self, "_rejected_memo", None)
+        if memo is not None and memo[0] == w.tobytes():
+            return memo[1].copy()
         line = np.abs(self._line_u @ w.T) > self._limit_u[:, None] * (1 + 1e-7) + 1e-7
         fg = self._f0u[:, None, :] + np.einsum("uij,mj->umi", self._Ku, w)  # (U, m, 12)
         inside = np.all((fg >= self.lo) & (fg <= self.hi), axis=-1)
@@ -441,6 +445,7 @@ class StabilityTable:
                 rows = np.flatnonzero(need[u])
                 d = np.abs(-w[rows] @ fc.normals.T - fc.center)
                 rejected[u, rows] = np.any(d > fc.halfwidth * (1 + 1e-7) + 1e-7, axis=1)
+        self._rejected_memo = (w.tobytes(), rejected.copy())
         return rejected
 
 
