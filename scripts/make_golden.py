@@ -4,7 +4,7 @@ The golden plans pin what the planner answers for a fixed set of tasks: layer 1 
 five categories (min-regrasp, and greedy on one), and two plans with motion (light and
 heavy board). Rerun only when a change is meant to change plans, and say so.
 
-    python scripts/make_golden.py
+    python scripts/make_golden.py [--only layer1|motion]
 """
 
 from __future__ import annotations
@@ -74,7 +74,10 @@ def main() -> int:
     from forceplan.planner.errors import InfeasibleTaskError
     from forceplan.planner.taskgen import generate_tasks
 
+    only = sys.argv[sys.argv.index("--only") + 1] if "--only" in sys.argv else None
     for c in cases():
+        if only is not None and c["name"].split("-")[0] != only:
+            continue
         if c["motion"]:  # one process each, as the test plans them
             tmp = OUT / f".{c['name']}.json"
             tmp.write_text(json.dumps(c))
