@@ -28,21 +28,26 @@ pose: [0.62, 0.0, 0.15, 0.0, 0.0, 0.0, 1.0]
 # Where layer 1 may place the board when it chooses the pose (`forceplan plan
 # --choose-pose`, `pose: auto` in a task file; a task's own `pose_region` overrides
 # any of these keys). In `base` (Baxter's pedestal top, about 0.9 m above the floor):
-# a board 0.45-0.85 m in front of the robot at 0.85-1.15 m above the floor, where a
-# standing person in front of the robot drills and cuts at about elbow height.
-# Orientation R = Rz(yaw) Ry(tilt): yaw about the vertical, tilt about base y.
+# the board 0.50-0.62 m in front of the robot, 0.95-1.05 m above the floor, turned
+# up to 30 deg, its far edge raised by up to 20 deg: where a person standing in
+# front of the robot drills and cuts at about elbow height.
+# Orientation R = Rz(yaw) Ry(tilt): yaw about the vertical, tilt about base y
+# (tilt < 0 raises the far edge).
 pose_region:
-  position_min: [0.50, -0.10, -0.05]
-  position_max: [0.80, 0.10, 0.25]
+  position_min: [0.50, -0.10, 0.05]
+  position_max: [0.62, 0.10, 0.15]
   yaw_deg: [-30.0, 30.0]
-  tilt_deg: [-20.0, 20.0]
+  tilt_deg: [-20.0, 0.0]
 
 pose_search:
   # Candidate poses per axis of the region, evenly spaced (1: the middle); the
   # planner evaluates every candidate exactly (all forces resisted, then fewest
-  # gripper moves, then the largest stability margin). IK of each candidate pose
-  # is cached on disk, so only the first task at a pose pays for it (~5 s each).
-  grid: {x: 3, y: 1, z: 3, yaw: 1, tilt: 1}
+  # gripper moves, then the largest stability margin). 2 x 1 x 2 x 1 x 2 = 8
+  # poses, the default pose among them. Measured on 10 drilling-cutting and 10
+  # circle-cutting tasks (seed 0): the far edge raised by 20 deg at x = 0.50 m
+  # resists every force of 19 of the 20, the default pose of 11. IK of each
+  # candidate pose is cached on disk, so only the first task at a pose pays for it.
+  grid: {x: 2, y: 1, z: 2, yaw: 1, tilt: 2}
 
 grasps:
   spacing: 0.03            # [m] between grasp points along the edge / rim (5 cm: Table I min-regrasp 5.55 on random drilling, 3 cm: 4.85; see README)
