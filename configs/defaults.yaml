@@ -45,7 +45,7 @@ pose_search:
   # gripper moves, then the largest stability margin). 2 x 1 x 2 x 1 x 2 = 8
   # poses, the default pose among them. Measured on 10 drilling-cutting and 10
   # circle-cutting tasks (seed 0): the far edge raised by 20 deg at x = 0.50 m
-  # resists every force of 19 of the 20, the default pose of 11. IK of each
+  # resists every force of 19 of the 20, the default pose of 10. IK of each
   # candidate pose is cached on disk, so only the first task at a pose pays for it.
   grid: {x: 2, y: 1, z: 2, yaw: 1, tilt: 2}
 
