@@ -50,7 +50,11 @@ pose_search:
   grid: {x: 2, y: 1, z: 2, yaw: 1, tilt: 2}
 
 grasps:
-  spacing: 0.03            # [m] between grasp points along the edge / rim (5 cm: Table I min-regrasp 5.55 on random drilling, 3 cm: 4.85; see README)
+  # [m] between grasp points along the edge / rim. 3 cm with yaws 0 and +-45 deg: 348
+  # grasps, 39,006 reachable, collision-free pairs at the default pose (the whole set
+  # layer 1 searches; Table I min-regrasp 5.3 / 1.2 / 2.1 at seed 0). Finer spacing or
+  # more yaws grow the pairs with the square of the grasps, and layer-1 time with them.
+  spacing: 0.03
   corner_margin: 0.04      # [m] no grasp point closer than this to a corner
   yaws_deg: [-45.0, 0.0, 45.0]   # approach yaw within the board plane (SPEC §1)
   flips: [1, -1]           # sign of gripper y along the board normal
@@ -74,6 +78,9 @@ layer1:
   # min-regrasp is the exact optimum over the grasp candidates) when there are at
   # most max_exhaustive of them; above that it samples `samples` of them, and the
   # plan records `exhaustive: false`. An explicit --samples always samples.
+  # 60,000: every pose of the default pose_region grid but one (x 0.50, z 0.05, far
+  # edge raised: 71,022 pairs) is searched whole; layer 1 over 39,006 pairs x 40
+  # forces takes about 1.6 s.
   max_exhaustive: 60000
   samples: 1500            # grasp-pair samples (configurations) where the set is sampled
 
