@@ -25,8 +25,36 @@ board:
 # of 60 N cuts in 8 directions (box); at [0.70, 0, 0.05]: 100%, 88%, 58%.
 pose: [0.62, 0.0, 0.15, 0.0, 0.0, 0.0, 1.0]
 
+# Where layer 1 may place the board when it chooses the pose (`forceplan plan
+# --choose-pose`, `pose: auto` in a task file; a task's own `pose_region` overrides
+# any of these keys). In `base` (Baxter's pedestal top, about 0.9 m above the floor):
+# the board 0.50-0.62 m in front of the robot, 0.95-1.05 m above the floor, turned
+# up to 30 deg, its far edge raised by up to 20 deg: where a person standing in
+# front of the robot drills and cuts at about elbow height.
+# Orientation R = Rz(yaw) Ry(tilt): yaw about the vertical, tilt about base y
+# (tilt < 0 raises the far edge).
+pose_region:
+  position_min: [0.50, -0.10, 0.05]
+  position_max: [0.62, 0.10, 0.15]
+  yaw_deg: [-30.0, 30.0]
+  tilt_deg: [-20.0, 0.0]
+
+pose_search:
+  # Candidate poses per axis of the region, evenly spaced (1: the middle); the
+  # planner evaluates every candidate exactly (all forces resisted, then fewest
+  # gripper moves, then the largest stability margin). 2 x 1 x 2 x 1 x 2 = 8
+  # poses, the default pose among them. Measured on 10 drilling-cutting and 10
+  # circle-cutting tasks (seed 0): the far edge raised by 20 deg at x = 0.50 m
+  # resists every force of 19 of the 20, the default pose of 10. IK of each
+  # candidate pose is cached on disk, so only the first task at a pose pays for it.
+  grid: {x: 2, y: 1, z: 2, yaw: 1, tilt: 2}
+
 grasps:
-  spacing: 0.03            # [m] between grasp points along the edge / rim (5 cm: Table I min-regrasp 5.55 on random drilling, 3 cm: 4.85; see README)
+  # [m] between grasp points along the edge / rim. 3 cm with yaws 0 and +-45 deg: 348
+  # grasps, 39,006 reachable, collision-free pairs at the default pose (the whole set
+  # layer 1 searches; Table I min-regrasp 5.3 / 1.2 / 2.1 at seed 0). Finer spacing or
+  # more yaws grow the pairs with the square of the grasps, and layer-1 time with them.
+  spacing: 0.03
   corner_margin: 0.04      # [m] no grasp point closer than this to a corner
   yaws_deg: [-45.0, 0.0, 45.0]   # approach yaw within the board plane
   flips: [1, -1]           # sign of gripper y along the board normal
@@ -46,7 +74,15 @@ ik:
   distinct_threshold: 0.3  # [rad] joint-space distance for two solutions to count as distinct
 
 layer1:
-  samples: 1500            # grasp-pair samples (configurations) per task
+  # Layer 1 takes every reachable, collision-free grasp pair at the pose (then
+  # min-regrasp is the exact optimum over the grasp candidates) when there are at
+  # most max_exhaustive of them; above that it samples `samples` of them, and the
+  # plan records `exhaustive: false`. An explicit --samples always samples.
+  # 60,000: every pose of the default pose_region grid but one (x 0.50, z 0.05, far
+  # edge raised: 71,022 pairs) is searched whole; layer 1 over 39,006 pairs x 40
+  # forces takes about 1.6 s.
+  max_exhaustive: 60000
+  samples: 1500            # grasp-pair samples (configurations) where the set is sampled
 
 tasks:
   drill_force: [10.0, 15.0]      # [N], normal into the board (Sec. IV)

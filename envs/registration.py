@@ -2,20 +2,22 @@
 
 from __future__ import annotations
 
-import gymnasium
+from typing import Any
 
-#: The online grasp-selection environment, with the per-action features (the current version).
+#: The online grasp-selection environment, with ranked candidates (the current version).
 ENV_ID = "forceplan/BaxterForceSequence-v1"
-#: The first version: the observation without the per-action features.
+#: The first version: pair ids as actions, the observation without candidates.
 ENV_ID_V0 = "forceplan/BaxterForceSequence-v0"
 
 _ENTRY_POINT = "forceplan.envs.force_sequence:BaxterForceSequenceEnv"
 
 
-def make_v0(**kwargs):
+def make_v0(**kwargs: Any) -> Any:
     """``gymnasium.make`` of ``-v0`` (the project's own proposer plays pair ids) without
     Gymnasium's warning that a newer version exists."""
     import warnings
+
+    import gymnasium
 
     with warnings.catch_warnings():
         warnings.filterwarnings("ignore", message=".*is out of date.*")
@@ -27,6 +29,8 @@ def register_envs() -> None:
 
     The environment module itself is imported only by ``gymnasium.make``.
     """
+    import gymnasium
+
     if ENV_ID_V0 not in gymnasium.registry:
         gymnasium.register(id=ENV_ID_V0, entry_point=_ENTRY_POINT)
     if ENV_ID not in gymnasium.registry:

@@ -64,8 +64,18 @@ def _cmd_plan(args: argparse.Namespace) -> int:
 
         d = load_defaults()
         task = replace(task, board=replace(task.board, mass=d.masses[args.object]))
+    chosen = None
+    if args.choose_pose or task.pose_auto:
+        from forceplan.planner.sequence.pose_search import plan_at_chosen_pose
+
+        chosen = plan_at_chosen_pose(task, args.planner, args.seed, samples=args.samples)
+        task = chosen[2].task  # the motion, too, is planned at the chosen pose
     if args.no_motion:
-        seq, problem = plan_stable_sequence(task, args.planner, args.seed, samples=args.samples)
+        seq, problem = (
+            chosen[:2]
+            if chosen
+            else plan_stable_sequence(task, args.planner, args.seed, samples=args.samples)
+        )
         plan = layer1_plan(problem, seq, args.planner, args.seed)
     else:
         try:
@@ -190,6 +200,7 @@ def _cmd_bench_regrasps(args: argparse.Namespace) -> int:
         categories=cats,
         density_tasks=not args.no_density_check,
         dispatch=options_from_args(args),
+        choose_pose=args.choose_pose,
     )
     print((Path(args.out) / "summary.md").read_text())
     return 0
@@ -282,6 +293,11 @@ def build_parser() -> argparse.ArgumentParser:
         "--no-motion", action="store_true", help="stop after the stable sequence (layer 1)"
     )
     s.add_argument(
+        "--choose-pose",
+        action="store_true",
+        help="layer 1 chooses the board's pose in the task's pose_region (as `pose: auto`)",
+    )
+    s.add_argument(
         "--time-limit",
         type=positive_float,
         default=None,
@@ -327,6 +343,9 @@ def build_parser() -> argparse.ArgumentParser:
         "--no-density-check",
         action="store_true",
         help="skip re-planning with 2x/4x samples where min-regrasp is above the paper",
+    )
+    s.add_argument(
+        "--choose-pose", action="store_true", help="layer 1 chooses each task's board pose"
     )
     s.add_argument("--out", required=True)
     s.set_defaults(func=_cmd_bench_regrasps)

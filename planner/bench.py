@@ -33,7 +33,8 @@ BENCH_PLANNERS = ("random", "greedy", "min-regrasp")
 
 
 def _run_task(args: tuple) -> list[dict[str, Any]]:
-    category, ci, ti, task_dict, seed, samples = args
+    category, ci, ti, task_dict, seed, samples, *rest = args
+    choose = bool(rest and rest[0])
     from forceplan.planner.sequence import (
         GreedyOptions,
         MinRegraspOptions,
@@ -46,6 +47,39 @@ def _run_task(args: tuple) -> list[dict[str, Any]]:
 
     task = task_from_dict(task_dict, f"{category}[{ti}]")
     out = []
+    chosen: dict[str, Any] = {}
+    if choose:
+        # layer 1 chooses the pose once per task; the three planners then plan there
+        from forceplan.planner.sequence.pose_search import choose_pose
+
+        t0 = time.perf_counter()
+        try:
+            choice = choose_pose(task, np.random.default_rng([seed, ci, ti, 2]))
+        except InfeasibleTaskError as e:
+            return [
+                {
+                    "category": category,
+                    "task": ti,
+                    "planner": planner,
+                    "seed": seed,
+                    "success": False,
+                    "gripper_moves": None,
+                    "reason": e.reason,
+                    "failed_force": e.force_index,
+                    "failed_force_kind": task.forces[e.force_index].kind
+                    if e.force_index is not None
+                    else None,
+                    "pose_search_s": time.perf_counter() - t0,
+                    "timing_s": {"stable_sequence": time.perf_counter() - t0},
+                }
+                for planner in BENCH_PLANNERS
+            ]
+        task = choice.task
+        chosen = {
+            "pose": list(task.pose),
+            "pose_search_s": choice.seconds,
+            "poses_feasible": sum(e.gripper_moves is not None for e in choice.evaluated),
+        }
     for planner in BENCH_PLANNERS:
         # min-regrasp and greedy draw the same samples (same stream); random its own
         rng = np.random.default_rng([seed, ci, ti, 0 if planner == "random" else 1])
@@ -69,6 +103,12 @@ def _run_task(args: tuple) -> list[dict[str, Any]]:
             )
             if s.samples_per_force is not None:
                 rec["samples_per_force"] = s.samples_per_force
+            if s.candidates is not None:
+                rec["exhaustive"] = s.exhaustive
+                rec["candidates"] = s.candidates
+            if chosen:
+                rec.update(chosen)
+                rec["timing_s"]["stable_sequence"] += chosen["pose_search_s"]
         except InfeasibleTaskError as e:
             rec.update(
                 success=False,
@@ -86,7 +126,7 @@ def _run_task(args: tuple) -> list[dict[str, Any]]:
 
 def _failed_records(w: tuple, failure: TaskFailure) -> list[dict[str, Any]]:
     """The records of a task that could not be run (its worker died): one per planner."""
-    category, _, ti, _, seed, _ = w
+    category, _, ti, _, seed, *_ = w
     return [
         {
             "category": category,
@@ -114,8 +154,13 @@ def bench_regrasps(
     progress: bool = True,
     density_tasks: bool = True,
     dispatch: DispatchOptions | None = None,
+    choose_pose: bool = False,
 ) -> list[dict[str, Any]]:
     """Table I: the three planners on the same ``tasks`` tasks per category.
+
+    With ``choose_pose`` layer 1 first chooses each task's pose
+    (:func:`forceplan.planner.sequence.pose_search.choose_pose`); the records then carry
+    ``pose``, ``pose_search_s`` and ``poses_feasible``, and ``timing_s`` includes the search.
 
     Task i of a category draws from ``default_rng([seed, category, i, k])`` (k = 1 for
     min-regrasp and greedy, which thus share their samples, k = 0 for random), so
@@ -124,21 +169,23 @@ def bench_regrasps(
     (:func:`forceplan.planner.dispatch.run_tasks`; ``dispatch`` chooses the backend and
     resume, and overrides ``jobs`` and ``progress``).
     """
-    from forceplan.planner.config import load_defaults
     from forceplan.planner.taskgen import generate_tasks
 
-    n_samples = samples or load_defaults().samples
+    # None: min-regrasp and greedy take the whole candidate set where it is at most
+    # layer1.max_exhaustive pairs (each record says whether it was); a number samples
+    n_samples = samples
     opts = dispatch or DispatchOptions(jobs=jobs, progress=progress)
     work = []
     for ci, cat in enumerate(categories):
         for ti, t in enumerate(generate_tasks(cat, tasks, seed + ci)):
-            work.append((cat, ci, ti, t.to_dict(), seed, n_samples))
+            work.append((cat, ci, ti, t.to_dict(), seed, n_samples, choose_pose))
     meta = {
         "command": "bench regrasps",
         "tasks": tasks,
         "seed": seed,
         "samples": n_samples,
         "categories": list(categories),
+        "choose_pose": choose_pose,
     }
     results = run_tasks(
         work,
@@ -152,14 +199,51 @@ def bench_regrasps(
     records: list[dict[str, Any]] = []
     for w, res in zip(work, results, strict=True):
         records.extend(_failed_records(w, res) if isinstance(res, TaskFailure) else res)
-    density = density_check(records, work, n_samples) if density_tasks else []
+    density = density_check(records, work, n_samples) if density_tasks and n_samples else []
     out_dir.mkdir(parents=True, exist_ok=True)
     write_json(out_dir / "results.json", records)
     text = summary_regrasps(records, tasks, seed, n_samples)
     if density:
         text += density_text(density, n_samples)
+    if choose_pose:
+        text += chosen_pose_coverage(records, out_dir, seed)
     write_atomic(out_dir / "summary.md", text)
     return records
+
+
+def chosen_pose_coverage(records: list[dict[str, Any]], out_dir: Path, seed: int) -> str:
+    """The coverage picture (:func:`forceplan.planner.sequence.coverage.measure_coverage`,
+    box board) of the pose layer 1 chose most often, ``coverage_chosen_pose.png`` in
+    ``out_dir``; returns the summary's lines about it."""
+    from collections import Counter
+
+    from forceplan.planner.config import load_defaults
+    from forceplan.planner.sequence.coverage import measure_coverage
+    from forceplan.planner.show import coverage_png
+    from forceplan.planner.task import Task
+
+    poses = Counter(
+        tuple(r["pose"]) for r in records if r["planner"] == "min-regrasp" and r.get("pose")
+    )
+    if not poses:
+        return ""
+    pose, n = poses.most_common(1)[0]
+    board = load_defaults().board("box", None)
+    cov = measure_coverage(Task(board, pose, ()), np.random.default_rng(seed))
+    title = (
+        f"box at {np.round(pose[:3], 3).tolist()} (chosen {n}x): drills "
+        f"{cov.drill_fraction:.0%}, 60 N cuts {cov.cut_fraction:.0%} covered"
+    )
+    write_atomic(out_dir / "coverage_chosen_pose.png", coverage_png(cov, board, title))
+    lines = ["", "## Chosen poses", "", "| pose [x y z qx qy qz qw] | tasks |", "|---|---|"]
+    lines += [f"| {np.round(p, 3).tolist()} | {k} |" for p, k in poses.most_common()]
+    lines += [
+        "",
+        f"Coverage of the most chosen pose (`coverage_chosen_pose.png`): drill points "
+        f"{cov.drill_fraction:.0%}, 60 N cut directions {cov.cut_fraction:.0%}.",
+        "",
+    ]
+    return "\n".join(lines)
 
 
 def density_check(
@@ -196,7 +280,7 @@ def density_check(
         }
         for f in factors:
             moves = []
-            for c, ci, ti, td, seed, _ in jobs:
+            for c, ci, ti, td, seed, *_ in jobs:
                 problem = Layer1Problem(task_from_dict(td, f"{c}[{ti}]"))
                 rng = np.random.default_rng([seed, ci, ti, 1])
                 moves.append(
@@ -252,14 +336,27 @@ def _planner_table(records: list[dict[str, Any]], cats: list[str], cell) -> list
     return lines
 
 
-def summary_regrasps(records: list[dict[str, Any]], tasks: int, seed: int, samples: int) -> str:
-    """The Table I markdown summary."""
+def summary_regrasps(
+    records: list[dict[str, Any]], tasks: int, seed: int, samples: int | None
+) -> str:
+    """The Table I markdown summary (``samples`` None: the candidate sets were taken whole
+    where small enough, see each record's ``exhaustive``)."""
     cats = list(dict.fromkeys(r["category"] for r in records))
+    mr = [r for r in records if r["planner"] == "min-regrasp" and "exhaustive" in r]
+    n_exh = sum(bool(r["exhaustive"]) for r in mr)
+    if samples:
+        pool = f"{samples} sampled configurations per task"
+    else:
+        pool = (
+            f"every reachable, collision-free grasp pair at the pose ({n_exh} of {len(mr)} "
+            "planned min-regrasp tasks exhaustive, the rest sampled)"
+        )
     lines = [
         "# Table I: number of gripper moves (regrasps), mean (std)",
         "",
-        f"{tasks} tasks per category, seed {seed}, {samples} sampled configurations per task "
-        "(min-regrasp and greedy share the samples; random draws its own). Paper's figures in brackets.",
+        f"{tasks} tasks per category, seed {seed}, {pool} "
+        "(min-regrasp and greedy share the candidates; random draws its own). "
+        "Paper's figures in brackets.",
         "",
     ]
 
@@ -273,7 +370,7 @@ def summary_regrasps(records: list[dict[str, Any]], tasks: int, seed: int, sampl
     lines += _planner_table(records, cats, moves)
     lines += [
         "",
-        "## Success (a task fails when some force is resisted by no sampled configuration)",
+        "## Success (a task fails when some force is resisted by no candidate configuration)",
         "",
     ]
     lines += _planner_table(
@@ -287,6 +384,15 @@ def summary_regrasps(records: list[dict[str, Any]], tasks: int, seed: int, sampl
         if spf
         else "",
     ]
+    ps = [r for r in records if r["planner"] == "min-regrasp" and "pose_search_s" in r]
+    if ps:
+        secs = [r["pose_search_s"] for r in ps]
+        lines += [
+            "",
+            f"Layer 1 chose each task's pose in the region (`--choose-pose`): pose search "
+            f"median {np.median(secs):.2f} s, max {np.max(secs):.2f} s per task; "
+            f"{sum(r['success'] for r in ps)}/{len(ps)} tasks have a pose resisting every force.",
+        ]
     t = [
         r["timing_s"]["stable_sequence"]
         for r in records

@@ -6,13 +6,13 @@ import functools
 import os
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import yaml
-
-from forceplan.planner.model.board import Board
-from forceplan.planner.model.ik import IKOptions
-from forceplan.planner.model.wrench import WrenchBox
+if TYPE_CHECKING:  # imported where used: configs_dir() stays cheap for the command line
+    from forceplan.planner.model.board import Board
+    from forceplan.planner.model.ik import IKOptions
+    from forceplan.planner.model.pose_region import PoseRegion
+    from forceplan.planner.model.wrench import WrenchBox
 
 
 def configs_dir() -> Path:
@@ -35,6 +35,18 @@ class GraspOptions:
     yaws_deg: tuple[float, ...]
     flips: tuple[int, ...]
     min_separation: float
+
+
+@dataclass(frozen=True)
+class PoseSearchOptions:
+    """How layer 1 chooses the board's pose (``forceplan plan --choose-pose``).
+
+    Attributes:
+        grid: Candidate poses along (x, y, z, yaw, tilt) of the region
+            (:meth:`forceplan.planner.model.pose_region.PoseRegion.grid`).
+    """
+
+    grid: tuple[int, int, int, int, int] = (3, 1, 3, 1, 1)
 
 
 @dataclass(frozen=True)
@@ -96,6 +108,9 @@ class Defaults:
     ``bench timing`` task [s]; ``regrasp``: the
     :class:`forceplan.planner.regrasp.types.RegraspOptions`; ``timing``: the
     :class:`forceplan.planner.regrasp.timing.TimingOptions`.
+    ``samples``: grasp-pair samples of layer 1 where the candidate set is sampled;
+    ``max_exhaustive``: the largest candidate set (reachable, collision-free pairs at the
+    pose) that layer 1 takes whole instead of sampling it.
     """
 
     box_size: tuple[float, float, float]
@@ -103,10 +118,13 @@ class Defaults:
     masses: dict[str, float]
     default_mass: str
     pose: tuple[float, ...]
+    pose_region: PoseRegion
+    pose_search: PoseSearchOptions
     grasps: GraspOptions
     wrench_box: WrenchBox
     ik: IKOptions
     samples: int
+    max_exhaustive: int
     tasks: TaskGenOptions
     limits: Limits
     time_limit: float
@@ -116,6 +134,8 @@ class Defaults:
 
     def board(self, shape: str, mass: str | float | None) -> Board:
         """The default board of a shape with a named (light/heavy) or numeric mass."""
+        from forceplan.planner.model.board import Board
+
         if mass is None:
             mass = self.default_mass
         m = self.masses[mass] if isinstance(mass, str) else float(mass)
@@ -130,6 +150,12 @@ def _f2(v: Any) -> tuple[float, float]:
 @functools.lru_cache(maxsize=4)
 def load_defaults(path: str | None = None) -> Defaults:
     """Parse configs/defaults.yaml."""
+    import yaml
+
+    from forceplan.planner.model.ik import IKOptions
+    from forceplan.planner.model.pose_region import region_from_dict
+    from forceplan.planner.model.wrench import WrenchBox
+
     p = Path(path) if path else configs_dir() / "defaults.yaml"
     d = yaml.safe_load(p.read_text())
     g = d["grasps"]
@@ -142,6 +168,12 @@ def load_defaults(path: str | None = None) -> Defaults:
         masses={k: float(v) for k, v in d["board"]["masses"].items()},
         default_mass=str(d["board"]["default_mass"]),
         pose=tuple(float(x) for x in d["pose"]),
+        pose_region=region_from_dict(
+            d["pose_region"], "pose_region", None, lambda f, r: ValueError(f"{p}: {f}: {r}")
+        ),
+        pose_search=PoseSearchOptions(
+            tuple(int(d["pose_search"]["grid"][k]) for k in ("x", "y", "z", "yaw", "tilt"))  # type: ignore[arg-type]
+        ),
         grasps=GraspOptions(
             float(g["spacing"]),
             float(g["corner_margin"]),
@@ -162,6 +194,7 @@ def load_defaults(path: str | None = None) -> Defaults:
             float(ik["distinct_threshold"]),
         ),
         samples=int(d["layer1"]["samples"]),
+        max_exhaustive=int(d["layer1"]["max_exhaustive"]),
         tasks=TaskGenOptions(
             drill_force=_f2(t["drill_force"]),
             cut_force=_f2(t["cut_force"]),

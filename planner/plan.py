@@ -64,6 +64,11 @@ def layer1_plan(problem: Layer1Problem, seq: StableSequence, planner: str, seed:
     stats: dict[str, Any] = {"stability_checks": seq.stability_checks, "samples": seq.samples}
     if seq.samples_per_force is not None:
         stats["samples_per_force"] = seq.samples_per_force
+    if seq.candidates is not None:
+        stats["exhaustive"] = seq.exhaustive
+        stats["candidates"] = seq.candidates
+    if seq.pose_search is not None:
+        stats["pose_search"] = seq.pose_search
     return Plan.from_parts(
         problem.task,
         planner,
