@@ -370,7 +370,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     # the other packages' commands, when installed
     try:
-        from forceplan.planner.regrasp.export import register as export_register
+        from forceplan.planner.regrasp.export_cli import register as export_register
     except ImportError:
         pass
     else:

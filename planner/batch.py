@@ -15,7 +15,6 @@ from typing import Any
 
 from forceplan.planner.dispatch import DispatchOptions, TaskFailure, run_tasks
 from forceplan.planner.errors import ForceplanError
-from forceplan.planner.io import write_json
 
 log = logging.getLogger(__name__)
 
@@ -116,6 +115,7 @@ def batch(
     Returns:
         The records, in the order of the task files' names.
     """
+    from forceplan.planner.io import write_json
     from forceplan.planner.task import load_task
 
     files = task_files(task_dir)

@@ -17,7 +17,6 @@ from typing import TYPE_CHECKING
 
 from forceplan.planner.argtypes import float_range, int_range, seed
 from forceplan.planner.errors import ForceplanError
-from forceplan.planner.io import write_atomic
 
 if TYPE_CHECKING:
     from forceplan.planner.plan_types import Plan
@@ -166,6 +165,8 @@ def cmd_simulate(args) -> int:
         )
     ok = all(r["stable"] for r in recs)
     if args.out is not None:
+        from forceplan.planner.io import write_atomic
+
         write_atomic(
             Path(args.out),
             json.dumps({"plan": str(args.plan), "stable": ok, "forces": recs}, indent=1),
@@ -219,6 +220,8 @@ def _simulate_with_trajectories(args, plan: Plan) -> int:
         )
     ok = all(r["stable"] for r in recs) and all(r["within_rule"] for r in regrasps)
     if args.out is not None:
+        from forceplan.planner.io import write_atomic
+
         write_atomic(
             Path(args.out),
             json.dumps(

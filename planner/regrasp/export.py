@@ -20,7 +20,6 @@ logged when the gripper starts to move).
 
 from __future__ import annotations
 
-import argparse
 import io
 import json
 import logging
@@ -30,7 +29,7 @@ from typing import Any
 
 import numpy as np
 
-from forceplan.planner.errors import ForceplanError, TaskFileError
+from forceplan.planner.errors import ForceplanError
 from forceplan.planner.model.robot import ARM_JOINTS, ARMS
 from forceplan.planner.plan_types import Plan, Trajectory
 
@@ -194,41 +193,6 @@ def read_mcap(path: str | Path) -> list[tuple[str, int, Any]]:
         ]
 
 
-def register(subparsers) -> None:
-    """Add ``export`` to an argparse subparsers object."""
-    p = subparsers.add_parser(
-        "export",
-        help="a timed plan's trajectories for a robot controller (ROS JointTrajectory, MCAP)",
-        description="Write PLAN.json's timed trajectories as JSON shaped like ROS "
-        "trajectory_msgs/JointTrajectory (--format joint-trajectory) or as an MCAP file "
-        "of the ros2 profile (--format mcap), with the gripper open/close events.",
-    )
-    p.add_argument("plan", type=Path, metavar="PLAN.json")
-    p.add_argument("--format", choices=("joint-trajectory", "mcap"), default="joint-trajectory")
-    p.add_argument("--out", type=Path, required=True, metavar="FILE")
-    p.set_defaults(func=cmd_export)
-
-
-def cmd_export(args: argparse.Namespace) -> int:
-    """``forceplan export PLAN.json --format joint-trajectory|mcap --out FILE``."""
-    from forceplan.planner.io import write_atomic
-    from forceplan.planner.plan import load_plan
-
-    plan = load_plan(args.plan)
-    try:
-        data: str | bytes = (
-            mcap_bytes(plan)
-            if args.format == "mcap"
-            else joint_trajectory_json(plan, str(args.plan))
-        )
-    except ForceplanError as e:
-        raise TaskFileError(str(args.plan), _field(str(e)), _reason(str(e))) from None
-    write_atomic(args.out, data)
-    n = len(plan.trajectories or ())
-    print(f"wrote {args.out} ({n} trajectories, {args.format})")
-    return 0
-
-
 def _field(msg: str) -> str:
     return msg.split(":", 1)[0] if msg.startswith("trajectories[") else "trajectories"
 
@@ -245,6 +209,5 @@ __all__ = [
     "joint_trajectory_json",
     "mcap_bytes",
     "read_mcap",
-    "register",
     "trajectory_message",
 ]
