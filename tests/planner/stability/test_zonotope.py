@@ -51,7 +51,7 @@ def test_an_ill_conditioned_first_block_falls_back_to_the_wedge():
 
 def test_batched_geometries_and_facets_equal_the_single_ones():
     rng = np.random.default_rng(1)
-    box = WrenchBox()
+    box = WrenchBox((13.0, 40.0, 13.0, 0.3, 0.05, 0.1), 100.0)  # the paper's box
     Ts = [pin.SE3(pin.exp3(rng.normal(size=3)), 0.3 * rng.normal(size=3)) for _ in range(10)]
     gl, gr = Ts[:5], Ts[5:]
     many = pair_geometries(
