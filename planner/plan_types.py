@@ -672,6 +672,10 @@ def validate_plan(d: Any, path: str = "<plan>") -> None:
         for k, v in c.obj(d["timing_s"], "timing_s").items():
             if c.num(v, safeload.join_field("timing_s", k)) < 0:
                 raise c.fail(safeload.join_field("timing_s", k), "negative time")
+    if "stats" in d:
+        c.obj(d["stats"], "stats")
+    if "execution_s" in d and c.num(d["execution_s"], "execution_s") < 0:
+        raise c.fail("execution_s", "negative time")
     if "trajectories" in d:
         for ti, traj in enumerate(c.list_(d["trajectories"], "trajectories")):
             c.trajectory(traj, f"trajectories[{ti}]")
