@@ -256,7 +256,10 @@ def _verify_configurations(plan: dict[str, Any], task: Task) -> list[str]:
                 errors.append(f"{where}: {arm} grasp {list(G.translation)} is not on the board")
             grips.append(Grip(G, robot.gripper_jacobian(arm, q), a.effort))
             key.append(
-                (tuple(np.round(c["grasps"][arm]["pose_in_object"], 9)), tuple(np.round(q, 9)))
+                (
+                    tuple(np.round(np.asarray(c["grasps"][arm]["pose_in_object"], float), 9)),
+                    tuple(np.round(np.asarray(q, float), 9)),
+                )
             )
         for fi in c["forces"]:
             if not 0 <= fi < len(task.forces):

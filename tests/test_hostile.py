@@ -548,3 +548,30 @@ def test_no_nan_constant_survives_a_json_task(tmp_path, capsys):
     src.write_text(json.dumps(d))
     assert main(["plan", str(src), "--no-motion", "--out", str(tmp_path / "p.json")]) == 2
     assert "forces[0].force" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("value", [10**30, 1e308, -1e308, "x", None, [], True])
+@pytest.mark.parametrize(
+    "where",
+    [
+        ("configurations", 0, "joint_positions", "left_e1"),
+        ("configurations", 0, "grasps", "right", "pose_in_object", 2),
+        ("trajectories", 0, "segments", 0, "waypoints", 1, "joint_positions", "left_e0"),
+        ("trajectories", 0, "segments", 0, "waypoints", 1, "t"),
+    ],
+)
+def test_hostile_number_in_a_timed_motion_plan_is_refused_not_crashed(
+    timed_golden_plan, tmp_path, capsys, where, value
+):
+    # huge ints do not fit a float array, huge floats make interpolation endless: each is
+    # a clean refusal (exit 1 or 2), never an internal error
+    plan = json.loads(timed_golden_plan.read_text())
+    cur = plan
+    for k in where[:-1]:
+        cur = cur[k]
+    cur[where[-1]] = value
+    p = tmp_path / "plan.json"
+    p.write_text(json.dumps(plan))
+    rc = main(["verify", str(p)])
+    err = capsys.readouterr().err
+    assert rc in (1, 2) and "internal error" not in err, err[:500]

@@ -54,6 +54,7 @@ controller executes.
 from __future__ import annotations
 
 import logging
+import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -138,11 +139,12 @@ def start_joints(task: Task) -> dict[str, np.ndarray] | None:
 
 def _is_num(x: Any) -> bool:
     """A finite real number (not a bool)."""
-    return (
-        isinstance(x, (int, float, np.integer, np.floating))
-        and not isinstance(x, (bool, np.bool_))
-        and bool(np.isfinite(x))
-    )
+    if not isinstance(x, (int, float, np.integer, np.floating)) or isinstance(x, (bool, np.bool_)):
+        return False
+    try:
+        return math.isfinite(float(x))
+    except OverflowError:  # an int too large for a float
+        return False
 
 
 def _pose(v: Any) -> tuple[pin.SE3 | None, str]:
@@ -485,6 +487,12 @@ def verify_trajectories(
     for name, segs in todo:
         for si, seg in enumerate(segs):
             qs, Xs = seg.qs, seg.Xs
+            inside = [
+                all(
+                    bool(np.all((q[a] >= lo[a] - 1e-9) & (q[a] <= hi[a] + 1e-9))) for a in ARMS
+                )
+                for q in qs
+            ]
             for wi in range(len(qs)):
                 where = f"{name} segment {si} waypoint {wi}"
                 for a in ARMS:
@@ -494,8 +502,10 @@ def verify_trajectories(
                             f"{where}: joint {robot.arms[a].joint_names[j]} = {qs[wi][a][j]:.4f} rad "
                             f"outside [{lo[a][j]:.4f}, {hi[a][j]:.4f}]"
                         )
+                if not inside[wi]:
+                    continue  # reported above; no state to check outside the joint ranges
                 steps = [(0.0, qs[wi], Xs[wi])]
-                if wi + 1 < len(qs):
+                if wi + 1 < len(qs) and inside[wi + 1]:
                     d = _dq(qs[wi + 1], qs[wi])
                     A, B = Xs[wi], Xs[wi + 1]
                     dp = float(np.linalg.norm(B.translation - A.translation))
