@@ -29,12 +29,11 @@ import numpy as np
 import pinocchio as pin
 
 from forceplan.envs.scene.model import (
-    SceneOptions,
     set_board_pose,
     set_joint_positions,
     virtual_joints,
 )
-from forceplan.envs.scene.sim import SimOptions, _board_inertia, _rotation_deg, _sim_model
+from forceplan.envs.scene.sim import SimOptions, _rotation_deg, board_sim_model
 from forceplan.planner.model.board import Board
 from forceplan.planner.model.geometry import pose_to_se3, se3_to_pose
 from forceplan.planner.model.robot import ARM_JOINTS, ARMS
@@ -162,18 +161,9 @@ def replay_trajectory(
     options = options or ReplayOptions()
     so = replace(options.sim, arm="servo")
     ref = _reference(traj, speed)
-    scene = SceneOptions(
-        board_shape=board.shape,
-        board_size=tuple(float(s) for s in board.size),
-        timestep=so.timestep,
-    )
-    sm = _sim_model(scene, so)
+    sm = board_sim_model(board, so)
     m = sm.model
     b = sm.board_id
-    m.body_mass[b] = board.mass
-    m.body_ipos[b] = np.asarray(board.com, dtype=float)
-    m.body_iquat[b] = [1, 0, 0, 0]
-    m.body_inertia[b] = _board_inertia(board)
     d = mujoco.MjData(m)
     act = np.array([sm.arm_actuators[a][i] for a in ARMS for i in range(7)])
     qadr = np.array([sm.arm_qadr[a][i] for a in ARMS for i in range(7)])

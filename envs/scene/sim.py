@@ -252,6 +252,23 @@ def _rotation_deg(R0: np.ndarray, R: np.ndarray) -> float:
     return float(np.degrees(np.arccos(np.clip(c, -1.0, 1.0))))
 
 
+def board_sim_model(board: Board, options: SimOptions):
+    """The physics scene of a board (compiled once per geometry and options), with the
+    board's mass, centre of mass and inertia set on its body."""
+    scene = SceneOptions(
+        board_shape=board.shape,
+        board_size=tuple(float(s) for s in board.size),
+        timestep=options.timestep,
+    )
+    sm = _sim_model(scene, options)
+    m, b = sm.model, sm.board_id
+    m.body_mass[b] = board.mass
+    m.body_ipos[b] = np.asarray(board.com, dtype=float)
+    m.body_iquat[b] = [1, 0, 0, 0]
+    m.body_inertia[b] = _board_inertia(board)
+    return sm
+
+
 def simulate_configuration(
     board: Board,
     object_pose: Sequence[float],
@@ -284,18 +301,9 @@ def simulate_configuration(
     holding = tuple(holding)
     if not holding or any(a not in ARMS for a in holding):
         raise ValueError(f"holding must name 'left' and/or 'right', got {holding!r}")
-    scene = SceneOptions(
-        board_shape=board.shape,
-        board_size=tuple(float(s) for s in board.size),
-        timestep=options.timestep,
-    )
-    sm = _sim_model(scene, options)
+    sm = board_sim_model(board, options)
     m = sm.model
     b = sm.board_id
-    m.body_mass[b] = board.mass
-    m.body_ipos[b] = np.asarray(board.com, dtype=float)
-    m.body_iquat[b] = [1, 0, 0, 0]
-    m.body_inertia[b] = _board_inertia(board)
     d = mujoco.MjData(m)
     set_joint_positions(m, d, joint_positions)
     set_board_pose(m, d, object_pose)

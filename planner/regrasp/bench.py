@@ -37,8 +37,9 @@ PAPER_TABLE_II: dict[str, dict[str, tuple[str, str, str]]] = {
 KEYS = ("stable_sequence", "sample_intersections", "connect")
 
 
-def _one(category: str, i: int, task, mass: str, seed: int, time_limit: float) -> dict:
-    rec: dict = {
+def _blank_record(category: str, task, mass: str, seed: int) -> dict:
+    """A task's record before (or without) planning: nothing planned, nothing verified."""
+    return {
         "category": category,
         "task": task.name,
         "planner": "min-regrasp",
@@ -51,6 +52,10 @@ def _one(category: str, i: int, task, mass: str, seed: int, time_limit: float) -
         "error": None,
         "infeasible": False,
     }
+
+
+def _one(category: str, i: int, task, mass: str, seed: int, time_limit: float) -> dict:
+    rec = _blank_record(category, task, mass, seed)
     t0 = time.perf_counter()
     try:
         mp = plan_with_motion(task, "min-regrasp", seed, time_limit)
@@ -183,17 +188,8 @@ def _not_run(w: tuple, failure: TaskFailure) -> dict:
     """The record of a task that could not be run (its worker died twice)."""
     category, _, task, mass, seed, _ = w
     return {
-        "category": category,
-        "task": task.name,
-        "planner": "min-regrasp",
-        "seed": seed,
-        "object": mass,
-        "gripper_moves": None,
-        "success": False,
-        "timing_s": dict.fromkeys(KEYS, 0.0),
-        "intermediate_poses": [],
+        **_blank_record(category, task, mass, seed),
         "error": f"not run: {failure.reason}",
-        "infeasible": False,
         "total_s": 0.0,
     }
 
