@@ -17,13 +17,14 @@ PY=${PYTHON:-python3}
 .venv/bin/python -m pip install -q --upgrade pip
 case "${1:-run}" in
   run)
-    .venv/bin/python -m pip install -q -e .
+    # (PYTHONWARNINGS: setuptools' notice on every editable install is not for users)
+    PYTHONWARNINGS=ignore .venv/bin/python -m pip install -q -e .
     # the default drilling & cutting task: stable sequence and in-the-air regrasp
     # motions (extra arguments go to `forceplan plan`, e.g. --no-motion for layer 1 only)
     .venv/bin/forceplan plan "${@:2}"
     ;;
   test)
-    .venv/bin/python -m pip install -q -e '.[test]'
+    PYTHONWARNINGS=ignore .venv/bin/python -m pip install -q -e '.[test]'
     .venv/bin/python -m pytest "${@:2}"
     ;;
   *) echo "usage: scripts/setup.sh run|test [args]" >&2; exit 2 ;;
