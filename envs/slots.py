@@ -41,7 +41,7 @@ from forceplan.planner.model.reachability import Reachability, reachability
 from forceplan.planner.model.robot import Baxter, load_baxter
 from forceplan.planner.model.wrench import WrenchBox
 from forceplan.planner.sequence.problem import default_grasp_set, pair_cache_for
-from forceplan.planner.stability.lp import ConfigurationCheck, Grip
+from forceplan.planner.stability.lp import Grip
 from forceplan.planner.stability.table import StabilityTable, TableCheck
 
 log = logging.getLogger(__name__)
@@ -205,13 +205,7 @@ class EnvStabilityTable(StabilityTable):
             out[idx[ok]] = True
             idx = idx[~ok]
         for i in idx:
-            k = int(c[i])
-            chk = self._lp.get(k)
-            if chk is None:
-                chk = ConfigurationCheck(self.grips[k], self.box, lp_only=True)
-                self._lp[k] = chk
-            self.counters.lp += 1
-            out[i] = chk.lp(w[i])
+            out[i] = self._lp_verdict(int(c[i]), w[i])
         return out
 
 

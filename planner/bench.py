@@ -56,24 +56,11 @@ def _run_task(args: tuple) -> list[dict[str, Any]]:
         try:
             choice = choose_pose(task, np.random.default_rng([seed, ci, ti, 2]))
         except InfeasibleTaskError as e:
-            return [
-                {
-                    "category": category,
-                    "task": ti,
-                    "planner": planner,
-                    "seed": seed,
-                    "success": False,
-                    "gripper_moves": None,
-                    "reason": e.reason,
-                    "failed_force": e.force_index,
-                    "failed_force_kind": task.forces[e.force_index].kind
-                    if e.force_index is not None
-                    else None,
-                    "pose_search_s": time.perf_counter() - t0,
-                    "timing_s": {"stable_sequence": time.perf_counter() - t0},
-                }
-                for planner in BENCH_PLANNERS
-            ]
+            dt = time.perf_counter() - t0
+            kind = task.forces[e.force_index].kind if e.force_index is not None else None
+            return _unplanned_records(
+                category, ti, seed, e.reason, dt, e.force_index, kind, pose_search_s=dt
+            )
         task = choice.task
         chosen = {
             "pose": list(task.pose),
@@ -127,6 +114,21 @@ def _run_task(args: tuple) -> list[dict[str, Any]]:
 def _failed_records(w: tuple, failure: TaskFailure) -> list[dict[str, Any]]:
     """The records of a task that could not be run (its worker died): one per planner."""
     category, _, ti, _, seed, *_ = w
+    return _unplanned_records(category, ti, seed, f"not run: {failure.reason}", 0.0)
+
+
+def _unplanned_records(
+    category: str,
+    ti: int,
+    seed: int,
+    reason: str,
+    seconds: float,
+    failed_force: int | None = None,
+    failed_force_kind: str | None = None,
+    **extra: Any,
+) -> list[dict[str, Any]]:
+    """One failed record per planner for a task none of them planned (``seconds``: the
+    layer-1 time spent on it)."""
     return [
         {
             "category": category,
@@ -135,10 +137,11 @@ def _failed_records(w: tuple, failure: TaskFailure) -> list[dict[str, Any]]:
             "seed": seed,
             "success": False,
             "gripper_moves": None,
-            "reason": f"not run: {failure.reason}",
-            "failed_force": None,
-            "failed_force_kind": None,
-            "timing_s": {"stable_sequence": 0.0},
+            "reason": reason,
+            "failed_force": failed_force,
+            "failed_force_kind": failed_force_kind,
+            **extra,
+            "timing_s": {"stable_sequence": seconds},
         }
         for planner in BENCH_PLANNERS
     ]

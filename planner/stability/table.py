@@ -404,14 +404,16 @@ class StabilityTable:
             self.counters.accepted_by_certificate += int(ok.sum())
             # 4. the LP for what remains
             for i in idx[~ok]:
-                k = int(c[i])
-                chk = self._lp.get(k)
-                if chk is None:
-                    chk = ConfigurationCheck(self.grips[k], self.box, lp_only=True)
-                    self._lp[k] = chk
-                self.counters.lp += 1
-                res[i] = chk.lp(w[j[i]])
+                res[i] = self._lp_verdict(int(c[i]), w[j[i]])
         return res
+
+    def _lp_verdict(self, k: int, wrench: np.ndarray) -> bool:
+        """The exact LP of configuration ``k`` against one wrench (6,), its check kept warm."""
+        chk = self._lp.get(k)
+        if chk is None:
+            chk = self._lp[k] = ConfigurationCheck(self.grips[k], self.box, lp_only=True)
+        self.counters.lp += 1
+        return bool(chk.lp(wrench))
 
     def reject_grasp_pairs(self, w: np.ndarray) -> np.ndarray:
         """Exact grasp-only rejections per distinct grasp pair: the moment about the grasp
