@@ -1,4 +1,4 @@
-"""``forceplan/BaxterForceSequence-v1``: choose a grasp pair for each revealed force.
+"""``forceplan/BaxterForceSequence-v2``: choose a grasp pair for each revealed force.
 
 The online setting of the greedy planner (Sec. III-A of the paper) as a
 Gymnasium environment. Every verdict is the planner's exact Eq. 1 check
@@ -20,6 +20,7 @@ from gymnasium import spaces
 
 from forceplan.envs.baselines import Baselines, baselines, normalised_score
 from forceplan.envs.features import force_wrenches, probe_forces
+from forceplan.envs.lookahead import extrapolate_forces
 from forceplan.envs.polytopes import board_families
 from forceplan.envs.slots import (
     EnvConfigError,
@@ -58,6 +59,8 @@ CANDIDATE_FEATURES = (
     "cut_share",
     "near_share",
 )
+#: Columns added with ``lookahead`` > 0 (v2), after :data:`CANDIDATE_FEATURES`.
+LOOKAHEAD_FEATURES = ("kind_share", "path_run")
 #: Probe forces within this distance of the revealed force's point count for ``near_share`` [m].
 NEAR_RADIUS = 0.10
 
@@ -252,7 +255,8 @@ class BaxterForceSequenceEnv(gym.Env):
     ``slots``     MultiDiscrete([S+1]*2)   current (left, right) slot; S = no grasp yet
     ``progress``  Box(0, 1, (2,))          [forces done / forces, forces / 64]
     ``board``     Box(0, 100, (4,))        [is_disc, size_0, size_1, mass] (m, kg)
-    ``candidates``  Box(0, 1, (K, 7))      v1 only: the features of the K candidates
+    ``candidates``  Box(0, 1, (K, C))      v1, v2: the features of the K candidates
+                                           (C = 7 in v1, 9 in v2)
     ============  =======================  ===============================================
 
     **Candidates (v1).** With ``candidates=K`` (``-v1``: K = 16) the action is an index into
@@ -281,6 +285,22 @@ class BaxterForceSequenceEnv(gym.Env):
 
     The probe shares are computed once per board and pose over a fixed probe set of the
     board (:mod:`forceplan.envs.features`), never from the episode's own forces.
+
+    **Lookahead (v2).** With ``lookahead=h`` (``-v2``: h = 8) the environment also
+    extrapolates the path the revealed forces follow (a row of drill holes, a cut moving
+    along its force, a circle; :mod:`forceplan.envs.lookahead`, from the revealed forces
+    only) up to h forces ahead, and ranks the candidates by gripper moves, then by how
+    far along that predicted path they hold, then by the share of probe forces of the
+    revealed force's kind they resist. Two columns are added:
+
+    ===============  ==============================================================
+    ``kind_share``   ``drill_share`` for a drill, ``cut_share`` for a cut
+    ``path_run``     predicted path forces resisted before the first failure, / h
+                     (0 for every candidate where the forces follow no path)
+    ===============  ==============================================================
+
+    The verdicts on predicted forces are the environment's own (like the probe
+    verdicts) and do not count in ``info["checks"]``.
 
     **Starting state.** ``reset`` draws a category (uniformly from ``categories``) and a
     task seed, generates the task (:func:`forceplan.planner.taskgen.generate_task`) at
@@ -338,10 +358,16 @@ class BaxterForceSequenceEnv(gym.Env):
         unstable_penalty: Reward penalty of a failed choice, a finite number >= 0.
         on_unstable: ``continue`` or ``terminate`` after a failed choice.
         render_mode: None or ``rgb_array``.
-        candidates: 0 (v0): the action is a pair id; K >= 1 (``-v1``: 16): the action
-            is one of K ranked candidates, with the ``candidates`` observation.
+        candidates: 0 (v0): the action is a pair id; K >= 1 (``-v1``, ``-v2``: 16): the
+            action is one of K ranked candidates, with the ``candidates`` observation.
+        lookahead: 0 (v0, v1), or h in [1, 64] (``-v2``: 8; needs ``candidates``): rank
+            and describe the candidates with the predicted path of h forces.
 
     **Version history.**
+
+    * v2: the candidates are ranked with the revealed forces' predicted path
+      (``lookahead=8``) and described by two more columns, ``kind_share`` and
+      ``path_run`` (``candidates`` is (16, 9)). Everything else as in v1.
 
     * v1: ranked candidates as actions (``Discrete(16)``) and the ``candidates``
       observation; the ``split`` and ``task_index`` reset options; the baselines and
@@ -370,6 +396,7 @@ class BaxterForceSequenceEnv(gym.Env):
         on_unstable: str = "continue",
         render_mode: str | None = None,
         candidates: int = 0,
+        lookahead: int = 0,
     ) -> None:
         self.defaults = load_defaults()
         cats = _check_args(
@@ -414,6 +441,13 @@ class BaxterForceSequenceEnv(gym.Env):
                 f"{candidates!r}"
             )
         self.n_candidates = int(candidates)
+        if not _is_int(lookahead) or not 0 <= lookahead <= MAX_FORCES:
+            err = EnvConfigError if _is_int(lookahead) else EnvConfigTypeError
+            raise err(f"lookahead must be an int in [0, {MAX_FORCES}], got {lookahead!r}")
+        if lookahead and not self.n_candidates:
+            raise EnvConfigError("lookahead ranks candidates; give candidates >= 1 with it")
+        self.lookahead = int(lookahead)
+        self.candidate_features = CANDIDATE_FEATURES + (LOOKAHEAD_FEATURES if lookahead else ())
         self.candidate_pairs = np.full(self.n_candidates, -1, dtype=np.int64)
         if self.n_candidates:
             self.action_space = spaces.Discrete(self.n_candidates)
@@ -421,7 +455,10 @@ class BaxterForceSequenceEnv(gym.Env):
                 {
                     **self.observation_space.spaces,
                     "candidates": spaces.Box(
-                        0.0, 1.0, (self.n_candidates, len(CANDIDATE_FEATURES)), dtype=np.float32
+                        0.0,
+                        1.0,
+                        (self.n_candidates, len(self.candidate_features)),
+                        dtype=np.float32,
                     ),
                 }
             )
@@ -759,10 +796,11 @@ class BaxterForceSequenceEnv(gym.Env):
 
     def _candidates(self) -> np.ndarray:
         """Rank the candidates for the revealed force (sets ``candidate_pairs``) and return
-        their features, :data:`CANDIDATE_FEATURES` per row. Shape (K, 7) float32."""
+        their features, ``candidate_features`` per row. Shape (K, 7), or (K, 9) with
+        ``lookahead``, float32."""
         assert self._task is not None and self._table is not None
         K = self.n_candidates
-        f = np.zeros((K, len(CANDIDATE_FEATURES)), dtype=np.float32)
+        f = np.zeros((K, len(self.candidate_features)), dtype=np.float32)
         self.candidate_pairs = np.full(K, -1, dtype=np.int64)
         if self._i >= len(self._task.forces):
             return f
@@ -778,10 +816,16 @@ class BaxterForceSequenceEnv(gym.Env):
         cost = (2.0 - keep.sum(axis=1)) if self._cur is not None else np.zeros(stable.size)
         drill = V[stable][:, is_drill].mean(axis=1) if is_drill.any() else np.zeros(stable.size)
         cut = V[stable][:, ~is_drill].mean(axis=1) if (~is_drill).any() else np.zeros(stable.size)
-        p = np.array(self._task.forces[self._i].point[:2])
+        force = self._task.forces[self._i]
+        p = np.array(force.point[:2])
         near = np.linalg.norm(pts - p, axis=1) <= NEAR_RADIUS
         near_share = V[stable][:, near].mean(axis=1) if near.any() else np.zeros(stable.size)
-        order = np.lexsort((stable, -(drill + cut), cost))[:K]
+        if self.lookahead:
+            kind = {"drill": drill, "cut": cut}.get(force.kind, (drill + cut) / 2)
+            run = self._path_run(stable)
+            order = np.lexsort((stable, -kind, -run, cost))[:K]
+        else:
+            order = np.lexsort((stable, -(drill + cut), cost))[:K]
         n = order.size
         self.candidate_pairs[:n] = stable[order]
         f[:n, 0] = 1.0
@@ -790,7 +834,26 @@ class BaxterForceSequenceEnv(gym.Env):
         f[:n, 4] = drill[order]
         f[:n, 5] = cut[order]
         f[:n, 6] = near_share[order]
+        if self.lookahead:
+            f[:n, 7] = kind[order]
+            f[:n, 8] = run[order]
         return f
+
+    def _path_run(self, pairs: np.ndarray) -> np.ndarray:
+        """Share of the predicted path forces each pair resists before its first failure.
+
+        The prediction (:func:`forceplan.envs.lookahead.extrapolate_forces`) uses the
+        revealed forces only. Shape (len(pairs),) in [0, 1]: consecutive predicted forces
+        resisted / ``lookahead``; 0 everywhere when the forces follow no path.
+        """
+        assert self._task is not None and self._table is not None
+        t = self._task
+        pred = extrapolate_forces(t.forces[: self._i + 1], t.board, self.lookahead)
+        if not pred:
+            return np.zeros(pairs.size)
+        g = t.board.gravity_wrench(np.array(t.pose))
+        Vp = self._table.columns(force_wrenches(pred, g), self._families)[pairs]
+        return np.cumprod(Vp, axis=1).sum(axis=1) / self.lookahead
 
     # ------------------------------------------------------------------ helpers
     @property

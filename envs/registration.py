@@ -4,8 +4,11 @@ from __future__ import annotations
 
 from typing import Any
 
-#: The online grasp-selection environment, with ranked candidates (the current version).
-ENV_ID = "forceplan/BaxterForceSequence-v1"
+#: The online grasp-selection environment: candidates ranked with the revealed forces'
+#: predicted path (the current version).
+ENV_ID = "forceplan/BaxterForceSequence-v2"
+#: Ranked candidates without the path lookahead.
+ENV_ID_V1 = "forceplan/BaxterForceSequence-v1"
 #: The first version: pair ids as actions, the observation without candidates.
 ENV_ID_V0 = "forceplan/BaxterForceSequence-v0"
 
@@ -33,8 +36,12 @@ def register_envs() -> None:
 
     if ENV_ID_V0 not in gymnasium.registry:
         gymnasium.register(id=ENV_ID_V0, entry_point=_ENTRY_POINT)
+    if ENV_ID_V1 not in gymnasium.registry:
+        gymnasium.register(id=ENV_ID_V1, entry_point=_ENTRY_POINT, kwargs={"candidates": 16})
     if ENV_ID not in gymnasium.registry:
-        gymnasium.register(id=ENV_ID, entry_point=_ENTRY_POINT, kwargs={"candidates": 16})
+        gymnasium.register(
+            id=ENV_ID, entry_point=_ENTRY_POINT, kwargs={"candidates": 16, "lookahead": 8}
+        )
 
 
-__all__ = ["ENV_ID", "ENV_ID_V0", "make_v0", "register_envs"]
+__all__ = ["ENV_ID", "ENV_ID_V0", "ENV_ID_V1", "make_v0", "register_envs"]

@@ -11,9 +11,13 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import forceplan  # noqa: F401
-from forceplan.envs import ENV_ID, ENV_ID_V0
+from forceplan.envs import ENV_ID, ENV_ID_V0, ENV_ID_V1
 from forceplan.envs.dataset import expert_actions
-from forceplan.envs.force_sequence import CANDIDATE_FEATURES, TEST_SEED_START
+from forceplan.envs.force_sequence import (
+    CANDIDATE_FEATURES,
+    LOOKAHEAD_FEATURES,
+    TEST_SEED_START,
+)
 from forceplan.envs.slots import EnvConfigError
 
 KW = {"n_pairs": 48}
@@ -26,15 +30,54 @@ def env():
     e.close()
 
 
-def test_v1_passes_check_env_and_v0_keeps_its_spaces():
+def test_v2_passes_check_env_and_v0_v1_keep_their_spaces():
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         check_env(gym.make(ENV_ID, **KW).unwrapped)
     v0 = gym.make(ENV_ID_V0, **KW).unwrapped
     assert "candidates" not in v0.observation_space.spaces and v0.action_space.n == 48
-    v1 = gym.make(ENV_ID, **KW)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # Gymnasium: v1 is out of date
+        v1 = gym.make(ENV_ID_V1, **KW)
     assert v1.observation_space["candidates"].shape == (16, len(CANDIDATE_FEATURES))
     assert v1.action_space.n == 16
+    v2 = gym.make(ENV_ID, **KW)
+    n = len(CANDIDATE_FEATURES) + len(LOOKAHEAD_FEATURES)
+    assert v2.observation_space["candidates"].shape == (16, n) and v2.action_space.n == 16
+
+
+@pytest.mark.parametrize(
+    "kwargs", [{"lookahead": -1}, {"lookahead": 65}, {"lookahead": 2.0}, {"candidates": 0}]
+)
+def test_bad_lookahead_is_refused(kwargs):
+    kw = {"candidates": 16, "lookahead": 8, **kwargs}
+    with pytest.raises((EnvConfigError, TypeError), match="lookahead"):
+        gym.make(ENV_ID_V0, n_pairs=48, **kw)
+
+
+def test_v2_ranks_by_cost_then_predicted_path_then_kind_share(env):
+    # a row of drill holes: from the third on, the path predicts the holes to come
+    e = env
+    e.reset(seed=0, options={"split": "test", "category": "tick-drilling", "task_index": 3})
+    S = e.stability_matrix()
+    seen_path = False
+    for i in range(12):
+        obs = e._obs()
+        f, c = obs["candidates"], e.candidate_pairs
+        valid = c >= 0
+        cost, run, kind = f[valid, 3], f[valid, 8], f[valid, 7]
+        assert np.array_equal(kind, f[valid, 4])  # drills: the drill share
+        key = np.lexsort((c[valid], -kind, -run, cost))
+        assert np.array_equal(key, np.arange(valid.sum()))
+        if i < 2:
+            assert not run.any()  # fewer than three holes: no path yet
+        seen_path |= bool(run.any())
+        # path_run is exact: the pair's verdicts on the predicted holes, counted to the first
+        # failure (the row's true holes are not the predicted ones, so no check against S)
+        assert np.allclose(run * 8, np.round(run * 8))
+        assert S[c[valid], i].all()  # every candidate resists the revealed force
+        e.step(0)
+    assert seen_path
 
 
 def test_test_split_is_fixed_and_disjoint_from_training(env):
@@ -66,7 +109,17 @@ def test_bad_split_options_are_refused(env, options):
         env.reset(options=options)
 
 
-def test_candidates_are_the_stable_pairs_ranked_by_cost_then_robustness(env):
+@pytest.fixture(scope="module")
+def env_v1():
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # Gymnasium: v1 is out of date
+        e = gym.make(ENV_ID_V1, **KW)
+    yield e.unwrapped
+    e.close()
+
+
+def test_v1_candidates_are_the_stable_pairs_ranked_by_cost_then_robustness(env_v1):
+    env = env_v1
     obs, _ = env.reset(seed=4, options={"split": "test", "task_index": 0})
     assert env.observation_space.contains(obs)
     f, c = obs["candidates"], env.candidate_pairs
