@@ -92,6 +92,36 @@ def min_regrasp_select(S: np.ndarray, slots: np.ndarray) -> list[int]:
     return list(path.nodes)
 
 
+def cost_to_go(S: np.ndarray, slots: np.ndarray) -> np.ndarray:
+    """The fewest gripper moves still to come after choosing each pair at each force (exact).
+
+    ``V[j, i]`` is the minimum over pair sequences that hold pair j at force i and a
+    stable pair at every later force of the moves from force i on; ``inf`` where pair j
+    does not resist force i (or no continuation exists). The backward dynamic programme
+    of :func:`min_regrasp_select`, kept for every pair: ``min_j V[j, 0]`` is min-regrasp's
+    moves.
+
+    Args:
+        S: S[j, i] True where pair j resists force i. Shape (P, m).
+        slots: (left, right) slots of each pair. Shape (P, 2).
+
+    Returns:
+        V. Shape (P, m) float (moves, or inf).
+    """
+    P, m = S.shape
+    M = (slots[:, None, 0] != slots[None, :, 0]).astype(float) + (
+        slots[:, None, 1] != slots[None, :, 1]
+    )
+    V = np.full((P, m), np.inf)
+    if m == 0:
+        return V
+    V[S[:, m - 1], m - 1] = 0.0
+    for i in range(m - 2, -1, -1):
+        nxt = V[:, i + 1]
+        V[:, i] = np.where(S[:, i], (M + nxt[None, :]).min(axis=1), np.inf)
+    return V
+
+
 def baselines(S: np.ndarray, slots: np.ndarray, reachable: np.ndarray, seed: int) -> Baselines:
     """Both baselines on one task.
 
@@ -128,6 +158,7 @@ def normalised_score(moves: int, avoidable_failures: int, base: Baselines) -> fl
 __all__ = [
     "Baselines",
     "baselines",
+    "cost_to_go",
     "count_moves",
     "greedy_select",
     "min_regrasp_select",

@@ -1,11 +1,17 @@
 """Expert episodes of the environment as a Minari dataset (Farama's format for offline RL).
 
 ``forceplan dataset --planner min-regrasp --episodes N --out DIR`` plays N training-split
-episodes of ``forceplan/BaxterForceSequence-v0`` (pair ids as actions) with an expert that sees the whole task (min-regrasp, the exact optimum over the
-environment's pairs) or plays online (greedy), records them with
-:class:`minari.DataCollector`, and writes the dataset with the environment's spec, so
-``minari.load_dataset(id)`` (with ``MINARI_DATASETS_PATH=DIR``) and
-``dataset.recover_environment()`` work.
+episodes of ``forceplan/BaxterForceSequence-v0`` (pair ids as actions) with an expert that
+sees the whole task (min-regrasp, the exact optimum over the environment's pairs) or
+plays online (greedy), records them with :class:`minari.DataCollector`, and writes the
+dataset with the environment's spec, so ``minari.load_dataset(id)`` (with
+``MINARI_DATASETS_PATH=DIR``) and ``dataset.recover_environment()`` work.
+
+``--env forceplan/BaxterForceSequence-v2`` records episodes of the ranked-candidates
+version instead: there the min-regrasp expert takes, among the offered candidates, the
+one with the fewest moves now plus the exact fewest moves to come
+(:func:`forceplan.envs.baselines.cost_to_go`): min-regrasp itself wherever its pair is
+among the candidates. Its greedy expert is action 0.
 """
 
 from __future__ import annotations
@@ -21,15 +27,15 @@ from typing import Any
 
 import numpy as np
 
-from forceplan.envs.baselines import greedy_select, min_regrasp_select
+from forceplan.envs.baselines import cost_to_go, greedy_select, min_regrasp_select
 from forceplan.planner.errors import ForceplanError
 
 log = logging.getLogger(__name__)
 
 EXPERTS = ("min-regrasp", "greedy")
-#: The dataset id. The episodes are of ``-v0``, whose actions are pair ids: an expert's
-#: choice is always an action there (in ``-v1`` it may fall outside the ranked candidates).
-DATASET_NAME = "forceplan/BaxterForceSequence-v0/{expert}-v0"
+#: The dataset id: ``{env}`` is the environment's name and version (``BaxterForceSequence-v0``
+#: by default, whose actions are pair ids, so an expert's choice is always an action).
+DATASET_NAME = "forceplan/{env}/{expert}-v0"
 
 
 def expert_actions(env: Any, expert: str, seed: int) -> list[int]:
@@ -51,6 +57,63 @@ def expert_actions(env: Any, expert: str, seed: int) -> list[int]:
         for i in np.flatnonzero(~feasible):
             actions[i] = actions[i - 1] if i > 0 else actions[np.argmax(feasible)]
     return [int(a) for a in actions]
+
+
+class CandidateExpert:
+    """The expert of a ranked-candidates episode (``-v1``, ``-v2``), just reset.
+
+    ``min-regrasp``: among the offered candidates, the fewest moves now plus the exact
+    fewest moves to come; ``greedy``: candidate 0.
+
+    Args:
+        env: The unwrapped environment, reset to the episode.
+        expert: One of :data:`EXPERTS`.
+    """
+
+    def __init__(self, env: Any, expert: str) -> None:
+        self.env = env
+        self.expert = expert
+        S = env.stability_matrix() & env._table.reachable[:, None]
+        feasible = S.any(axis=0)
+        self._col = np.cumsum(feasible) - 1  # force -> column of the feasible forces
+        self._feasible = feasible
+        self._V = cost_to_go(S[:, feasible], env.pair_slots) if expert == "min-regrasp" else None
+
+    def action(self) -> int:
+        """The expert's action for the revealed force."""
+        env, i = self.env, self.env.force_index
+        c = env.candidate_pairs
+        if self._V is None or not self._feasible[i] or c[0] < 0:
+            return 0
+        valid = np.flatnonzero(c >= 0)
+        slots = env.pair_slots[c[valid]]
+        cur = env.current_pair
+        now = (
+            np.zeros(valid.size)
+            if cur is None
+            else (slots[:, 0] != cur[0]).astype(float) + (slots[:, 1] != cur[1])
+        )
+        total = now + self._V[c[valid], self._col[i]]
+        return int(valid[np.argmin(total)])
+
+
+def record_expert_episode(env: Any, expert: str, seed: int) -> int:
+    """Play the expert through the episode just reset (``env`` may be wrapped). Returns steps."""
+    u = env.unwrapped
+    steps = 0
+    if u.n_candidates:
+        ce = CandidateExpert(u, expert)
+        while True:
+            _, _, term, trunc, _ = env.step(ce.action())
+            steps += 1
+            if term or trunc:
+                return steps
+    for a in expert_actions(u, expert, seed):
+        _, _, term, trunc, _ = env.step(a)
+        steps += 1
+        if term or trunc:
+            break
+    return steps
 
 
 @contextmanager
@@ -88,7 +151,7 @@ def write_dataset(
     if out.exists() and (not out.is_dir() or any(out.iterdir())):
         raise ForceplanError(f"--out {out}: exists and is not an empty folder (nothing overwritten)")
     env_id = env_id or ENV_ID_V0
-    dataset_id = DATASET_NAME.format(expert=expert)
+    dataset_id = DATASET_NAME.format(env=env_id.split("/")[-1], expert=expert)
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
     umask = os.umask(0)
@@ -100,10 +163,7 @@ def write_dataset(
             env = minari.DataCollector(make_v0() if env_id == ENV_ID_V0 else gym.make(env_id))
             for k in range(episodes):
                 env.reset(seed=seed + k if k == 0 else None)
-                for a in expert_actions(env.unwrapped, expert, seed + k):
-                    _, _, term, trunc, _ = env.step(a)
-                    if term or trunc:
-                        break
+                record_expert_episode(env, expert, seed + k)
             env.create_dataset(
                 dataset_id=dataset_id,
                 algorithm_name=f"forceplan {expert}",
@@ -127,4 +187,11 @@ def write_dataset(
     return dataset_id
 
 
-__all__ = ["DATASET_NAME", "EXPERTS", "expert_actions", "write_dataset"]
+__all__ = [
+    "DATASET_NAME",
+    "EXPERTS",
+    "CandidateExpert",
+    "expert_actions",
+    "record_expert_episode",
+    "write_dataset",
+]

@@ -163,7 +163,9 @@ def _dataset(args: argparse.Namespace) -> int:
         raise ForceplanError(
             f"forceplan dataset needs Minari ({e}); install it: pip install 'forceplan[data]'"
         ) from e
-    dataset_id = write_dataset(args.planner, args.episodes, args.out, seed=args.seed)
+    dataset_id = write_dataset(
+        args.planner, args.episodes, args.out, seed=args.seed, env_id=args.env
+    )
     print(
         f"{args.episodes} {args.planner} episodes: dataset {dataset_id} in {args.out}\n"
         f"load it with MINARI_DATASETS_PATH={args.out} and minari.load_dataset({dataset_id!r})"
@@ -177,7 +179,17 @@ def register_dataset(subparsers: argparse._SubParsersAction) -> None:
         "dataset",
         help="expert episodes of the environment as a Minari dataset",
         description="Train-split episodes of forceplan/BaxterForceSequence-v0 (pair ids as "
-        "actions) played by an expert, written as a Minari dataset with the environment's spec.",
+        "actions; --env for the ranked-candidates version) played by an expert, written as a "
+        "Minari dataset with the environment's spec.",
+    )
+    from forceplan.envs.registration import ENV_ID, ENV_ID_V0
+
+    d.add_argument(
+        "--env",
+        choices=(ENV_ID_V0, ENV_ID),
+        default=ENV_ID_V0,
+        help=f"environment of the episodes (default {ENV_ID_V0}; {ENV_ID}: the expert "
+        "chooses among the ranked candidates)",
     )
     d.add_argument("--planner", choices=("min-regrasp", "greedy"), default="min-regrasp")
     d.add_argument("--episodes", type=positive_int, default=100)

@@ -59,3 +59,29 @@ def test_normalised_score(moves, failures, score):
 def test_score_when_greedy_is_optimal_counts_moves():
     assert normalised_score(4, 0, Baselines(4, 4)) == 0.0
     assert normalised_score(5, 0, Baselines(4, 4)) == -1.0
+
+
+def test_cost_to_go_on_a_hand_solved_chain():
+    # three pairs; slots: A=(0,0), B=(0,1) (one move from A), C=(1,1) (two from A)
+    from forceplan.envs.baselines import cost_to_go
+
+    slots = np.array([[0, 0], [0, 1], [1, 1]])
+    S = np.array(
+        [
+            [1, 1, 0, 1],  # A fails force 2
+            [1, 0, 1, 1],  # B fails force 1
+            [0, 1, 1, 1],  # C fails force 0
+        ],
+        dtype=bool,
+    )
+    V = cost_to_go(S, slots)
+    inf = np.inf
+    # at the last force every stable pair is done; force 2: B or C hold to the end (0);
+    # force 1: A must move (to B: 1), C stays (0); force 0: A -> C at force 1 (2) or
+    # A -> B at force 2 (1): 1; B -> A at 1, then A -> B at 2: 2, or B -> C at 1: 1
+    assert np.array_equal(V[:, 3], [0, 0, 0])
+    assert np.array_equal(V[:, 2], [inf, 0, 0])
+    assert np.array_equal(V[:, 1], [1, inf, 0])
+    assert np.array_equal(V[:, 0], [1, 1, inf])
+    best = min_regrasp_select(S, slots)
+    assert count_moves(best, slots) == V[:, 0].min() == 1

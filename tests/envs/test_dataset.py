@@ -36,3 +36,37 @@ def test_dataset_refuses_a_non_empty_folder(tmp_path):
         write_dataset("greedy", 1, out)
     assert (out / "keep.txt").read_text() == "mine"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["ds"]  # no partial folder left
+
+
+def test_v2_dataset_records_the_candidate_expert(tmp_path, monkeypatch):
+    from forceplan.envs import ENV_ID
+
+    out = tmp_path / "ds2"
+    dataset_id = write_dataset("min-regrasp", 2, out, seed=3, env_id=ENV_ID)
+    assert dataset_id == "forceplan/BaxterForceSequence-v2/min-regrasp-v0"
+    monkeypatch.setenv("MINARI_DATASETS_PATH", str(out))
+    d = minari.load_dataset(dataset_id)
+    env = d.recover_environment()
+    assert env.unwrapped.n_candidates == 16 and env.unwrapped.lookahead == 8
+    for ep in d.iterate_episodes():
+        assert ((ep.actions >= 0) & (ep.actions < 16)).all()
+        assert ep.observations["candidates"].shape[1:] == (16, 9)
+    env.close()
+
+
+def test_the_candidate_expert_reaches_min_regrasp_when_its_pairs_are_offered():
+    import gymnasium as gym
+
+    from forceplan.envs import ENV_ID
+    from forceplan.envs.dataset import CandidateExpert
+
+    # with every pair a candidate (K = P), the expert is min-regrasp itself
+    env = gym.make(ENV_ID, n_pairs=24, candidates=24).unwrapped
+    for k in range(6):
+        env.reset(seed=k, options={"split": "test", "task_index": k})
+        ce = CandidateExpert(env, "min-regrasp")
+        done = False
+        while not done:
+            _, _, done, _, info = env.step(ce.action())
+        assert info["gripper_moves"] == info["baseline"]["min_regrasp"]
+        assert info["failed_choices"] == len(env.baselines().infeasible_forces)
