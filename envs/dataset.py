@@ -162,7 +162,9 @@ def write_dataset(
             warnings.simplefilter("ignore", UserWarning)
             env = minari.DataCollector(make_v0() if env_id == ENV_ID_V0 else gym.make(env_id))
             for k in range(episodes):
-                env.reset(seed=seed + k if k == 0 else None)
+                # every episode seeded: Minari's collector would draw a seed from the OS
+                # for a reset without one, and the dataset would differ run to run
+                env.reset(seed=seed + k)
                 record_expert_episode(env, expert, seed + k)
             env.create_dataset(
                 dataset_id=dataset_id,

@@ -18,6 +18,24 @@ log = logging.getLogger(__name__)
 
 
 def _train(args: argparse.Namespace) -> int:
+    from forceplan.training.candidates import (
+        is_selector_config,
+        load_selector_config,
+        train_selector,
+    )
+
+    if is_selector_config(args.config):
+        if args.resume is not None:
+            raise ForceplanError("--resume continues a proposer; the candidate selector has none")
+        scfg = load_selector_config(args.config).with_overrides(seed=args.seed, steps=args.steps)
+        r = train_selector(scfg, args.out, pretrain=args.pretrain)
+        print(f"trained in {r.seconds:.1f} s ({r.timesteps} PPO steps): {r.checkpoint}")
+        return 0
+    if args.pretrain is not None:
+        raise ForceplanError(
+            "--pretrain clones expert episodes into the candidate selector; give it with "
+            "--config configs/training_candidates.yaml"
+        )
     from forceplan.training.config import load_config
     from forceplan.training.train import train
 
@@ -28,6 +46,22 @@ def _train(args: argparse.Namespace) -> int:
 
 
 def _evaluate(args: argparse.Namespace) -> int:
+    if args.selector:
+        from forceplan.training.evaluate_candidates import evaluate_selectors, parse_selectors
+
+        if args.policy is not None:
+            raise ForceplanError("--policy (a -v0 proposer) and --selector exclude each other")
+        print(
+            evaluate_selectors(
+                parse_selectors(args.selector),
+                args.tasks,
+                args.seed,
+                args.out,
+                categories=args.categories,
+                dispatch=options_from_args(args),
+            )
+        )
+        return 0
     from forceplan.training.evaluate import evaluate
 
     s = evaluate(
@@ -116,9 +150,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
     t = subparsers.add_parser(
         "train",
-        help="train the learned grasp proposer (MaskablePPO)",
-        description="Supervised stability head, then MaskablePPO on "
-        "forceplan/BaxterForceSequence-v0.",
+        help="train the learned grasp proposer or the candidate selector (MaskablePPO)",
+        description="configs/training.yaml: the proposer (supervised stability head, then "
+        "MaskablePPO on forceplan/BaxterForceSequence-v0); configs/training_candidates.yaml: "
+        "the online candidate selector (optional behaviour cloning, then MaskablePPO on -v2).",
     )
     t.add_argument(
         "--config",
@@ -129,6 +164,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     t.add_argument("--seed", type=seed, default=None, help="override the config's seed")
     t.add_argument("--steps", type=positive_int, default=None, help="override ppo.total_timesteps")
     t.add_argument("--resume", default=None, help="checkpoint to continue PPO from")
+    t.add_argument(
+        "--pretrain",
+        default=None,
+        metavar="DIR",
+        help="candidate selector: behaviour-clone the expert episodes of this Minari dataset "
+        "folder before PPO (forceplan dataset --env forceplan/BaxterForceSequence-v2)",
+    )
     t.set_defaults(func=_train)
     e = subparsers.add_parser(
         "evaluate",
@@ -138,6 +180,15 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     e.add_argument(
         "--policy", default=None, help="checkpoint (default policies/checkpoints/proposer.zip)"
+    )
+    e.add_argument(
+        "--selector",
+        action="append",
+        default=[],
+        metavar="NAME=CKPT",
+        help="a candidate-selector checkpoint (forceplan train --config "
+        "configs/training_candidates.yaml), repeatable: play them on the test split of -v2 "
+        "beside the ranked, untrained, greedy and min-regrasp rows",
     )
     e.add_argument("--tasks", type=positive_int, default=10, help="tasks per category (default 10)")
     e.add_argument(

@@ -13,7 +13,7 @@ import yaml
 from forceplan.planner.config import configs_dir
 from forceplan.planner.errors import ForceplanError
 
-DEFAULT_CONFIG = configs_dir() / "forceplan.training.yaml"
+DEFAULT_CONFIG = configs_dir() / "training.yaml"
 
 
 class TrainingConfigError(ForceplanError):

@@ -70,3 +70,17 @@ def test_the_candidate_expert_reaches_min_regrasp_when_its_pairs_are_offered():
             _, _, done, _, info = env.step(ce.action())
         assert info["gripper_moves"] == info["baseline"]["min_regrasp"]
         assert info["failed_choices"] == len(env.baselines().infeasible_forces)
+
+
+def test_the_same_seed_writes_the_same_episodes(tmp_path, monkeypatch):
+    ids = [write_dataset("min-regrasp", 3, tmp_path / f"d{k}", seed=4) for k in range(2)]
+    eps = []
+    for k, dataset_id in enumerate(ids):
+        monkeypatch.setenv("MINARI_DATASETS_PATH", str(tmp_path / f"d{k}"))
+        eps.append(
+            [
+                (e.actions.tolist(), e.rewards.tolist())
+                for e in minari.load_dataset(dataset_id).iterate_episodes()
+            ]
+        )
+    assert eps[0] == eps[1]
