@@ -11,6 +11,10 @@ pretrain:
   epochs: 2
   batch_size: 64
   learning_rate: 3.0e-3
+  pair_epochs: 30        # the pair-conditioned stability head (about a second)
+  pair_batch_size: 128
+  pair_learning_rate: 2.0e-3
+  pair_hidden: 16
 ppo:
   total_timesteps: 128
   n_envs: 1

@@ -75,6 +75,11 @@ class GraspProposer(BaseFeaturesExtractor):
         keep_prior: Initial logit bonus for keeping each gripper's slot.
         future_weight: Initial logit cost per predicted future move (default ``keep_prior``).
         stability_gain: Initial weight of the stability logits of the revealed force.
+        slot_features: Features of every grasp slot (:attr:`forceplan.envs.slots.SlotSpace.slot_features`,
+            shape (S, 5)); given, the proposer also has a pair-conditioned stability head
+            (:attr:`pair_head`, :class:`forceplan.policies.pair_stability.PairStability`) that
+            scores any grasp pair, not only the listed ones.
+        pair_hidden: Width of the pair head's hidden layers.
 
     The features are [logits (P), context (hidden)], ``features_dim = P + hidden``.
     """
@@ -87,7 +92,11 @@ class GraspProposer(BaseFeaturesExtractor):
         keep_prior: float = 4.0,
         future_weight: float | None = None,
         stability_gain: float = 1.0,
+        slot_features: list[list[float]] | np.ndarray | None = None,
+        pair_hidden: int = 128,
     ) -> None:
+        from forceplan.policies.pair_stability import PairStability
+
         pairs = np.asarray(pair_slots, dtype=np.int64).reshape(-1, 2)
         P = len(pairs)
         super().__init__(observation_space, features_dim=P + hidden)
@@ -119,6 +128,9 @@ class GraspProposer(BaseFeaturesExtractor):
         )  # (S+1, P)
         self.register_buffer("right_onehot", eye[th.as_tensor(pairs[:, 1])].T.contiguous())
         self.register_buffer("pair_slots", th.as_tensor(pairs))
+        self.pair_head: PairStability | None = (
+            PairStability(slot_features, pair_hidden) if slot_features is not None else None
+        )
 
     def stability_logits(self, force: th.Tensor, board: th.Tensor) -> th.Tensor:
         """Predicted log-odds that each pair resists the force. (B, 9), (B, 4) -> (B, P)."""
@@ -348,7 +360,11 @@ def load_model(checkpoint: str | Path | None = None):
 class LearnedProposer:
     """The planner's :data:`forceplan.planner.sequence.problem.Proposer`, sampling from a trained proposer.
 
-    ``mode="plan"`` (default, :meth:`_planned`): the slot pairs on the cheapest
+    ``mode="candidates"`` (the default with a pair head, :meth:`_from_candidates`): every
+    candidate configuration at the pose is scored by the pair-conditioned stability head,
+    and the proposals are the configurations on the cheapest predicted stable sequences
+    over the *whole* candidate set, then per-force draws. ``mode="plan"`` (the default
+    without one, :meth:`_planned`): the slot pairs on the cheapest
     stable sequences of the task's forces *as predicted* by the stability head
     (no stability check is spent), then per-force samples. ``mode="sample"``:
     each force gets an equal share of the proposals, drawn without replacement
@@ -362,13 +378,21 @@ class LearnedProposer:
         task: The task whose forces the proposals target (see :meth:`bind`).
         temperature: Softmax temperature (> 0) of the per-force draws (``sample``, and
             ``plan``'s remaining budget); lower is greedier.
-        mode: ``plan`` (default): :meth:`_planned`; ``sample``: an equal share per force,
+        mode: ``candidates``: :meth:`_from_candidates` (needs a checkpoint with a pair head);
+            ``plan``: :meth:`_planned`; None: ``candidates`` when the checkpoint has a pair
+            head, else ``plan``; ``sample``: an equal share per force,
             sampled from the stability distribution; ``rank``: greedy predicted coverage of the task's forces and of
             consecutive force pairs over all arm-state pairs (measured worse, kept for study:
             ``training/README.md``).
         transition_weight: ``rank``: weight of consecutive forces resisted by one pair.
-        thresholds: ``plan``: stability logits above which a pair is predicted stable; one
-            ranking per threshold, interleaved.
+        thresholds: ``plan`` and ``candidates``: stability logits above which a pair is
+            predicted stable; one ranking (``plan``) or series of sequences (``candidates``)
+            per threshold, interleaved.
+        path_share: ``candidates``: most of the proposals taken from predicted sequences
+            (the rest: per-force draws).
+        sequences: ``candidates``: most layered searches per threshold.
+        robust: ``candidates``: interleave the configurations predicted to resist the most
+            forces (highest mean predicted probability) with the sequence rankings.
     """
 
     def __init__(
@@ -376,21 +400,40 @@ class LearnedProposer:
         checkpoint: str | Path | None = None,
         task: Task | None = None,
         temperature: float = 0.5,
-        mode: str = "plan",
+        mode: str | None = None,
         transition_weight: float = 2.0,
         thresholds: tuple[float, ...] = (0.0, -2.0, 2.0),
+        path_share: float = 0.6,
+        sequences: int = 8,
+        robust: bool = True,
         _model: Any = None,
     ) -> None:
         if temperature <= 0:
             raise ProposerError(f"temperature must be > 0, got {temperature}")
-        if mode not in ("plan", "rank", "sample"):
-            raise ProposerError(f"mode must be 'plan', 'rank' or 'sample', got {mode!r}")
-        self.mode = mode
+        if mode not in (None, "candidates", "plan", "rank", "sample"):
+            raise ProposerError(
+                f"mode must be 'candidates', 'plan', 'rank' or 'sample', got {mode!r}"
+            )
+        if not 0.0 <= path_share <= 1.0:
+            raise ProposerError(f"path_share must be in [0, 1], got {path_share}")
         self.thresholds = tuple(float(x) for x in thresholds)
         self.transition_weight = float(transition_weight)
+        self.path_share = float(path_share)
+        self.sequences = int(sequences)
+        self.robust = bool(robust)
         self.model = _model if _model is not None else load_model(checkpoint)
         self.net: GraspProposer = self.model.policy.features_extractor
         self.net.eval()
+        has_head = getattr(self.net, "pair_head", None) is not None
+        if mode is None:
+            mode = "candidates" if has_head else "plan"
+        if mode == "candidates" and not has_head:
+            raise ProposerError(
+                "mode 'candidates' needs a checkpoint with a pair-conditioned stability head "
+                "(train with pretrain.pair_epochs > 0, configs/training_offline.yaml)"
+            )
+        self.mode = mode
+        self._cand: tuple[int, np.ndarray, np.ndarray] | None = None
         self.pair_slots = self.net.pair_slots.cpu().numpy()
         self.task = task
         self.temperature = float(temperature)
@@ -404,6 +447,9 @@ class LearnedProposer:
             mode=self.mode,
             transition_weight=self.transition_weight,
             thresholds=self.thresholds,
+            path_share=self.path_share,
+            sequences=self.sequences,
+            robust=self.robust,
             _model=self.model,
         )
 
@@ -433,11 +479,151 @@ class LearnedProposer:
             raise ProposerError("LearnedProposer needs a task: use proposer.bind(task)")
         if n <= 0:
             return np.zeros((0, 2), dtype=int)
+        if self.mode == "candidates":
+            return self._from_candidates(reach, rng, n)
         if self.mode == "rank":
             return self._ranked(reach, rng, n)
         if self.mode == "plan":
             return self._planned(reach, rng, n)
         return self._sampled(reach, rng, n)
+
+    def candidate_logits(self, reach: Any) -> tuple[np.ndarray, np.ndarray]:
+        """The pair head's logits of every candidate configuration for every force of the task.
+
+        Candidates: every compatible, collision-free (left state, right state) pair at the
+        pose (``reach.free_matrix()``); a configuration is scored by its two grasps (one
+        evaluation per distinct grasp pair). Cached for the last ``reach``.
+
+        Returns:
+            pairs: The candidates. Shape (Q, 2) int.
+            logits: Shape (m, Q) float64.
+        """
+        from forceplan.envs.force_sequence import encode_board, encode_force
+
+        if self._cand is not None and self._cand[0] == id(reach):
+            return self._cand[1], self._cand[2]
+        head = self.net.pair_head
+        assert head is not None and self.task is not None
+        pairs = np.argwhere(reach.free_matrix())
+        gl = np.asarray(reach.grasp_of["left"])[pairs[:, 0]]
+        gr = np.asarray(reach.grasp_of["right"])[pairs[:, 1]]
+        S = head.n_slots
+        if len(pairs) and max(int(gl.max()), int(gr.max())) >= S:
+            raise ProposerError(
+                f"the pair head knows {S} grasp slots, the task's grasp set has more: retrain"
+            )
+        code, inv = np.unique(gl * S + gr, return_inverse=True)
+        f = np.stack([encode_force(x) for x in self.task.forces])
+        z = head.grid(f, encode_board(self.task.board), code // S, code % S)[:, inv.reshape(-1)]
+        self._cand = (id(reach), pairs, z)
+        return pairs, z
+
+    def _from_candidates(self, reach: Any, rng: np.random.Generator, n: int) -> np.ndarray:
+        """Configurations on predicted cheapest stable sequences over the whole candidate set.
+
+        With the pair head's logits of every candidate (:meth:`candidate_logits`), for each
+        threshold τ of ``thresholds`` in turn (a neutral, a lenient and a strict reading of
+        the head), the exact layered search (:func:`forceplan.planner.sequence.search.search_layers`)
+        runs on the *predicted* verdicts (logit > τ); the configurations of its optimal
+        sequence are proposed and barred from τ's later searches, so each search finds the
+        next cheapest predicted sequence of other configurations (up to ``sequences``
+        searches per threshold). Then come the configurations on any predicted sequence,
+        fewest predicted moves through them first (:func:`through_moves`, thresholds
+        interleaved, and with ``robust`` interleaved with the configurations predicted to
+        resist the most forces). Up to ``path_share`` of ``n`` come from these sequences; the rest go
+        round-robin over the forces, each
+        drawing without replacement from ``softmax(logits / temperature)`` (the pairs
+        predicted surest to resist it). No stability check is spent; candidates are
+        visited in a random order drawn from ``rng`` (ties of the search at random).
+        """
+        from forceplan.planner.sequence.search import search_layers
+
+        pairs, z = self.candidate_logits(reach)
+        Q = len(pairs)
+        if not Q:
+            return np.zeros((0, 2), dtype=int)
+        perm = rng.permutation(Q)
+        pairs, z = pairs[perm], z[:, perm]
+        out: list[int] = []
+        seen = np.zeros(Q, dtype=bool)
+        n = min(n, Q)
+        n_path = int(round(n * self.path_share))
+        allowed = {tau: np.ones(Q, dtype=bool) for tau in self.thresholds}
+        live = [tau for tau in self.thresholds if (z > tau).any(axis=1).all()]
+        weights = np.ones(2)
+
+        def take(cs: Any) -> None:
+            for c in cs:
+                if not seen[c] and len(out) < n_path:
+                    seen[c] = True
+                    out.append(int(c))
+
+        searches = {tau: 0 for tau in live}
+        r = 0
+        while len(out) < n_path and live:
+            tau = live[r % len(live)]
+            r += 1
+            if searches[tau] >= self.sequences:
+                if all(v >= self.sequences for v in searches.values()):
+                    break
+                continue
+            searches[tau] += 1
+            S = (z > tau).T & allowed[tau][:, None]
+            rows = np.flatnonzero(S.any(axis=1))
+            path = search_layers(S[rows], pairs[rows], weights) if rows.size else None
+            if path is None:
+                searches[tau] = self.sequences
+                continue
+            nodes = rows[path.nodes]
+            take(dict.fromkeys(int(x) for x in nodes))
+            allowed[tau][nodes] = False
+        # then every configuration on a predicted sequence, by that sequence's predicted moves
+        # (fewest first; ties: higher mean predicted probability, then at random)
+        pm = (1.0 / (1.0 + np.exp(-np.clip(z, -50, 50)))).mean(axis=0)
+        rankings = []
+        for tau in live:
+            if len(out) >= n_path:
+                break
+            c = through_moves((z > tau).T, pairs)
+            order = np.lexsort((-pm, c))
+            rankings.append(order[np.isfinite(c[order])])
+        if self.robust:  # the configurations predicted to resist the most forces
+            rankings.append(np.argsort(-pm, kind="stable"))
+        for k in range(max((len(x) for x in rankings), default=0)):
+            if len(out) >= n_path:
+                break
+            take([int(x[k]) for x in rankings if k < len(x)])
+        # the rest: round-robin over the forces, Gumbel top-k of each force's distribution
+        zt = z / self.temperature
+        orders = np.argsort(-(zt + rng.gumbel(size=zt.shape)), axis=1)
+        m = len(orders)
+        ptr = np.zeros(m, dtype=int)
+        i = 0
+        while len(out) < n:
+            row = orders[i]
+            while ptr[i] < Q and seen[row[ptr[i]]]:
+                ptr[i] += 1
+            if ptr[i] < Q:
+                seen[row[ptr[i]]] = True
+                out.append(int(row[ptr[i]]))
+            i = (i + 1) % m
+        return pairs[np.array(out, dtype=int)].reshape(-1, 2)
+
+    def state_order(self, reach: Any, force_index: int, rng: np.random.Generator) -> np.ndarray:
+        """A random proposal order of (left state, right state) pairs for one force of the
+        bound task, drawn without replacement from the proposal distribution: over every
+        candidate configuration (``candidates``) or over the listed slot pairs reachable at
+        the pose (the other modes, arm states by first IK solution). Shape (K, 2) int."""
+        if self.task is None:
+            raise ProposerError("LearnedProposer needs a task: use proposer.bind(task)")
+        if self.mode == "candidates":
+            pairs, z = self.candidate_logits(reach)
+            zt = z[force_index] / self.temperature
+            return pairs[np.argsort(-(zt + rng.gumbel(size=zt.shape)))]
+        from forceplan.envs.slots import slot_states
+
+        cand = slot_states(reach, self.pair_slots)[self.order(self.task, force_index, rng)]
+        return cand[(cand >= 0).all(axis=1)]
 
     def _planned(self, reach: Any, rng: np.random.Generator, n: int) -> np.ndarray:
         """Slot pairs on the predicted cheapest stable sequences first, then per-force samples.

@@ -7,14 +7,17 @@ Per held-out task:
   samples, a fraction ``1 - mix`` of them proposed by
   :class:`forceplan.policies.proposer.LearnedProposer` bound to the task (default
   checkpoint: ``policies/checkpoints/proposer_offline.zip``, 1,024 slot pairs,
-  else the online one; default ``mode="plan"``: the pairs on the cheapest
-  stable sequences predicted by the stability head first, then per-force
-  draws at softmax temperature 1.0).
+  else the online one). Its default mode is ``candidates`` when the checkpoint has
+  a pair-conditioned stability head (the shipped offline one does): every
+  candidate configuration at the pose is scored, and the configurations on the
+  cheapest predicted stable sequences come first, then per-force draws at
+  softmax temperature 1.0; else ``plan`` (the same over the listed slot pairs).
 
 ``proposals_to_first_stable`` is, averaged over the task's forces, how many
 pairs the sampler proposes (without replacement) before the first one that
 resists the force: uniform over compatible arm-state pairs, or from the
-learned distribution over slot pairs. ``stability_checks`` counts the planner's
+learned distribution (over every candidate configuration with a pair head, else
+over the listed slot pairs). ``stability_checks`` counts the planner's
 (configuration, force) verdicts.
 """
 
@@ -62,21 +65,17 @@ def proposals_uniform(problem: Layer1Problem, rng: np.random.Generator) -> float
 
 
 def proposals_learned(problem: Layer1Problem, proposer: Any, rng: np.random.Generator) -> float:
-    """Mean over forces of the learned sampler's proposals to the first stable pair."""
-    from forceplan.envs.slots import slot_states
-
-    states = slot_states(problem.reach, proposer.pair_slots)
-    out = []
-    for i, w in enumerate(problem.wrenches):
-        order = proposer.order(problem.task, i, rng)
-        cand = states[order]
-        cand = cand[(cand >= 0).all(axis=1)]
-        out.append(_first_stable(problem, cand, w))
+    """Mean over forces of the learned sampler's proposals to the first stable pair
+    (:meth:`forceplan.policies.proposer.LearnedProposer.state_order`)."""
+    out = [
+        _first_stable(problem, proposer.state_order(problem.reach, i, rng), w)
+        for i, w in enumerate(problem.wrenches)
+    ]
     return float(np.mean(out))
 
 
 @functools.lru_cache(maxsize=4)
-def _proposer(policy: str | None, temperature: float, mode: str) -> Any:
+def _proposer(policy: str | None, temperature: float, mode: str | None) -> Any:
     """The learned proposer, loaded once per worker process."""
     from forceplan.policies.proposer import LearnedProposer
 
@@ -148,7 +147,7 @@ def bench_proposer(
     mix: float = 0.2,
     categories: list[str] | None = None,
     temperature: float = 1.0,
-    mode: str = "plan",
+    mode: str | None = None,
     dispatch: DispatchOptions | None = None,
 ) -> str:
     """Run the benchmark and write ``results.json`` and ``summary.md`` into ``out``.
@@ -229,7 +228,13 @@ def bench_proposer(
 
 
 def summarize(records: list[dict[str, Any]], tasks: int, seed: int) -> str:
-    """Markdown table per category and sampler."""
+    """Markdown table per category and sampler.
+
+    Proposals to the first stable pair are averaged over every task, and again over the
+    tasks that planned only: a task that fails has a force that no sample resists, mostly
+    one that few or no pairs at the pose resist, which costs any sampler up to the cap
+    (``CAP + 1``) for that force.
+    """
 
     def ms(v: list[float]) -> str:
         return f"{np.mean(v):.2f} ± {np.std(v):.2f}" if v else "-"
@@ -237,8 +242,9 @@ def summarize(records: list[dict[str, Any]], tasks: int, seed: int) -> str:
     lines = [
         f"# Learned vs uniform sampling for min-regrasp ({tasks} tasks per category, seed {seed})",
         "",
-        "| category | sampler | success | gripper moves | stability checks | proposals to first stable |",
-        "| --- | --- | --- | --- | --- | --- |",
+        "| category | sampler | success | gripper moves | stability checks "
+        "| proposals to first stable | same, planned tasks |",
+        "| --- | --- | --- | --- | --- | --- | --- |",
     ]
     for c in sorted({r["category"] for r in records}):
         for s in ("uniform", "learned"):
@@ -247,7 +253,8 @@ def summarize(records: list[dict[str, Any]], tasks: int, seed: int) -> str:
             lines.append(
                 f"| {c} | {s} | {len(ok)}/{len(rr)} | {ms([r['gripper_moves'] for r in ok])} | "
                 f"{ms([r['stability_checks'] for r in ok])} | "
-                f"{ms([r['proposals_to_first_stable'] for r in rr])} |"
+                f"{ms([r['proposals_to_first_stable'] for r in rr])} | "
+                f"{ms([r['proposals_to_first_stable'] for r in ok])} |"
             )
     u = [r for r in records if r["sampler"] == "uniform" and r["success"]]
     learned = [r for r in records if r["sampler"] == "learned" and r["success"]]

@@ -81,10 +81,11 @@ def add_bench_proposer_arguments(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument(
         "--mode",
-        choices=("plan", "sample", "rank"),
-        default="plan",
-        help="learned proposals: plan (predicted cheapest sequences first; default), "
-        "sample (per-force draws) or rank (greedy predicted coverage)",
+        choices=("candidates", "plan", "sample", "rank"),
+        default=None,
+        help="learned proposals: candidates (predicted cheapest sequences over every "
+        "candidate; default with a pair head), plan (the same over the listed slot pairs; "
+        "default without), sample (per-force draws) or rank (greedy predicted coverage)",
     )
     add_dispatch_arguments(p)
 
@@ -103,7 +104,7 @@ def bench_proposer(args: argparse.Namespace) -> int:
         mix=getattr(args, "mix", 0.2),
         categories=getattr(args, "categories", None),
         temperature=getattr(args, "temperature", 1.0),
-        mode=getattr(args, "mode", "plan"),
+        mode=getattr(args, "mode", None),
         dispatch=options_from_args(args),
     )
     print(s)

@@ -54,12 +54,21 @@ class PretrainConfig:
         epochs: Passes over the labels.
         batch_size: Forces per minibatch.
         learning_rate: Adam step size.
+        pair_epochs: Passes over the labels of the pair-conditioned stability head
+            (:class:`forceplan.policies.pair_stability.PairStability`); 0: no such head.
+        pair_batch_size: Labels (force, slot pair) per minibatch of the pair head.
+        pair_learning_rate: Adam step size of the pair head (cosine decay to 0).
+        pair_hidden: Width of the pair head's hidden layers.
     """
 
     tasks: int = 160
     epochs: int = 60
     batch_size: int = 256
     learning_rate: float = 3e-3
+    pair_epochs: int = 0
+    pair_batch_size: int = 4096
+    pair_learning_rate: float = 2e-3
+    pair_hidden: int = 128
 
 
 @dataclass(frozen=True)

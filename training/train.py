@@ -3,7 +3,9 @@
 Stage 1 labels every slot pair against every force of ``pretrain.tasks``
 training tasks with the environment's exact Eq. 1 check and fits
 :meth:`forceplan.policies.proposer.GraspProposer.stability_logits` (binary
-cross-entropy). Stage 2 runs MaskablePPO on ``forceplan/BaxterForceSequence-v0``.
+cross-entropy) and, with ``pretrain.pair_epochs`` > 0, the pair-conditioned head
+:class:`forceplan.policies.pair_stability.PairStability` on the same verdicts
+(:func:`fit_pair_head`). Stage 2 runs MaskablePPO on ``forceplan/BaxterForceSequence-v0``.
 Logs: ``pretrain.csv`` and SB3's ``progress.csv`` in the output folder;
 checkpoints every ``checkpoint_every`` steps under ``checkpoints/``; the final
 model is ``proposer.zip`` (written atomically) with ``train_meta.json``.
@@ -150,6 +152,65 @@ def pretrain(
     return last
 
 
+def fit_pair_head(
+    head: Any,
+    F: np.ndarray,
+    B: np.ndarray,
+    Y: np.ndarray,
+    pair_slots: np.ndarray,
+    cfg: TrainingConfig,
+    log_path: Path | None = None,
+) -> float:
+    """Fit the pair-conditioned stability head on the exact verdicts (BCE with logits).
+
+    Each epoch visits every (force, slot pair) label once in minibatches of
+    ``pretrain.pair_batch_size``, in an order drawn from a generator seeded by ``cfg.seed``.
+
+    Args:
+        head: A :class:`forceplan.policies.pair_stability.PairStability`.
+        F, B: Encoded forces and boards of the labels. Shapes (N, 9), (N, 4).
+        Y: Verdicts of every slot pair against every force. Shape (N, P) bool.
+        pair_slots: (left slot, right slot) of the P pairs. Shape (P, 2) int.
+
+    Returns:
+        The last epoch's mean loss (nan when ``pretrain.pair_epochs`` is 0).
+    """
+    pc = cfg.pretrain
+    g = th.Generator().manual_seed(cfg.seed + 1)
+    f, b = th.as_tensor(F, dtype=th.float32), th.as_tensor(B, dtype=th.float32)
+    y = th.as_tensor(Y, dtype=th.float32).reshape(-1)
+    slots = th.as_tensor(np.asarray(pair_slots, dtype=np.int64))
+    N, P = Y.shape
+    opt = th.optim.Adam(head.parameters(), lr=pc.pair_learning_rate)
+    sched = th.optim.lr_scheduler.CosineAnnealingLR(opt, max(pc.pair_epochs, 1))
+    loss_fn = th.nn.BCEWithLogitsLoss()
+    rows: list[tuple[int, float, float]] = []
+    last = float("nan")
+    for epoch in range(pc.pair_epochs):
+        perm = th.randperm(N * P, generator=g)
+        tot, hits = 0.0, 0.0
+        for s in range(0, N * P, pc.pair_batch_size):
+            idx = perm[s : s + pc.pair_batch_size]
+            k, j = idx // P, idx % P
+            z = head(f[k], b[k], slots[j, 0], slots[j, 1])
+            loss = loss_fn(z, y[idx])
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+            tot += loss.item() * len(idx)
+            hits += float(((z > 0) == (y[idx] > 0.5)).sum())
+        sched.step()
+        last, acc = tot / (N * P), hits / (N * P)
+        rows.append((epoch, last, acc))
+        log.info("pair head epoch %d: loss %.4f accuracy %.4f", epoch, last, acc)
+    if log_path is not None:
+        with open(log_path, "w", newline="") as fh:
+            w = csv.writer(fh)
+            w.writerow(["epoch", "loss", "accuracy"])
+            w.writerows(rows)
+    return last
+
+
 def label_futures(
     Y: np.ndarray, cats: list[str], pair_slots: np.ndarray, cfg: TrainingConfig
 ) -> dict[str, list[list[float]]]:
@@ -243,6 +304,12 @@ def train(cfg: TrainingConfig, out: str | Path, resume: str | Path | None = None
     else:
         env0 = vec.envs[0].unwrapped
         p = cfg.ppo
+        pair_kwargs: dict[str, Any] = {}
+        if cfg.pretrain.pair_epochs > 0:
+            pair_kwargs = {
+                "slot_features": env0.space.slot_features.tolist(),
+                "pair_hidden": cfg.pretrain.pair_hidden,
+            }
         model = MaskablePPO(
             ProposerPolicy,
             vec,
@@ -264,6 +331,7 @@ def train(cfg: TrainingConfig, out: str | Path, resume: str | Path | None = None
                     "keep_prior": p.keep_prior,
                     "future_weight": cfg.future.weight,
                     "stability_gain": cfg.future.stability_gain,
+                    **pair_kwargs,
                 }
             },
         )
@@ -278,6 +346,10 @@ def train(cfg: TrainingConfig, out: str | Path, resume: str | Path | None = None
                 time.perf_counter() - t0,
             )
             loss = pretrain(model.policy.features_extractor, F, B, Y, cfg, out / "pretrain.csv")
+            head = model.policy.features_extractor.pair_head
+            if head is not None:
+                fit_pair_head(head, F, B, Y, env0.pair_slots, cfg, out / "pair_head.csv")
+                log.info("pair head fitted (%.1f s so far)", time.perf_counter() - t0)
             if cfg.future.source == "labels":
                 model.forceplan_future_tables = label_futures(Y, cats, env0.pair_slots, cfg)
         if cfg.future.source == "labels" and getattr(model, "forceplan_future_tables", None):

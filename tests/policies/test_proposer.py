@@ -68,7 +68,7 @@ def test_adapter_sample_mode_and_ranking(smoke_checkpoint):
     assert problem.reach.compatible[pairs[:, 0], pairs[:, 1]].all()
     assert all(problem.reach.pair_free(int(a), int(b)) for a, b in pairs)
     assert ranked.pair_scores(task).shape == (len(ranked.pair_slots),)
-    assert base.mode == "plan"
+    assert base.mode == "candidates"  # the smoke checkpoint has a pair head
     sampled = LearnedProposer(smoke_checkpoint, mode="sample").bind(task)
     assert (
         sampled.mode == "sample" and len(sampled(problem.reach, np.random.default_rng(0), 10)) > 0
@@ -135,7 +135,7 @@ def test_plan_mode_proposes_the_predicted_sequence_first(smoke_checkpoint):
 
     task = generate_task("random-drilling", np.random.default_rng(3))
     problem = Layer1Problem(task)
-    lp = LearnedProposer(smoke_checkpoint, thresholds=(0.0,)).bind(task)
+    lp = LearnedProposer(smoke_checkpoint, mode="plan", thresholds=(0.0,)).bind(task)
     st = slot_states(problem.reach, lp.pair_slots)
     ok = np.flatnonzero((st >= 0).all(axis=1))
     ok = ok[[problem.reach.pair_free(int(a), int(b)) for a, b in st[ok]]]
@@ -158,3 +158,54 @@ def test_plan_mode_proposes_the_predicted_sequence_first(smoke_checkpoint):
         problem, np.random.default_rng(0), MinRegraspOptions(samples=60, mix=0.2), proposer=lp
     )
     assert r.samples <= 60
+
+
+def test_candidates_mode_proposes_predicted_sequences_over_every_candidate(smoke_checkpoint):
+    """With a pair head (the default mode then), the first proposals are the configurations
+    of a cheapest sequence over the predicted verdicts of *every* candidate configuration
+    (not only the listed slot pairs), all distinct and collision-free; the order for one
+    force covers every candidate; the planner stays complete with mix > 0."""
+    from forceplan.planner.sequence.search import search_layers
+
+    task = generate_task("random-drilling", np.random.default_rng(3))
+    problem = Layer1Problem(task)
+    lp = LearnedProposer(smoke_checkpoint, thresholds=(0.0,)).bind(task)
+    assert lp.mode == "candidates"
+    cand, z = lp.candidate_logits(problem.reach)
+    assert len(cand) == problem.candidate_count() and z.shape == (len(task.forces), len(cand))
+    pairs = lp(problem.reach, np.random.default_rng(0), 40)
+    assert len(pairs) == 40 and len({(int(a), int(b)) for a, b in pairs}) == 40
+    assert problem.reach.free_matrix()[pairs[:, 0], pairs[:, 1]].all()
+    again = lp(problem.reach, np.random.default_rng(0), 40)
+    assert np.array_equal(pairs, again)
+    rows = {(int(a), int(b)): j for j, (a, b) in enumerate(cand)}
+    S = (z > 0.0).T
+    if S.any(axis=0).all():
+        path = search_layers(S, cand, np.array([1.0, 1.0]))
+        assert path is not None
+        k = len(set(path.nodes.tolist()))
+        assert k <= 24  # path_share 0.6 of 40
+        # the first k proposals are an optimal predicted sequence (its ties at random)
+        idx = np.array([rows[(int(a), int(b))] for a, b in pairs[:k]])
+        sub = search_layers(S[idx], cand[idx], np.array([1.0, 1.0]))
+        assert sub is not None and sub.cost == path.cost
+    order = lp.state_order(problem.reach, 0, np.random.default_rng(0))
+    assert sorted(rows[(int(a), int(b))] for a, b in order) == list(range(len(cand)))
+    r = plan_min_regrasp(
+        problem, np.random.default_rng(0), MinRegraspOptions(samples=300, mix=0.2), proposer=lp
+    )
+    assert r.samples <= 300
+
+
+def test_candidates_mode_needs_a_pair_head(tmp_path):
+    import dataclasses
+
+    from forceplan.training.config import load_config
+    from forceplan.training.train import train
+
+    cfg = load_config("configs/training_smoke.yaml").with_overrides(steps=64)
+    cfg = dataclasses.replace(cfg, pretrain=dataclasses.replace(cfg.pretrain, pair_epochs=0))
+    ckpt = train(cfg, tmp_path).checkpoint
+    assert LearnedProposer(ckpt).mode == "plan"
+    with pytest.raises(ProposerError, match="pair-conditioned"):
+        LearnedProposer(ckpt, mode="candidates")

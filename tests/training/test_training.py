@@ -24,6 +24,7 @@ def test_smoke_and_determinism(tmp_path):
     assert (tmp_path / "a" / "progress.csv").is_file() and (
         tmp_path / "a" / "pretrain.csv"
     ).is_file()
+    assert (tmp_path / "a" / "pair_head.csv").is_file()  # the pair-conditioned head's log
     assert np.array_equal(_params(a.checkpoint), _params(b.checkpoint))
     # resume continues the step count
     c = train(cfg.with_overrides(steps=192), tmp_path / "c", resume=a.checkpoint)
