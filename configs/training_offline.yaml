@@ -1,5 +1,6 @@
-# Offline grasp proposer for min-regrasp seeding (bench proposer): stability head only,
-# then min-regrasp proposals (`bench-proposer --policy`); otherwise as configs/training.yaml.
+# Offline grasp proposer for min-regrasp seeding (bench proposer): stability heads only (per
+# listed pair and pair-conditioned), then min-regrasp proposals (`bench-proposer --policy`);
+# otherwise as configs/training.yaml.
 seed: 0
 env:
   categories: [random-drilling, tick-drilling, drilling-cutting, circle-cutting]
@@ -13,6 +14,13 @@ pretrain:
   epochs: 60
   batch_size: 256
   learning_rate: 3.0e-3
+  # The pair-conditioned stability head (policies/pair_stability.py) on the same labels: it
+  # scores every candidate configuration at the pose, not only the 1,024 listed pairs, for
+  # `bench proposer`'s default mode (candidates).
+  pair_epochs: 6
+  pair_batch_size: 4096
+  pair_learning_rate: 3.0e-3
+  pair_hidden: 64
 # Stage 2: MaskablePPO on the online selection task.
 ppo:
   total_timesteps: 0
