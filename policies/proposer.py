@@ -503,7 +503,10 @@ class LearnedProposer:
         if self._cand is not None and self._cand[0] == id(reach):
             return self._cand[1], self._cand[2]
         head = self.net.pair_head
-        assert head is not None and self.task is not None
+        if head is None:
+            raise ProposerError("this checkpoint has no pair-conditioned stability head")
+        if self.task is None:
+            raise ProposerError("LearnedProposer needs a task: use proposer.bind(task)")
         pairs = np.argwhere(reach.free_matrix())
         gl = np.asarray(reach.grasp_of["left"])[pairs[:, 0]]
         gr = np.asarray(reach.grasp_of["right"])[pairs[:, 1]]

@@ -206,6 +206,9 @@ def test_candidates_mode_needs_a_pair_head(tmp_path):
     cfg = load_config("configs/training_smoke.yaml").with_overrides(steps=64)
     cfg = dataclasses.replace(cfg, pretrain=dataclasses.replace(cfg.pretrain, pair_epochs=0))
     ckpt = train(cfg, tmp_path).checkpoint
-    assert LearnedProposer(ckpt).mode == "plan"
+    lp = LearnedProposer(ckpt)
+    assert lp.mode == "plan"
     with pytest.raises(ProposerError, match="pair-conditioned"):
         LearnedProposer(ckpt, mode="candidates")
+    with pytest.raises(ProposerError, match="pair-conditioned"):
+        lp.candidate_logits(None)
