@@ -13,16 +13,18 @@ clone:
   epochs: 20
   batch_size: 256
   learning_rate: 1.0e-3
-# MaskablePPO on the train split, one SubprocVecEnv worker per core.
+# MaskablePPO on the train split, one SubprocVecEnv worker per core; SB3's defaults
+# (2,048 steps per update, 64 per minibatch, 10 epochs, gamma 0.99, no entropy bonus),
+# which trained the stock MultiInputPolicy well on -v2.
 ppo:
-  total_timesteps: 100000
+  total_timesteps: 50000
   n_envs: 2
-  n_steps: 512
-  batch_size: 128
+  n_steps: 1024
+  batch_size: 64
   n_epochs: 10
   learning_rate: 3.0e-4
-  gamma: 1.0            # the episode's gripper moves, undiscounted
+  gamma: 0.99
   gae_lambda: 0.95
   clip_range: 0.2
-  ent_coef: 0.01
+  ent_coef: 0.0
   hidden: 64

@@ -74,16 +74,16 @@ class CloneConfig:
 class SelectorPPOConfig:
     """MaskablePPO stage (SB3 names) and the scorer's width."""
 
-    total_timesteps: int = 100_000
+    total_timesteps: int = 50_000
     n_envs: int = 2
-    n_steps: int = 512
-    batch_size: int = 128
+    n_steps: int = 1024
+    batch_size: int = 64
     n_epochs: int = 10
     learning_rate: float = 3e-4
-    gamma: float = 1.0
+    gamma: float = 0.99
     gae_lambda: float = 0.95
     clip_range: float = 0.2
-    ent_coef: float = 0.01
+    ent_coef: float = 0.0
     hidden: int = 64
 
 
