@@ -7,6 +7,8 @@ import os
 import subprocess
 import sys
 
+import pytest
+
 from forceplan.cli import main
 
 
@@ -156,6 +158,16 @@ def test_bench_timing_bad_objects_clear_message_nothing_written(tmp_path):
     r = run("bench", "timing", "--tasks", "1", "--objects", "lead", "--out", str(out))
     assert r.returncode != 0
     assert "Traceback" not in r.stderr and "--objects" in r.stderr
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("mass", ["-1", "nan", "heavy", "1e6"])
+def test_bench_timing_bad_mass_one_message_exit_2_nothing_written(tmp_path, mass):
+    out = tmp_path / "bench"
+    r = run("bench", "timing", "--tasks", "1", "--mass", mass, "--out", str(out))
+    assert r.returncode == 2
+    assert "Traceback" not in r.stderr and "--mass" in r.stderr
+    assert len([ln for ln in r.stderr.splitlines() if "error" in ln]) == 1
     assert not out.exists()
 
 

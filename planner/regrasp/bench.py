@@ -12,7 +12,7 @@ from forceplan.planner.dispatch import DispatchOptions, TaskFailure
 from forceplan.planner.dispatch import run_tasks as dispatch_tasks
 from forceplan.planner.errors import ForceplanError, InfeasibleTaskError
 from forceplan.planner.io import write_atomic, write_json
-from forceplan.planner.regrasp.outer import plan_with_motion
+from forceplan.planner.regrasp.outer import MotionSequencePlanner
 from forceplan.planner.regrasp.verify import verify_trajectories
 from forceplan.planner.sequence.problem import Layer1Problem, force_no_pair_holds
 from forceplan.planner.taskgen import generate_tasks
@@ -45,7 +45,9 @@ def _blank_record(category: str, task, mass: str, seed: int) -> dict:
         "planner": "min-regrasp",
         "seed": seed,
         "object": mass,
+        "mass_kg": task.board.mass,
         "gripper_moves": None,
+        "layer1_gripper_moves": None,
         "success": False,
         "timing_s": dict.fromkeys(KEYS, 0.0),
         "intermediate_poses": [],
@@ -57,8 +59,9 @@ def _blank_record(category: str, task, mass: str, seed: int) -> dict:
 def _one(category: str, i: int, task, mass: str, seed: int, time_limit: float) -> dict:
     rec = _blank_record(category, task, mass, seed)
     t0 = time.perf_counter()
+    planner = MotionSequencePlanner(task, "min-regrasp", seed, time_limit)
     try:
-        mp = plan_with_motion(task, "min-regrasp", seed, time_limit)
+        mp = planner.plan()
         rec["plan_s"] = time.perf_counter() - t0
         plan = mp.to_plan("min-regrasp", seed)
         errs = verify_trajectories(plan)
@@ -75,12 +78,15 @@ def _one(category: str, i: int, task, mass: str, seed: int, time_limit: float) -
     except InfeasibleTaskError as e:
         rec["error"] = f"{type(e).__name__}: {e}"
         rec["total_s"] = time.perf_counter() - t0
+        rec["layer1_gripper_moves"] = getattr(planner, "layer1_gripper_moves", None)
         # the samples resisted some force at no configuration: is the task infeasible
         # outright? (checked over every reachable pair, after the timing)
         rec["infeasible"] = proved_infeasible(task)
         return rec
     except ForceplanError as e:
         rec["error"] = f"{type(e).__name__}: {e}"
+    # layer 1's minimum over the same samples, also when the regrasps failed
+    rec["layer1_gripper_moves"] = getattr(planner, "layer1_gripper_moves", None)
     rec["total_s"] = time.perf_counter() - t0
     return rec
 
@@ -103,6 +109,7 @@ def bench_timing(
     categories: tuple[str, ...] = tuple(PAPER_TABLE_II),
     objects: tuple[str, ...] = ("light", "heavy"),
     dispatch: DispatchOptions | None = None,
+    mass_kg: float | None = None,
 ) -> list[dict]:
     """Plan with motion on ``tasks`` tasks per category and object; write results.json, summary.md.
 
@@ -116,11 +123,15 @@ def bench_timing(
         objects: Board masses to run (``light``, ``heavy``).
         dispatch: Backend, processes, address, resume (overrides ``jobs``); the records
             are appended to ``out_dir/results.jsonl`` as tasks finish.
+        mass_kg: The board's mass [kg] for every object of ``objects`` (None: each
+            object's mass from configs); the tasks are the same as at the configs' mass.
 
     Returns:
-        The records (keys: category, task, planner, seed, object,
-        gripper_moves, success, timing_s, intermediate_poses).
+        The records (keys: category, task, planner, seed, object, mass_kg,
+        gripper_moves, layer1_gripper_moves, success, timing_s, intermediate_poses).
     """
+    if mass_kg is not None and not (np.isfinite(mass_kg) and mass_kg > 0):
+        raise ForceplanError(f"mass_kg: a positive finite number of kg, got {mass_kg!r}")
     if time_limit is None:
         from forceplan.planner.config import load_defaults
 
@@ -130,7 +141,8 @@ def bench_timing(
     work = []
     for mass in objects:
         for cat in categories:
-            for i, t in enumerate(generate_tasks(cat, tasks, seed, mass=mass)):
+            m = mass if mass_kg is None else mass_kg
+            for i, t in enumerate(generate_tasks(cat, tasks, seed, mass=m)):
                 work.append((cat, i, t, mass, seed, time_limit))
     meta = {
         "command": "bench timing",
@@ -140,6 +152,8 @@ def bench_timing(
         "categories": list(categories),
         "objects": list(objects),
     }
+    if mass_kg is not None:  # (absent otherwise: runs without it resume as before)
+        meta["mass_kg"] = mass_kg
     recs = run_tasks(work, jobs, dispatch, out_dir / "results.jsonl", meta)
     write_json(out_dir / "results.json", recs)
     write_atomic(out_dir / "summary.md", summary(recs))
@@ -194,6 +208,12 @@ def _not_run(w: tuple, failure: TaskFailure) -> dict:
     }
 
 
+def _label(rs: list[dict], mass: str) -> str:
+    """The object's cell: its label and the board's mass [kg] (e.g. ``heavy (1 kg)``)."""
+    kg = sorted({r["mass_kg"] for r in rs if r.get("mass_kg") is not None})
+    return f"{mass} ({', '.join(f'{m:g}' for m in kg)} kg)" if kg else mass
+
+
 def summary(recs: list[dict]) -> str:
     """Markdown table: mean (std) per layer beside the paper's figures, success, intermediate poses."""
     lines = [
@@ -222,7 +242,7 @@ def summary(recs: list[dict]) -> str:
             frac = f"{np.mean(ip):.2f} of {len(ip)}" if ip else "-"
             paper = PAPER_TABLE_II.get(cat, {}).get(mass, ("-", "-", "-"))
             lines.append(
-                f"| {cat} | {mass} | {len(rs)} | {len(ok) / len(rs):.2f} | {len(feas)} | {of_feas} | "
+                f"| {cat} | {_label(rs, mass)} | {len(rs)} | {len(ok) / len(rs):.2f} | {len(feas)} | {of_feas} | "
                 f"{' | '.join(cells)} | "
                 f"{tot:.1f} | {frac} | {' | '.join(paper)} |"
             )
@@ -235,8 +255,12 @@ def summary(recs: list[dict]) -> str:
         "",
         "## Gripper moves and failures",
         "",
-        "| category | object | mean gripper moves (planned tasks) | failures by cause |",
-        "|---|---|---|---|",
+        "*layer 1's minimum*: min-regrasp alone on the same task and samples (no regrasp-aware",
+        "costs), over the same planned tasks; *ratio*: mean moves with motion over it.",
+        "",
+        "| category | object | mean gripper moves (planned tasks) | layer 1's minimum | ratio | "
+        "failures by cause |",
+        "|---|---|---|---|---|---|",
     ]
     for cat in cats:
         for mass in ("light", "heavy"):
@@ -244,6 +268,12 @@ def summary(recs: list[dict]) -> str:
             if not rs:
                 continue
             mv = [r["gripper_moves"] for r in rs if r["success"]]
+            l1 = [r.get("layer1_gripper_moves") for r in rs if r["success"]]
+            if mv and all(v is not None for v in l1):
+                ratio = f"{np.mean(mv) / np.mean(l1):.2f}" if np.mean(l1) > 0 else "-"
+                l1_cells = f"{np.mean(l1):.2f} | {ratio}"
+            else:
+                l1_cells = "- | -"
             causes: dict[str, int] = {}
             for r in rs:
                 if r["success"]:
@@ -253,9 +283,6 @@ def summary(recs: list[dict]) -> str:
                     why += " (proved)"
                 causes[why] = causes.get(why, 0) + 1
             cell = ", ".join(f"{k} {v}" for k, v in sorted(causes.items())) or "-"
-            lines.append(
-                f"| {cat} | {mass} | {np.mean(mv):.2f} | {cell} |"
-                if mv
-                else f"| {cat} | {mass} | - | {cell} |"
-            )
+            mean_mv = f"{np.mean(mv):.2f}" if mv else "-"
+            lines.append(f"| {cat} | {_label(rs, mass)} | {mean_mv} | {l1_cells} | {cell} |")
     return "\n".join(lines) + "\n"

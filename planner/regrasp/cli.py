@@ -34,6 +34,14 @@ def _cmd_bench_timing(args: argparse.Namespace) -> int:
         raise ForceplanError(
             f"--objects: light and/or heavy, comma-separated; got {args.objects!r}"
         )
+    if args.mass is not None:
+        from forceplan.planner.config import load_defaults
+
+        top = load_defaults().limits.mass
+        if args.mass > top:
+            raise ForceplanError(
+                f"--mass: {args.mass:g} kg is outside the plausible range (0, {top:g}] kg"
+            )
     out = Path(args.out)
     recs = bench_timing(
         args.tasks,
@@ -44,6 +52,7 @@ def _cmd_bench_timing(args: argparse.Namespace) -> int:
         categories=cats,
         objects=objs,
         dispatch=options_from_args(args),
+        mass_kg=args.mass,
     )
     ok = sum(r["success"] for r in recs)
     print(
@@ -54,7 +63,7 @@ def _cmd_bench_timing(args: argparse.Namespace) -> int:
 
 
 def add_bench_timing(bench_subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
-    """Add ``bench timing [--tasks N] [--seed S] [--jobs N] [--time-limit S] --out DIR``.
+    """Add ``bench timing [--tasks N] [--seed S] [--jobs N] [--time-limit S] [--mass KG] --out DIR``.
 
     Args:
         bench_subparsers: The ``bench`` command's subparsers.
@@ -88,6 +97,14 @@ def add_bench_timing(bench_subparsers: argparse._SubParsersAction) -> argparse.A
         "--objects",
         default="light,heavy",
         help="comma-separated board masses: light, heavy (default both)",
+    )
+    s.add_argument(
+        "--mass",
+        type=positive_float,
+        default=None,
+        metavar="KG",
+        help="the board's mass [kg] for the objects of --objects (default: each object's "
+        "mass in configs/defaults.yaml); the tasks are the same at any mass",
     )
     s.add_argument("--out", required=True, help="output folder (results.json, summary.md)")
     s.set_defaults(func=_cmd_bench_timing)

@@ -98,6 +98,9 @@ class MotionPlan:
         regrasps: Per trajectory: ``from``, ``to``, ``intermediate_pose`` (the object left x),
             ``grasp_path`` (grasp sequence G), ``graph_attempts``.
         sequence_attempts: Layered-graph searches spent.
+        layer1_gripper_moves: Layer 1's minimum gripper moves over the same samples
+            (min-regrasp on the same pairs and stability, no regrasp-aware costs; None for
+            greedy / random), the bound the moves of ``sequence`` are compared with.
         start: q_0 {joint: rad} (empty: the task gave none and the plan starts at q_1).
         planner: Layer-1 planner used.
         seed: Seed used.
@@ -110,6 +113,7 @@ class MotionPlan:
     regrasps: list[dict]
     sequence_attempts: int
     start: dict[str, float] = field(default_factory=dict)
+    layer1_gripper_moves: int | None = None
     planner: str = "min-regrasp"
     seed: int = 0
 
@@ -206,6 +210,8 @@ class MotionSequencePlanner:
         self.rng = np.random.default_rng(self.seed)
         self.problem = Layer1Problem(self.task)
         self._sample_configurations()
+        #: Layer 1's minimum gripper moves over the same samples (None: greedy / random).
+        self.layer1_gripper_moves = self._layer1_minimum()
         #: Time [s] of the layered search and its costs (``stable_sequence``).
         self.t_layer1 = time.perf_counter() - t_start
         self._start()
@@ -296,6 +302,14 @@ class MotionSequencePlanner:
         else:
             raise ValueError(f"unknown planner {planner!r}")
         self.pairs, self.S, self.checks, self.row = pairs, S, checks, row
+
+    def _layer1_minimum(self) -> int | None:
+        """Layer 1's min-regrasp gripper moves over ``pairs`` and ``S``: the plain layered
+        search (every sample allowed, no regrasp-aware costs), None for greedy / random."""
+        if self.S is None:
+            return None
+        path = search_layers(self.S, self.pairs, np.array([1.0, 1.0]))
+        return None if path is None else int(round(path.cost))
 
     def _start(self) -> None:
         """The regrasp planner ``rp``, the object pose ``X``, the start ``q0`` (None: the plan
@@ -552,8 +566,9 @@ class MotionSequencePlanner:
             regrasps,
             self.attempts,
             start,
-            self.planner,
-            self.seed,
+            layer1_gripper_moves=self.layer1_gripper_moves,
+            planner=self.planner,
+            seed=self.seed,
         )
 
 
