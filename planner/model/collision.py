@@ -122,8 +122,11 @@ class CollisionChecker:
         self.robot = robot
         self.board = board
         self.scene = scene if scene is not None else load_scene()
-        model, gm, _ = pin.buildModelsFromUrdf(
-            str(robot.urdf_path), package_dirs=[str(robot.share)]
+        # the collision geometry only: buildModelsFromUrdf also loads the visual meshes,
+        # which nothing here uses (8 of its 9 s on this machine, in every process)
+        model = pin.buildModelFromUrdf(str(robot.urdf_path))
+        gm = pin.buildGeomFromUrdf(
+            model, str(robot.urdf_path), pin.GeometryType.COLLISION, package_dirs=[str(robot.share)]
         )
         self.model = model
         # the two collision meshes (torso, pedestal) are checked as their convex hulls:

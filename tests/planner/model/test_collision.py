@@ -68,3 +68,34 @@ def test_broadphase_agrees_with_the_exhaustive_loop(checker: CollisionChecker) -
         assert (fast is not None) == _exhaustive(checker, ql, qr, X, exempt, moving)
         hits += fast is not None
     assert 20 < hits < 130  # both verdicts occur in the sample
+
+
+@pytest.mark.slow
+def test_collision_geometry_alone_is_the_full_builds(
+    checker: CollisionChecker, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The checker builds the URDF's collision geometry alone (no visual meshes); a checker
+    whose geometry comes from the full build (collision and visual) has the same objects,
+    pairs and verdicts."""
+
+    def full_build(model, urdf, kind, package_dirs):  # noqa: ANN001, ANN202
+        assert kind == pin.GeometryType.COLLISION
+        return pin.buildModelsFromUrdf(urdf, package_dirs=package_dirs)[1]
+
+    monkeypatch.setattr(pin, "buildGeomFromUrdf", full_build)
+    full = CollisionChecker(Baxter(), Board("box", (0.60, 0.40, 0.02), 1.0))
+    names = [g.name for g in checker.gm.geometryObjects]
+    assert names == [g.name for g in full.gm.geometryObjects]
+    pairs = [(p.first, p.second) for p in checker.gm.collisionPairs]
+    assert pairs == [(p.first, p.second) for p in full.gm.collisionPairs]
+    rng = np.random.default_rng(3)
+    lo = {a: checker.robot.arms[a].lower for a in ("left", "right")}
+    hi = {a: checker.robot.arms[a].upper for a in ("left", "right")}
+    X = pin.SE3(np.eye(3), np.array([0.62, 0.0, 0.15]))
+    hits = 0
+    for _ in range(200):
+        ql, qr = rng.uniform(lo["left"], hi["left"]), rng.uniform(lo["right"], hi["right"])
+        got = checker.collision(ql, qr, X)
+        assert got == full.collision(ql, qr, X)
+        hits += got is not None
+    assert 20 < hits < 190  # both verdicts occur
