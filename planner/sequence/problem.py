@@ -191,15 +191,18 @@ class Layer1Problem:
             prop = np.zeros((0, 2), dtype=int)
         seen: set[int] = set()
         out: list[tuple[int, int]] = []
+        # compatible and collision-free, every pair at once (cached on disk with the IK)
+        free = self.reach.free_matrix()
 
         def take(cands: np.ndarray) -> None:
-            for a, b in cands:
+            cands = np.asarray(cands, dtype=int).reshape(-1, 2)
+            for a, b in cands[free[cands[:, 0], cands[:, 1]]]:  # in the order drawn
+                if len(out) >= n:
+                    return
                 a, b = int(a), int(b)
                 key = a * nr + b
-                if key in seen or len(out) >= n:
-                    continue
-                seen.add(key)
-                if comp[a, b] and self.reach.pair_free(a, b):
+                if key not in seen:
+                    seen.add(key)
                     out.append((a, b))
 
         take(prop)
