@@ -18,10 +18,15 @@ alone at x costs p (p/2 when its arm can at least turn the board to a pose where
 it does, :func:`~forceplan.planner.regrasp.pose_tables.swing_ok_at_pose`), and a gripper
 whose straight retreat or approach at x is blocked
 (:func:`~forceplan.planner.regrasp.pose_tables.corridor_ok_at_pose`) costs p per such move.
-With p = 1.01 one extra gripper move is accepted to avoid one such regrasp, so
-the sequences planned with motion may have more gripper moves than layer 1's
-minimum (Table I is layer 1 alone). Every regrasp is still planned and checked
-in full; these are only preferences.
+With ``RegraspOptions.moves_first`` (the default) these costs, and those the release
+filter and failed regrasps add, only break ties among the sequences with the fewest
+gripper moves (one move weighs more than all of a path's preferences together,
+:meth:`MotionSequencePlanner._move_weight`): a sequence with more moves than layer 1's
+minimum over the configurations still allowed is taken only once configurations of every
+minimum-move sequence are removed (failed regrasps, collisions). Without it they are
+traded against moves at face value (p = 1.01: one extra move to avoid one such release),
+and plans with motion averaged 45% more moves than layer 1's minimum on light random
+drilling. Every regrasp is still planned and checked in full; these are only preferences.
 
 Start q_0. The paper's q_0 is the robot already holding the object at x, so
 when the task gives no ``start`` the plan begins at q_1 (the first
@@ -406,14 +411,17 @@ class MotionSequencePlanner:
         t1 = time.perf_counter()
         nodes = None
         if self.S is not None:
+            leave = self.blocked + self.leave_extra + self.fail_leave + self.travel
+            enter = self.blocked + self.enter_extra + self.fail_enter + self.travel
+            w = self._move_weight(leave, enter) if self.options.moves_first else 1.0
             path = search_layers(
                 self.S,
                 self.pairs,
-                np.array([1.0, 1.0]),
+                np.array([w, w]),
                 allowed=self.allowed,
                 hold_cost=self.hold_cost,
-                leave_cost=self.blocked + self.leave_extra + self.fail_leave + self.travel,
-                enter_cost=self.blocked + self.enter_extra + self.fail_enter + self.travel,
+                leave_cost=leave,
+                enter_cost=enter,
             )
             if path is None:
                 raise RegraspFailedError(
@@ -432,6 +440,20 @@ class MotionSequencePlanner:
             seq = self.seq0
         self.t_layer1 += time.perf_counter() - t1
         return seq, nodes
+
+    def _move_weight(self, leave: np.ndarray, enter: np.ndarray) -> float:
+        """The weight of one gripper move above every preference a path can collect
+        (``moves_first``): one more than the largest sum of release, leave and enter costs
+        over the m - 1 links of a path, so one move outweighs them all together.
+
+        Args:
+            leave: Cost of each gripper leaving its state in each pair. Shape (n, 2).
+            enter: Cost of each gripper entering it. Shape (n, 2).
+        """
+        per_link = 2.0 * float(np.max(self.hold_cost, initial=0.0))
+        per_link += float(np.sum(np.max(leave, axis=0, initial=0.0)))
+        per_link += float(np.sum(np.max(enter, axis=0, initial=0.0)))
+        return 1.0 + max(self.S.shape[1] - 1, 1) * per_link
 
     def _colliding_configuration(self, seq: StableSequence) -> ConfigurationCollides | None:
         """The first configuration of ``seq`` that collides at x (layer 1 does not check

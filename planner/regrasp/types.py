@@ -75,9 +75,10 @@ class RegraspOptions:
             closed chain (:func:`forceplan.planner.regrasp.common.dls`).
         release_penalty: Cost, in gripper moves, that the outer loop's layered search adds
             to a regrasp whose holding gripper cannot hold the object alone at x (it needs an
-            intermediate pose). 1.01: one more gripper move is worth one direct regrasp
-            instead of an intermediate pose; a tiny value (below 1/(2m)) keeps the minimum
-            number of moves and only breaks ties toward direct regrasps.
+            intermediate pose). With ``moves_first`` only its size among the other
+            preferences matters (ties among the minimum-move sequences); without it, 1.01:
+            one more gripper move is worth one direct regrasp instead of an intermediate
+            pose.
         failure_penalty: Cost, in gripper moves, the outer loop adds to the blamed end of a
             regrasp that failed (leaving the start configuration, or entering the target, by
             the moved gripper), so that the search tries that configuration with other
@@ -98,6 +99,13 @@ class RegraspOptions:
             limits from its grasp posture to the side posture and from there to its next
             grasp (a proxy: the free arm's path is planned only later). 0: moves only (the
             paper's cost).
+        moves_first: The layered search minimises gripper moves first: every preference
+            above (release, corridor, filter and failure penalties, expected travel) only
+            breaks ties among the sequences with the fewest moves over the configurations
+            still allowed, so a sequence with more moves is taken only once every
+            minimum-move one has lost a configuration (removed after
+            ``max_config_failures`` failed regrasps, or colliding at x). False: the
+            penalties are traded against moves at their face value in gripper moves.
         regrasp_checks: Budget of one regrasp (PlanRegrasp) in state validity checks
             (counted in checks so that plans do not depend on the machine's speed); when it
             runs out the regrasp fails and the outer loop searches another stable sequence.
@@ -133,6 +141,7 @@ class RegraspOptions:
     release_filter_min_pass: float
     release_projections: int
     execution_weight: float
+    moves_first: bool
 
     @classmethod
     def defaults(cls, **overrides) -> RegraspOptions:
