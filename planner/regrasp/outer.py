@@ -296,7 +296,15 @@ class MotionSequencePlanner:
                 len(cand),
             )
             S, checks = problem.stability(pairs)
-            raise_uncovered(task, S, len(pairs), "that hold the board against its weight alone")
+            if not S.any(axis=0).all():
+                pairs, S, checks = self._cover_forces(pairs, S, checks)
+            raise_uncovered(
+                task,
+                S,
+                len(pairs),
+                "that hold the board against its weight alone"
+                + ("" if self.options.cover_samples == 0 else " (every collision-free pair tried)"),
+            )
             row = {(int(a), int(b)): i for i, (a, b) in enumerate(pairs)}
         elif planner in ("greedy", "random"):
             from forceplan.planner.sequence import plan_stable_sequence
@@ -307,6 +315,67 @@ class MotionSequencePlanner:
         else:
             raise ValueError(f"unknown planner {planner!r}")
         self.pairs, self.S, self.checks, self.row = pairs, S, checks, row
+
+    def _cover_forces(
+        self, pairs: np.ndarray, S: np.ndarray, checks: int
+    ) -> tuple[np.ndarray, np.ndarray, int]:
+        """Complete the samples where they leave a force unresisted: among *every*
+        compatible, collision-free pair at x that holds the board against its weight alone,
+        up to ``cover_samples`` of those that resist it (drawn at random) join the samples.
+        A force that no such pair resists stays uncovered: the task is then infeasible with
+        motion at x (the caller raises). The pairs are checked in a random order, 2,000 at a
+        time, until each such force has ``cover_samples`` of them (or every pair is checked).
+        Measured: on 2 of 5 heavy (0.4 kg) tick-drilling tasks of seed 100 a drill near a
+        short edge was resisted by none of the 1,500 samples, though not proved infeasible.
+
+        Args:
+            pairs: The samples. Shape (n, 2) int.
+            S: Their stability against the forces. Shape (n, m) bool.
+            checks: Verdicts decided so far.
+
+        Returns:
+            (pairs, S, checks) with the added pairs appended.
+        """
+        k = self.options.cover_samples
+        if k == 0:
+            return pairs, S, checks
+        problem = self.problem
+        todo = np.flatnonzero(~S.any(axis=0))
+        allp = np.argwhere(problem.reach.free_matrix())
+        have = {(int(a), int(b)) for a, b in pairs}
+        allp = allp[[(int(a), int(b)) not in have for a, b in allp]]
+        # in a random order, a chunk at a time, until each force has k (or all are checked)
+        allp = allp[self.rng.permutation(len(allp))]
+        found: list[list[np.ndarray]] = [[] for _ in todo]
+        n_found = np.zeros(len(todo), dtype=int)
+        tried = 0
+        for s0 in range(0, len(allp), 2000):
+            need = np.flatnonzero(n_found < k)
+            if not need.size:
+                break
+            c = allp[s0 : s0 + 2000]
+            c = c[problem.gravity_stability(c)]
+            tried += len(c)
+            if not len(c):
+                continue
+            col = problem.table(c).check(problem.wrenches[todo[need]])
+            checks += col.size
+            for jj, j in enumerate(need):
+                hit = c[col[:, jj]][: k - n_found[j]]
+                found[j].append(hit)
+                n_found[j] += len(hit)
+        if not n_found.any():
+            return pairs, S, checks
+        extra = np.unique(np.vstack([h for f in found for h in f]), axis=0)
+        S_extra, c_extra = problem.stability(extra)
+        log.info(
+            "%d forces resisted by no sample: %d pairs that resist them added (%d pairs "
+            "holding the board alone checked)",
+            len(todo),
+            len(extra),
+            tried,
+        )
+        return np.vstack([pairs, extra]), np.vstack([S, S_extra]), checks + c_extra
 
     def _layer1_minimum(self) -> int | None:
         """Layer 1's min-regrasp gripper moves over ``pairs`` and ``S``: the plain layered

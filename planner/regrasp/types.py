@@ -106,6 +106,10 @@ class RegraspOptions:
             minimum-move one has lost a configuration (removed after
             ``max_config_failures`` failed regrasps, or colliding at x). False: the
             penalties are traded against moves at their face value in gripper moves.
+        cover_samples: Where the outer loop's samples leave a force that no sample resists,
+            up to this many pairs that resist it, drawn among every compatible,
+            collision-free pair at x that holds the board against its weight alone, join
+            the samples (0: none; the task then fails as infeasible among the samples).
         regrasp_checks: Budget of one regrasp (PlanRegrasp) in state validity checks
             (counted in checks so that plans do not depend on the machine's speed); when it
             runs out the regrasp fails and the outer loop searches another stable sequence.
@@ -142,6 +146,7 @@ class RegraspOptions:
     release_projections: int
     execution_weight: float
     moves_first: bool
+    cover_samples: int
 
     @classmethod
     def defaults(cls, **overrides) -> RegraspOptions:

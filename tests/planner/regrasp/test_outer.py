@@ -51,3 +51,34 @@ def test_moves_first_weight_keeps_the_fewest_moves_the_penalties_break_ties() ->
     w = mp._move_weight(np.zeros((4, 2)), np.zeros((4, 2)))
     tie = search_layers(S2, pairs2, np.array([w, w]), hold_cost=hold2)
     assert tie is not None and list(tie.nodes) == [0, 3]
+
+
+def test_forces_the_samples_miss_are_covered_by_pairs_that_resist_them() -> None:
+    """With few samples some force is resisted by none of them; pairs that resist it,
+    collision-free and holding the board alone at x, are added from all pairs; with
+    ``cover_samples=0`` the samples stay as drawn."""
+    from forceplan.planner.regrasp.types import RegraspOptions
+
+    # a drill near a short edge of the heavy board, which few pairs resist
+    task = generate_tasks("tick-drilling", 1, 100, mass="heavy")[0]
+    mp = MotionSequencePlanner(task, seed=1, samples=200)
+    mp.rng = np.random.default_rng(1)
+    mp.problem = problem = Layer1Problem(task)
+    pairs = problem.sample_pairs(800, mp.rng)
+    pairs = pairs[problem.gravity_stability(pairs)][:200]
+    S, checks = problem.stability(pairs)
+    assert not S.any(axis=0).all()  # the case under test: a force no sample resists
+    k = mp.options.cover_samples
+    p2, S2, c2 = mp._cover_forces(pairs, S, checks)
+    assert np.array_equal(p2[: len(pairs)], pairs) and np.array_equal(S2[: len(pairs)], S)
+    extra = p2[len(pairs) :]
+    assert len(extra) and len({tuple(p) for p in p2}) == len(p2)
+    assert problem.reach.free_matrix()[extra[:, 0], extra[:, 1]].all()
+    assert problem.gravity_stability(extra).all()
+    assert np.array_equal(S2[len(pairs) :], problem.stability(extra)[0])
+    missed = np.flatnonzero(~S.any(axis=0))
+    assert S2[:, missed].any(axis=0).all()
+    assert len(extra) <= k * len(missed) and c2 > checks
+    mp.options = RegraspOptions.defaults(cover_samples=0)
+    p0, S0, _ = mp._cover_forces(pairs, S, checks)
+    assert p0 is pairs and S0 is S
