@@ -149,6 +149,7 @@ regrasp:
   release_projections: 6         # release states projected onto the holding manifold
   execution_weight: 0.0          # [moves / s] weigh moves by expected arm travel too (0: moves only)
   moves_first: true              # fewest gripper moves first; the penalties only break ties
+  moves_first_failures: 3        # failed regrasps after which the penalties count at face value
   cover_samples: 32              # pairs added per force the samples leave unresisted (0: none)
 
 # Time parameterisation of the regrasp trajectories (TOPP-RA):

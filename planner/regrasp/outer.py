@@ -482,7 +482,7 @@ class MotionSequencePlanner:
         if self.S is not None:
             leave = self.blocked + self.leave_extra + self.fail_leave + self.travel
             enter = self.blocked + self.enter_extra + self.fail_enter + self.travel
-            w = self._move_weight(leave, enter) if self.options.moves_first else 1.0
+            w = self._move_weight(leave, enter)
             path = search_layers(
                 self.S,
                 self.pairs,
@@ -511,14 +511,20 @@ class MotionSequencePlanner:
         return seq, nodes
 
     def _move_weight(self, leave: np.ndarray, enter: np.ndarray) -> float:
-        """The weight of one gripper move above every preference a path can collect
-        (``moves_first``): one more than the largest sum of release, leave and enter costs
-        over the m - 1 links of a path, so one move outweighs them all together.
+        """The weight of one gripper move in the layered search: 1 (the preferences count
+        at face value, in gripper moves) without ``moves_first`` or once
+        ``moves_first_failures`` regrasps have failed; else one more than the largest sum
+        of release, leave and enter costs over the m - 1 links of a path, so that one move
+        outweighs them all together.
 
         Args:
             leave: Cost of each gripper leaving its state in each pair. Shape (n, 2).
             enter: Cost of each gripper entering it. Shape (n, 2).
         """
+        o = self.options
+        tol = o.moves_first_failures
+        if not o.moves_first or (tol is not None and int(self.failures.sum()) >= tol):
+            return 1.0
         per_link = 2.0 * float(np.max(self.hold_cost, initial=0.0))
         per_link += float(np.sum(np.max(leave, axis=0, initial=0.0)))
         per_link += float(np.sum(np.max(enter, axis=0, initial=0.0)))

@@ -104,8 +104,14 @@ class RegraspOptions:
             breaks ties among the sequences with the fewest moves over the configurations
             still allowed, so a sequence with more moves is taken only once every
             minimum-move one has lost a configuration (removed after
-            ``max_config_failures`` failed regrasps, or colliding at x). False: the
-            penalties are traded against moves at their face value in gripper moves.
+            ``max_config_failures`` failed regrasps, or colliding at x), or until
+            ``moves_first_failures`` regrasps have failed. False: the penalties are traded
+            against moves at their face value in gripper moves.
+        moves_first_failures: Failed regrasps (blamed on any configuration) after which the
+            layered search counts the penalties at face value again, so that a dearer
+            sequence avoiding the regrasps that failed may be taken (None: never; heavy
+            drilling & cutting, seed 100, task 0: five regrasps of 3-move sequences failed,
+            14-25 s each under load, before the budget ran out, where a 4-move sequence plans).
         cover_samples: Where the outer loop's samples leave a force that no sample resists,
             up to this many pairs that resist it, drawn among every compatible,
             collision-free pair at x that holds the board against its weight alone, join
@@ -147,6 +153,7 @@ class RegraspOptions:
     execution_weight: float
     moves_first: bool
     cover_samples: int
+    moves_first_failures: int | None
 
     @classmethod
     def defaults(cls, **overrides) -> RegraspOptions:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from forceplan.planner.regrasp.outer import MotionSequencePlanner
+from forceplan.planner.regrasp.types import RegraspOptions
 from forceplan.planner.sequence.min_regrasp import compress, lazy_search
 from forceplan.planner.sequence.problem import Layer1Problem, count_moves
 from forceplan.planner.sequence.search import search_layers
@@ -39,10 +40,20 @@ def test_moves_first_weight_keeps_the_fewest_moves_the_penalties_break_ties() ->
     assert face is not None and count_moves(compress(face.nodes, pairs)) == 2
     mp = MotionSequencePlanner.__new__(MotionSequencePlanner)
     mp.S, mp.hold_cost = S, hold
+    mp.options = RegraspOptions.defaults(moves_first=True, moves_first_failures=3)
+    mp.failures = np.array([0, 2, 0])
     w = mp._move_weight(zero, zero)
     first = search_layers(S, pairs, np.array([w, w]), hold_cost=hold)
     assert first is not None and count_moves(compress(first.nodes, pairs)) == 1
     assert list(first.nodes) == [0, 1]
+    # after moves_first_failures failed regrasps the penalties count at face value again
+    mp.failures = np.array([0, 2, 1])
+    assert mp._move_weight(zero, zero) == 1.0
+    mp.options = RegraspOptions.defaults(moves_first=True, moves_first_failures=None)
+    assert mp._move_weight(zero, zero) == w
+    mp.options = RegraspOptions.defaults(moves_first=False)
+    assert mp._move_weight(zero, zero) == 1.0
+    mp.options = RegraspOptions.defaults(moves_first=True, moves_first_failures=None)
     # a tie among minimum-move sequences still goes to the cheaper preference
     S2 = np.array([[True, False], [False, True], [False, True], [False, True]])
     pairs2 = np.vstack([pairs, [[0, 4]]])  # D: the right gripper moves, held by A's left
@@ -57,8 +68,6 @@ def test_forces_the_samples_miss_are_covered_by_pairs_that_resist_them() -> None
     """With few samples some force is resisted by none of them; pairs that resist it,
     collision-free and holding the board alone at x, are added from all pairs; with
     ``cover_samples=0`` the samples stay as drawn."""
-    from forceplan.planner.regrasp.types import RegraspOptions
-
     # a drill near a short edge of the heavy board, which few pairs resist
     task = generate_tasks("tick-drilling", 1, 100, mass="heavy")[0]
     mp = MotionSequencePlanner(task, seed=1, samples=200)
