@@ -23,7 +23,9 @@ filter and failed regrasps add, only break ties among the sequences with the few
 gripper moves (one move weighs more than all of a path's preferences together,
 :meth:`MotionSequencePlanner._move_weight`): a sequence with more moves than layer 1's
 minimum over the configurations still allowed is taken only once configurations of every
-minimum-move sequence are removed (failed regrasps, collisions). Without it they are
+minimum-move sequence are removed (failed regrasps, collisions), or once
+``moves_first_failures`` regrasps have failed (the costs then count at face value). Without
+it they are
 traded against moves at face value (p = 1.01: one extra move to avoid one such release),
 and plans with motion averaged 45% more moves than layer 1's minimum on light random
 drilling. Every regrasp is still planned and checked in full; these are only preferences.
