@@ -18,10 +18,17 @@ alone at x costs p (p/2 when its arm can at least turn the board to a pose where
 it does, :func:`~forceplan.planner.regrasp.pose_tables.swing_ok_at_pose`), and a gripper
 whose straight retreat or approach at x is blocked
 (:func:`~forceplan.planner.regrasp.pose_tables.corridor_ok_at_pose`) costs p per such move.
-With p = 1.01 one extra gripper move is accepted to avoid one such regrasp, so
-the sequences planned with motion may have more gripper moves than layer 1's
-minimum (Table I is layer 1 alone). Every regrasp is still planned and checked
-in full; these are only preferences.
+With ``RegraspOptions.moves_first`` (the default) these costs, and those the release
+filter and failed regrasps add, only break ties among the sequences with the fewest
+gripper moves (one move weighs more than all of a path's preferences together,
+:meth:`MotionSequencePlanner._move_weight`): a sequence with more moves than layer 1's
+minimum over the configurations still allowed is taken only once configurations of every
+minimum-move sequence are removed (failed regrasps, collisions), or once
+``moves_first_failures`` regrasps have failed (the costs then count at face value). Without
+it they are
+traded against moves at face value (p = 1.01: one extra move to avoid one such release),
+and plans with motion averaged 45% more moves than layer 1's minimum on light random
+drilling. Every regrasp is still planned and checked in full; these are only preferences.
 
 Start q_0. The paper's q_0 is the robot already holding the object at x, so
 when the task gives no ``start`` the plan begins at q_1 (the first
@@ -98,6 +105,9 @@ class MotionPlan:
         regrasps: Per trajectory: ``from``, ``to``, ``intermediate_pose`` (the object left x),
             ``grasp_path`` (grasp sequence G), ``graph_attempts``.
         sequence_attempts: Layered-graph searches spent.
+        layer1_gripper_moves: Layer 1's minimum gripper moves over the same samples
+            (min-regrasp on the same pairs and stability, no regrasp-aware costs; None for
+            greedy / random), the bound the moves of ``sequence`` are compared with.
         start: q_0 {joint: rad} (empty: the task gave none and the plan starts at q_1).
         planner: Layer-1 planner used.
         seed: Seed used.
@@ -110,6 +120,7 @@ class MotionPlan:
     regrasps: list[dict]
     sequence_attempts: int
     start: dict[str, float] = field(default_factory=dict)
+    layer1_gripper_moves: int | None = None
     planner: str = "min-regrasp"
     seed: int = 0
 
@@ -206,6 +217,8 @@ class MotionSequencePlanner:
         self.rng = np.random.default_rng(self.seed)
         self.problem = Layer1Problem(self.task)
         self._sample_configurations()
+        #: Layer 1's minimum gripper moves over the same samples (None: greedy / random).
+        self.layer1_gripper_moves = self._layer1_minimum()
         #: Time [s] of the layered search and its costs (``stable_sequence``).
         self.t_layer1 = time.perf_counter() - t_start
         self._start()
@@ -285,7 +298,15 @@ class MotionSequencePlanner:
                 len(cand),
             )
             S, checks = problem.stability(pairs)
-            raise_uncovered(task, S, len(pairs), "that hold the board against its weight alone")
+            if not S.any(axis=0).all():
+                pairs, S, checks = self._cover_forces(pairs, S, checks)
+            raise_uncovered(
+                task,
+                S,
+                len(pairs),
+                "that hold the board against its weight alone"
+                + ("" if self.options.cover_samples == 0 else " (every collision-free pair tried)"),
+            )
             row = {(int(a), int(b)): i for i, (a, b) in enumerate(pairs)}
         elif planner in ("greedy", "random"):
             from forceplan.planner.sequence import plan_stable_sequence
@@ -296,6 +317,75 @@ class MotionSequencePlanner:
         else:
             raise ValueError(f"unknown planner {planner!r}")
         self.pairs, self.S, self.checks, self.row = pairs, S, checks, row
+
+    def _cover_forces(
+        self, pairs: np.ndarray, S: np.ndarray, checks: int
+    ) -> tuple[np.ndarray, np.ndarray, int]:
+        """Complete the samples where they leave a force unresisted: among *every*
+        compatible, collision-free pair at x that holds the board against its weight alone,
+        up to ``cover_samples`` of those that resist it (drawn at random) join the samples.
+        A force that no such pair resists stays uncovered: the task is then infeasible with
+        motion at x (the caller raises). The pairs are checked in a random order, 2,000 at a
+        time, until each such force has ``cover_samples`` of them (or every pair is checked).
+        Measured: on 2 of 5 heavy (0.4 kg) tick-drilling tasks of seed 100 a drill near a
+        short edge was resisted by none of the 1,500 samples, though not proved infeasible.
+
+        Args:
+            pairs: The samples. Shape (n, 2) int.
+            S: Their stability against the forces. Shape (n, m) bool.
+            checks: Verdicts decided so far.
+
+        Returns:
+            (pairs, S, checks) with the added pairs appended.
+        """
+        k = self.options.cover_samples
+        if k == 0:
+            return pairs, S, checks
+        problem = self.problem
+        todo = np.flatnonzero(~S.any(axis=0))
+        allp = np.argwhere(problem.reach.free_matrix())
+        have = {(int(a), int(b)) for a, b in pairs}
+        allp = allp[[(int(a), int(b)) not in have for a, b in allp]]
+        # in a random order, a chunk at a time, until each force has k (or all are checked)
+        allp = allp[self.rng.permutation(len(allp))]
+        found: list[list[np.ndarray]] = [[] for _ in todo]
+        n_found = np.zeros(len(todo), dtype=int)
+        tried = 0
+        for s0 in range(0, len(allp), 2000):
+            need = np.flatnonzero(n_found < k)
+            if not need.size:
+                break
+            c = allp[s0 : s0 + 2000]
+            c = c[problem.gravity_stability(c)]
+            tried += len(c)
+            if not len(c):
+                continue
+            col = problem.table(c).check(problem.wrenches[todo[need]])
+            checks += col.size
+            for jj, j in enumerate(need):
+                hit = c[col[:, jj]][: k - n_found[j]]
+                found[j].append(hit)
+                n_found[j] += len(hit)
+        if not n_found.any():
+            return pairs, S, checks
+        extra = np.unique(np.vstack([h for f in found for h in f]), axis=0)
+        S_extra, c_extra = problem.stability(extra)
+        log.info(
+            "%d forces resisted by no sample: %d pairs that resist them added (%d pairs "
+            "holding the board alone checked)",
+            len(todo),
+            len(extra),
+            tried,
+        )
+        return np.vstack([pairs, extra]), np.vstack([S, S_extra]), checks + c_extra
+
+    def _layer1_minimum(self) -> int | None:
+        """Layer 1's min-regrasp gripper moves over ``pairs`` and ``S``: the plain layered
+        search (every sample allowed, no regrasp-aware costs), None for greedy / random."""
+        if self.S is None:
+            return None
+        path = search_layers(self.S, self.pairs, np.array([1.0, 1.0]))
+        return None if path is None else int(round(path.cost))
 
     def _start(self) -> None:
         """The regrasp planner ``rp``, the object pose ``X``, the start ``q0`` (None: the plan
@@ -392,14 +482,17 @@ class MotionSequencePlanner:
         t1 = time.perf_counter()
         nodes = None
         if self.S is not None:
+            leave = self.blocked + self.leave_extra + self.fail_leave + self.travel
+            enter = self.blocked + self.enter_extra + self.fail_enter + self.travel
+            w = self._move_weight(leave, enter)
             path = search_layers(
                 self.S,
                 self.pairs,
-                np.array([1.0, 1.0]),
+                np.array([w, w]),
                 allowed=self.allowed,
                 hold_cost=self.hold_cost,
-                leave_cost=self.blocked + self.leave_extra + self.fail_leave + self.travel,
-                enter_cost=self.blocked + self.enter_extra + self.fail_enter + self.travel,
+                leave_cost=leave,
+                enter_cost=enter,
             )
             if path is None:
                 raise RegraspFailedError(
@@ -418,6 +511,26 @@ class MotionSequencePlanner:
             seq = self.seq0
         self.t_layer1 += time.perf_counter() - t1
         return seq, nodes
+
+    def _move_weight(self, leave: np.ndarray, enter: np.ndarray) -> float:
+        """The weight of one gripper move in the layered search: 1 (the preferences count
+        at face value, in gripper moves) without ``moves_first`` or once
+        ``moves_first_failures`` regrasps have failed; else one more than the largest sum
+        of release, leave and enter costs over the m - 1 links of a path, so that one move
+        outweighs them all together.
+
+        Args:
+            leave: Cost of each gripper leaving its state in each pair. Shape (n, 2).
+            enter: Cost of each gripper entering it. Shape (n, 2).
+        """
+        o = self.options
+        tol = o.moves_first_failures
+        if not o.moves_first or (tol is not None and int(self.failures.sum()) >= tol):
+            return 1.0
+        per_link = 2.0 * float(np.max(self.hold_cost, initial=0.0))
+        per_link += float(np.sum(np.max(leave, axis=0, initial=0.0)))
+        per_link += float(np.sum(np.max(enter, axis=0, initial=0.0)))
+        return 1.0 + max(self.S.shape[1] - 1, 1) * per_link
 
     def _colliding_configuration(self, seq: StableSequence) -> ConfigurationCollides | None:
         """The first configuration of ``seq`` that collides at x (layer 1 does not check
@@ -552,8 +665,9 @@ class MotionSequencePlanner:
             regrasps,
             self.attempts,
             start,
-            self.planner,
-            self.seed,
+            layer1_gripper_moves=self.layer1_gripper_moves,
+            planner=self.planner,
+            seed=self.seed,
         )
 
 

@@ -1,0 +1,93 @@
+"""The outer loop: layer 1's minimum over its own samples, and the moves-first search."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from forceplan.planner.regrasp.outer import MotionSequencePlanner
+from forceplan.planner.regrasp.types import RegraspOptions
+from forceplan.planner.sequence.min_regrasp import compress, lazy_search
+from forceplan.planner.sequence.problem import Layer1Problem, count_moves
+from forceplan.planner.sequence.search import search_layers
+from forceplan.planner.taskgen import generate_tasks
+
+
+def test_layer1_minimum_is_min_regrasp_on_the_same_samples() -> None:
+    """The bound the moves with motion are compared with: layer 1's lazy exact search
+    (another code path, stability decided lazily) over the same pairs gives the same
+    minimum, and a sequence with it exists among those pairs."""
+    task = generate_tasks("random-drilling", 1, 0, mass="light")[0]
+    mp = MotionSequencePlanner(task, seed=3, samples=300)
+    mp.rng = np.random.default_rng(mp.seed)
+    mp.problem = Layer1Problem(task)
+    mp._sample_configurations()
+    got = mp._layer1_minimum()
+    _, _, path = lazy_search(mp.problem, mp.pairs)
+    assert path is not None
+    assert got == count_moves(compress(path.nodes, mp.pairs)) == round(path.cost)
+    assert got > 0  # random drilling at 300 samples needs regrasps: the check has teeth
+
+
+def test_moves_first_weight_keeps_the_fewest_moves_the_penalties_break_ties() -> None:
+    """Configuration A resists force 0; B (one gripper moved from A, a release whose holder
+    cannot hold alone: 1.01) and C (both moved, every release direct) resist force 1. At
+    face value C is cheaper (2 moves against 1 + 1.01); with ``moves_first`` B wins."""
+    pairs = np.array([[0, 0], [1, 0], [2, 3]])
+    S = np.array([[True, False], [False, True], [False, True]])
+    hold = np.array([[0.0, 1.01], [1.01, 1.01], [0.0, 0.0]])
+    zero = np.zeros((3, 2))
+    face = search_layers(S, pairs, np.array([1.0, 1.0]), hold_cost=hold)
+    assert face is not None and count_moves(compress(face.nodes, pairs)) == 2
+    mp = MotionSequencePlanner.__new__(MotionSequencePlanner)
+    mp.S, mp.hold_cost = S, hold
+    mp.options = RegraspOptions.defaults(moves_first=True, moves_first_failures=3)
+    mp.failures = np.array([0, 2, 0])
+    w = mp._move_weight(zero, zero)
+    first = search_layers(S, pairs, np.array([w, w]), hold_cost=hold)
+    assert first is not None and count_moves(compress(first.nodes, pairs)) == 1
+    assert list(first.nodes) == [0, 1]
+    # after moves_first_failures failed regrasps the penalties count at face value again
+    mp.failures = np.array([0, 2, 1])
+    assert mp._move_weight(zero, zero) == 1.0
+    mp.options = RegraspOptions.defaults(moves_first=True, moves_first_failures=None)
+    assert mp._move_weight(zero, zero) == w
+    mp.options = RegraspOptions.defaults(moves_first=False)
+    assert mp._move_weight(zero, zero) == 1.0
+    mp.options = RegraspOptions.defaults(moves_first=True, moves_first_failures=None)
+    # a tie among minimum-move sequences still goes to the cheaper preference
+    S2 = np.array([[True, False], [False, True], [False, True], [False, True]])
+    pairs2 = np.vstack([pairs, [[0, 4]]])  # D: the right gripper moves, held by A's left
+    hold2 = np.vstack([hold, [[0.0, 0.0]]])
+    mp.S, mp.hold_cost = S2, hold2
+    w = mp._move_weight(np.zeros((4, 2)), np.zeros((4, 2)))
+    tie = search_layers(S2, pairs2, np.array([w, w]), hold_cost=hold2)
+    assert tie is not None and list(tie.nodes) == [0, 3]
+
+
+def test_forces_the_samples_miss_are_covered_by_pairs_that_resist_them() -> None:
+    """With few samples some force is resisted by none of them; pairs that resist it,
+    collision-free and holding the board alone at x, are added from all pairs; with
+    ``cover_samples=0`` the samples stay as drawn."""
+    # a drill near a short edge of the heavy board, which few pairs resist
+    task = generate_tasks("tick-drilling", 1, 100, mass="heavy")[0]
+    mp = MotionSequencePlanner(task, seed=1, samples=200)
+    mp.rng = np.random.default_rng(1)
+    mp.problem = problem = Layer1Problem(task)
+    pairs = problem.sample_pairs(800, mp.rng)
+    pairs = pairs[problem.gravity_stability(pairs)][:200]
+    S, checks = problem.stability(pairs)
+    assert not S.any(axis=0).all()  # the case under test: a force no sample resists
+    k = mp.options.cover_samples
+    p2, S2, c2 = mp._cover_forces(pairs, S, checks)
+    assert np.array_equal(p2[: len(pairs)], pairs) and np.array_equal(S2[: len(pairs)], S)
+    extra = p2[len(pairs) :]
+    assert len(extra) and len({tuple(p) for p in p2}) == len(p2)
+    assert problem.reach.free_matrix()[extra[:, 0], extra[:, 1]].all()
+    assert problem.gravity_stability(extra).all()
+    assert np.array_equal(S2[len(pairs) :], problem.stability(extra)[0])
+    missed = np.flatnonzero(~S.any(axis=0))
+    assert S2[:, missed].any(axis=0).all()
+    assert len(extra) <= k * len(missed) and c2 > checks
+    mp.options = RegraspOptions.defaults(cover_samples=0)
+    p0, S0, _ = mp._cover_forces(pairs, S, checks)
+    assert p0 is pairs and S0 is S
