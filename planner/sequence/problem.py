@@ -124,7 +124,7 @@ def pair_cache_for(grasps: GraspSet, box: WrenchBox) -> GraspPairCache:
     key = (id(grasps), box)
     c = _PAIR_CACHES.get(key)
     if c is None:
-        c = GraspPairCache(box)
+        c = GraspPairCache(box, n_grasps=len(grasps))
         _PAIR_CACHES[key] = c
     return c
 
@@ -191,6 +191,10 @@ class Layer1Problem:
             prop = np.zeros((0, 2), dtype=int)
         seen: set[int] = set()
         out: list[tuple[int, int]] = []
+        # the free matrix when already known (e.g. from the disk cache): the same verdicts
+        # as pair_free, without loading the collision model
+        free = getattr(self.reach, "_free", None)
+        is_free = self.reach.pair_free if free is None else (lambda a, b: bool(free[a, b]))
 
         def take(cands: np.ndarray) -> None:
             for a, b in cands:
@@ -199,7 +203,7 @@ class Layer1Problem:
                 if key in seen or len(out) >= n:
                     continue
                 seen.add(key)
-                if comp[a, b] and self.reach.pair_free(a, b):
+                if comp[a, b] and is_free(a, b):
                     out.append((a, b))
 
         take(prop)
@@ -287,6 +291,7 @@ class Layer1Problem:
             pair_index=pair_index.reshape(-1),
             A=A,
             effort=effort,
+            states=pairs,
         )
 
     def _grasp_poses(self) -> np.ndarray:

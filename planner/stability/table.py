@@ -17,6 +17,7 @@ tasks; what depends on the arm posture (Jᵀ, τ_max) is per configuration.
 
 from __future__ import annotations
 
+import functools
 import logging
 from collections.abc import Sequence
 
@@ -44,10 +45,33 @@ class GraspPairCache:
     wrench neither rejected by the grasp-line test nor accepted by a candidate).
     """
 
-    def __init__(self, box: WrenchBox) -> None:
+    #: Wrench sets whose grasp-only rejections are kept (:meth:`rejections`).
+    REJECTION_SETS = 4
+
+    def __init__(self, box: WrenchBox, n_grasps: int | None = None) -> None:
         self.box = box
+        self.n_grasps = n_grasps
         self._d: dict[tuple[int, int], PairGeometry] = {}
         self._f: dict[tuple[int, int], Facets] = {}
+        self._rej: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}
+
+    def rejections(self, w: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+        """The grasp-only rejections of the wrenches ``w`` (m, 6) known so far, per grasp
+        pair code ``left * n_grasps + right``: (known (n², ) bool, rejected (n², m) bool),
+        both to be updated in place by the caller. They depend on the grasp pair and the
+        wrenches in the object frame only, so poses of one orientation share them. The
+        last :data:`REJECTION_SETS` wrench sets are kept; None without ``n_grasps``."""
+        if self.n_grasps is None:
+            return None
+        key = np.ascontiguousarray(w, dtype=float).tobytes()
+        r = self._rej.pop(key, None)
+        if r is None:
+            n2 = self.n_grasps**2
+            r = (np.zeros(n2, dtype=bool), np.zeros((n2, len(w)), dtype=bool))
+        self._rej[key] = r  # most recent last
+        while len(self._rej) > self.REJECTION_SETS:
+            self._rej.pop(next(iter(self._rej)))
+        return r
 
     def get(self, key: tuple[int, int], gl: pin.SE3, gr: pin.SE3) -> PairGeometry:
         g = self._d.get(key)
@@ -94,6 +118,10 @@ class StabilityTable:
         A: Block-diagonal Jᵀ of each configuration, instead of reading ``grips``.
             Shape (C, 14, 12).
         effort: Joint effort limits of each configuration. Shape (C, 14) [N·m].
+        states: With ``A``: the (left, right) arm-state index of each configuration;
+            configurations sharing a left (right) index share the left (right) blocks of
+            ``A``, ``effort`` and the grasp matrix, so the candidate map is factorised once
+            per arm state. Shape (C, 2) int.
 
     ``grips`` may be any sequence (e.g. built on demand): only the configurations the LP
     decides are read from it when ``A`` and ``effort`` are given.
@@ -111,7 +139,9 @@ class StabilityTable:
         pair_index: np.ndarray | None = None,
         A: np.ndarray | None = None,
         effort: np.ndarray | None = None,
+        states: np.ndarray | None = None,
     ) -> None:
+        self._states = None if states is None else np.asarray(states, dtype=int).reshape(-1, 2)
         self.project_iterations = project_iterations
         self.box = box
         self.grips = grips
@@ -129,7 +159,6 @@ class StabilityTable:
         self._line_u = np.array([g.line_dir for g in geometries]).reshape(U, 6)
         self._limit_u = np.array([g.line_limit for g in geometries]).reshape(U)
         self._f0u, self._Ku = f0u, Ku
-        self.f0, self.K = f0u[self._pair], Ku[self._pair]
         if A is None or effort is None:
             A = np.zeros((self.C, 14, 12))
             for i, gg in enumerate(grips):
@@ -140,13 +169,33 @@ class StabilityTable:
             ).reshape(self.C, 14)
         self.A = np.asarray(A, dtype=float)
         self.t = np.asarray(effort, dtype=float).reshape(self.C, 14)
-        self.line_dir = self._line_u[self._pair]
-        self.line_limit = self._limit_u[self._pair]
         self.lo = np.tile(box.lower, 2)
         self.hi = np.tile(box.upper, 2)
         self._scale = np.maximum(np.abs(self.lo), np.abs(self.hi))
         self.counters = CheckCounters()
         self._lp: dict[int, ConfigurationCheck] = {}
+
+    # per-configuration views of the per-grasp-pair arrays, built only when read (the
+    # checks index the per-pair arrays through ``_pair``)
+    @functools.cached_property
+    def f0(self) -> np.ndarray:
+        """Least-norm grip wrenches at w = 0 of each configuration. Shape (C, 12)."""
+        return self._f0u[self._pair]
+
+    @functools.cached_property
+    def K(self) -> np.ndarray:
+        """Least-norm map w -> f of each configuration. Shape (C, 12, 6)."""
+        return self._Ku[self._pair]
+
+    @functools.cached_property
+    def line_dir(self) -> np.ndarray:
+        """Grasp-line direction (Plücker, [F; M]) of each configuration. Shape (C, 6)."""
+        return self._line_u[self._pair]
+
+    @functools.cached_property
+    def line_limit(self) -> np.ndarray:
+        """Moment the grippers bear about the grasp line [N·m]. Shape (C,)."""
+        return self._limit_u[self._pair]
 
     @property
     def geoms(self) -> list[PairGeometry]:
@@ -162,7 +211,7 @@ class StabilityTable:
         """
         if not hasattr(self, "_K2"):
             U = len(self._ugeoms)
-            self._W = np.array([g.W for g in self._ugeoms]).reshape(U, 6, 12)[self._pair]
+            self._Wu = np.array([g.W for g in self._ugeoms]).reshape(U, 6, 12)
             self._K2 = np.zeros((self.C, 12, 6))
             self._f02 = np.zeros((self.C, 12))
             self._k2_done = np.zeros(self.C, dtype=bool)
@@ -174,17 +223,53 @@ class StabilityTable:
             return
         D2 = ((self.hi - self.lo) / 2) ** -2
         c = (self.hi + self.lo) / 2
-        At = self.A[cs] / self.t[cs][:, :, None]
-        H = np.einsum("cki,ckj->cij", At, At) + np.diag(D2)[None]
-        Hinv = np.linalg.inv(H)
-        W = self._W[cs]
-        HW = Hinv @ W.transpose(0, 2, 1)  # (n,12,6)
-        S = np.linalg.inv(W @ HW)  # (n,6,6)
-        hb = Hinv @ (D2 * c)  # (n,12)
-        # f = hb + HW S (-w - W hb)
-        self._K2[cs] = -HW @ S
-        self._f02[cs] = hb - np.einsum("cij,cj->ci", HW @ S, np.einsum("cij,cj->ci", W, hb))
+        if self._states is not None:
+            self._candidates_by_state(cs, D2, c)
+        else:
+            At = self.A[cs] / self.t[cs][:, :, None]
+            H = np.einsum("cki,ckj->cij", At, At) + np.diag(D2)[None]
+            Hinv = np.linalg.inv(H)
+            W = self._Wu[self._pair[cs]]
+            HW = Hinv @ W.transpose(0, 2, 1)  # (n,12,6)
+            S = np.linalg.inv(W @ HW)  # (n,6,6)
+            hb = Hinv @ (D2 * c)  # (n,12)
+            # f = hb + HW S (-w - W hb)
+            self._K2[cs] = -HW @ S
+            self._f02[cs] = hb - np.einsum("cij,cj->ci", HW @ S, np.einsum("cij,cj->ci", W, hb))
         self._k2_done[cs] = True
+
+    def _candidates_by_state(self, cs: np.ndarray, D2: np.ndarray, c: np.ndarray) -> None:
+        """:meth:`_candidates` of configurations ``cs`` (n,) from per-arm-state factors.
+
+        A and the weights D⁻² are block diagonal (one 7 x 6 block, one 6-vector per arm), so
+        H = AᵀT⁻²A + D⁻² is too: H⁻¹Wᵀ = [H_L⁻¹G_Lᵀ; H_R⁻¹G_Rᵀ] with W = [G_L G_R], and
+        W H⁻¹ Wᵀ = G_L H_L⁻¹ G_Lᵀ + G_R H_R⁻¹ G_Rᵀ: the 6 x 6 factors of each arm state once,
+        one 6 x 6 inverse per configuration.
+        """
+        P, M, hb, whb, inv = [], [], [], [], []
+        for k, (rows, cols) in enumerate(
+            ((slice(0, 7), slice(0, 6)), (slice(7, 14), slice(6, 12)))
+        ):
+            st = self._states[cs, k]
+            _, first, back = np.unique(st, return_index=True, return_inverse=True)
+            rep = cs[first]
+            At = self.A[rep][:, rows, cols] / self.t[rep][:, rows][:, :, None]  # (u, 7, 6)
+            Hinv = np.linalg.inv(np.einsum("cki,ckj->cij", At, At) + np.diag(D2[cols])[None])
+            G = self._Wu[self._pair[rep]][:, :, cols]  # (u, 6, 6)
+            Pk = Hinv @ G.transpose(0, 2, 1)  # (u, 6, 6)
+            hk = Hinv @ (D2[cols] * c[cols])  # (u, 6)
+            P.append(Pk)
+            M.append(G @ Pk)
+            hb.append(hk)
+            whb.append(np.einsum("cij,cj->ci", G, hk))
+            inv.append(back.reshape(-1))
+        (il, ir) = inv
+        S = np.linalg.inv(M[0][il] + M[1][ir])  # (n, 6, 6)
+        K2 = -np.concatenate([P[0][il] @ S, P[1][ir] @ S], axis=1)  # (n, 12, 6)
+        h = np.concatenate([hb[0][il], hb[1][ir]], axis=1)  # (n, 12)
+        # f = hb + HW S (-w - W hb) = hb + K2 (w + W hb)
+        self._K2[cs] = K2
+        self._f02[cs] = h + np.einsum("cij,cj->ci", K2, whb[0][il] + whb[1][ir])
 
     def _outside_zonotope(self, c: np.ndarray, w: np.ndarray) -> np.ndarray:
         """Whether -w lies outside W(box) for pairs (configuration c, wrench w).
@@ -220,11 +305,47 @@ class StabilityTable:
 
     def _feasible(self, f: np.ndarray, c: np.ndarray) -> np.ndarray:
         """Whether candidate gripper wrenches f (P,12) of configurations c (P,) satisfy every bound."""
-        box_ok = np.all(
+        return self._box_ok(f) & self._torque_ok(f, c)
+
+    def _box_ok(self, f: np.ndarray) -> np.ndarray:
+        """Whether gripper wrenches f (..., 12) lie in the box (with the check's slack)."""
+        return np.all(
             (f >= self.lo - TOL * self._scale) & (f <= self.hi + TOL * self._scale), axis=-1
         )
-        tau = np.einsum("pki,pi->pk", self.A[c], f)
-        return box_ok & np.all(np.abs(tau) <= self.t[c] * (1 + TOL) + TOL, axis=-1)
+
+    def _torque_ok(self, f: np.ndarray, c: np.ndarray) -> np.ndarray:
+        """Whether gripper wrenches f (P, 12) of configurations c (P,) keep every joint torque
+        within its limit (with the check's slack). Shape (P,) bool."""
+        if self._states is None:
+            tau = np.einsum("pki,pi->pk", self.A[c], f)
+        else:  # the two 7 x 6 blocks of each arm state: half the products of A[c]
+            AL, AR = self._state_blocks()
+            tau = np.concatenate(
+                [
+                    np.einsum("pki,pi->pk", AL[self._states[c, 0]], f[:, :6]),
+                    np.einsum("pki,pi->pk", AR[self._states[c, 1]], f[:, 6:]),
+                ],
+                axis=1,
+            )
+        return np.all(np.abs(tau) <= self.t[c] * (1 + TOL) + TOL, axis=-1)
+
+    def _state_blocks(self) -> tuple[np.ndarray, np.ndarray]:
+        """Jᵀ of each left and right arm state (``states``), the diagonal blocks of ``A``.
+
+        Shapes (max left index + 1, 7, 6), (max right index + 1, 7, 6)."""
+        b = getattr(self, "_blocks", None)
+        if b is None:
+            assert self._states is not None
+            b = []
+            for k, (rows, cols) in enumerate(
+                ((slice(0, 7), slice(0, 6)), (slice(7, 14), slice(6, 12)))
+            ):
+                st = self._states[:, k]
+                out = np.zeros((int(st.max()) + 1 if st.size else 0, 7, 6))
+                out[st] = self.A[:, rows, cols]
+                b.append(out)
+            b = self._blocks = (b[0], b[1])
+        return b
 
     def _project(self, c: np.ndarray, w: np.ndarray, iterations: int = 200) -> np.ndarray:
         """Try to find a feasible f for pairs (configuration c, wrench w) by projections.
@@ -246,12 +367,12 @@ class StabilityTable:
         """
         margin = 1e-6 * (self.hi - self.lo)
         lo, hi = self.lo + margin, self.hi - margin
-        K = self.K[c]
-        W = self._W[c]
+        K = self._Ku[self._pair[c]]
+        W = self._Wu[self._pair[c]]
         A = self.A[c]  # (P, 14, 12)
         t = self.t[c] * (1 - 1e-6)  # (P, 14)
         an2 = np.maximum(np.einsum("pki,pki->pk", A, A), 1e-300)
-        f = self.f0[c] + np.einsum("pij,pj->pi", K, w)
+        f = self._f0u[self._pair[c]] + np.einsum("pij,pj->pi", K, w)
         ok = np.zeros(len(c), dtype=bool)
         live = np.arange(len(c))
         for it in range(iterations):
@@ -273,7 +394,7 @@ class StabilityTable:
         """Per configuration: null-space basis of W, normalised bound rows M f <= b, G = M N."""
         d = self._null_cache.get(k)
         if d is None:
-            N = np.linalg.svd(self._W[k])[2][6:, :].T  # (12, 6)
+            N = np.linalg.svd(self._Wu[self._pair[k]])[2][6:, :].T  # (12, 6)
             eye = np.eye(12)
             M = np.concatenate([eye, -eye, self.A[k], -self.A[k]], axis=0)  # (52, 12)
             norm = np.linalg.norm(M, axis=1, keepdims=True)
@@ -362,12 +483,17 @@ class StabilityTable:
         rejected = self.reject_grasp_pairs(w)[self._pair]  # (C, m)
         self.counters.rejected_by_zonotope += int(rejected.sum())
         ci_all, mi_all = np.nonzero(~rejected)
+        # the grasp-only candidate f0 + K w and its box test, once per (grasp pair, wrench)
+        fu = self._f0u[:, None, :] + np.einsum("uij,mj->umi", self._Ku, w)  # (U, m, 12)
+        box_u = self._box_ok(fu)  # (U, m)
         step = max(self.chunk, 1) * 16
         for s0 in range(0, ci_all.size, step):
             ci, mi = ci_all[s0 : s0 + step], mi_all[s0 : s0 + step]
             # 2. exact acceptance by two candidate solutions
-            f = self.f0[ci] + np.einsum("pij,pj->pi", self.K[ci], w[mi])
-            acc = self._feasible(f, ci)
+            pu = self._pair[ci]
+            acc = box_u[pu, mi]
+            a = np.flatnonzero(acc)
+            acc[a] = self._torque_ok(fu[pu[a], mi[a]], ci[a])
             r = ~acc
             self._candidates(ci[r])
             f2 = self._f02[ci[r]] + np.einsum("pij,pj->pi", self._K2[ci[r]], w[mi[r]])
@@ -432,22 +558,41 @@ class StabilityTable:
         memo = getattr(self, "_rejected_memo", None)
         if memo is not None and memo[0] == w.tobytes():
             return memo[1].copy()
-        line = np.abs(self._line_u @ w.T) > self._limit_u[:, None] * (1 + 1e-7) + 1e-7
-        fg = self._f0u[:, None, :] + np.einsum("uij,mj->umi", self._Ku, w)  # (U, m, 12)
+        shared = None
+        if self._cache is not None and self._keys is not None:
+            shared = self._cache.rejections(w)
+        if shared is None:
+            rejected = self._reject(np.arange(len(self._ugeoms)), w)
+        else:
+            known, rows = shared
+            n = self._cache.n_grasps  # type: ignore[union-attr]
+            k = np.array(self._keys, dtype=np.int64).reshape(-1, 2)
+            codes = k[:, 0] * n + k[:, 1]
+            todo = np.flatnonzero(~known[codes])
+            if todo.size:
+                rows[codes[todo]] = self._reject(todo, w)
+                known[codes[todo]] = True
+            rejected = rows[codes]
+        self._rejected_memo = (w.tobytes(), rejected.copy())
+        return rejected
+
+    def _reject(self, us: np.ndarray, w: np.ndarray) -> np.ndarray:
+        """:meth:`reject_grasp_pairs` of the distinct grasp pairs ``us`` (k,). Shape (k, m)."""
+        line = np.abs(self._line_u[us] @ w.T) > self._limit_u[us, None] * (1 + 1e-7) + 1e-7
+        fg = self._f0u[us, None, :] + np.einsum("uij,mj->umi", self._Ku[us], w)  # (k, m, 12)
         inside = np.all((fg >= self.lo) & (fg <= self.hi), axis=-1)
         need = ~line & ~inside
         rejected = line.copy()
-        us = np.flatnonzero(need.any(axis=1))
-        if us.size:
+        ks = np.flatnonzero(need.any(axis=1))
+        if ks.size:
             if self._cache is not None and self._keys is not None:
-                fs = self._cache.facets([self._keys[int(u)] for u in us])
+                fs = self._cache.facets([self._keys[int(us[i])] for i in ks])
             else:
-                fs = pair_facets([self._ugeoms[int(u)] for u in us])
-            for u, fc in zip(us, fs, strict=True):
-                rows = np.flatnonzero(need[u])
+                fs = pair_facets([self._ugeoms[int(us[i])] for i in ks])
+            for i, fc in zip(ks, fs, strict=True):
+                rows = np.flatnonzero(need[i])
                 d = np.abs(-w[rows] @ fc.normals.T - fc.center)
-                rejected[u, rows] = np.any(d > fc.halfwidth * (1 + 1e-7) + 1e-7, axis=1)
-        self._rejected_memo = (w.tobytes(), rejected.copy())
+                rejected[i, rows] = np.any(d > fc.halfwidth * (1 + 1e-7) + 1e-7, axis=1)
         return rejected
 
 
