@@ -29,25 +29,30 @@ pose: [0.62, 0.0, 0.15, 0.0, 0.0, 0.0, 1.0]
 # --choose-pose`, `pose: auto` in a task file; a task's own `pose_region` overrides
 # any of these keys). In `base` (Baxter's pedestal top, about 0.9 m above the floor):
 # the board 0.50-0.62 m in front of the robot, 0.95-1.05 m above the floor, turned
-# up to 30 deg, its far edge raised by up to 20 deg: where a person standing in
-# front of the robot drills and cuts at about elbow height.
+# up to 30 deg, its far edge raised by up to 30 deg (a drafting-table slope): where
+# a person standing in front of the robot drills and cuts at about elbow height.
+# 30 deg rather than 20: circle cuts of 50-60 N along the board's x axis near its
+# near edge are resisted at no pose of the 20 deg region (3 of 40 circle-cutting
+# tasks, seed 0), and are at x 0.50 m, z 0.05 m, far edge raised 30 deg.
 # Orientation R = Rz(yaw) Ry(tilt): yaw about the vertical, tilt about base y
 # (tilt < 0 raises the far edge).
 pose_region:
   position_min: [0.50, -0.10, 0.05]
   position_max: [0.62, 0.10, 0.15]
   yaw_deg: [-30.0, 30.0]
-  tilt_deg: [-20.0, 0.0]
+  tilt_deg: [-30.0, 0.0]
 
 pose_search:
-  # Candidate poses per axis of the region, evenly spaced (1: the middle); the
-  # planner evaluates every candidate exactly (all forces resisted, then fewest
-  # gripper moves, then the largest stability margin). 2 x 1 x 2 x 1 x 2 = 8
-  # poses, the default pose among them. Measured on 10 drilling-cutting and 10
-  # circle-cutting tasks (seed 0): the far edge raised by 20 deg at x = 0.50 m
-  # resists every force of 19 of the 20, the default pose of 10. IK of each
-  # candidate pose is cached on disk, so only the first task at a pose pays for it.
-  grid: {x: 2, y: 1, z: 2, yaw: 1, tilt: 2}
+  # Candidate poses per axis of the region, evenly spaced (1: the middle): 2 x 1 x
+  # 2 x 1 x 3 = 12 poses (tilt 0, -15, -30 deg), the default pose among them. The
+  # planner screens each with the grasp-only bounds, then runs min-regrasp at the
+  # screened poses best bound first, until the best found beats every remaining
+  # bound (the choice of a search of all: all forces resisted, fewest gripper
+  # moves, largest stability margin, first in grid order). With the far edge
+  # raised by 30 deg at x = 0.50 m every circle-cutting task of seed 0 (40) has a
+  # pose; with the 20 deg region, 37. IK of each candidate pose is cached on disk,
+  # so only the first task at a pose pays for it.
+  grid: {x: 2, y: 1, z: 2, yaw: 1, tilt: 3}
 
 grasps:
   # [m] between grasp points along the edge / rim. 3 cm with yaws 0 and +-45 deg: 348
@@ -78,10 +83,10 @@ layer1:
   # min-regrasp is the exact optimum over the grasp candidates) when there are at
   # most max_exhaustive of them; above that it samples `samples` of them, and the
   # plan records `exhaustive: false`. An explicit --samples always samples.
-  # 60,000: every pose of the default pose_region grid but one (x 0.50, z 0.05, far
-  # edge raised: 71,022 pairs) is searched whole; layer 1 over 39,006 pairs x 40
-  # forces takes about 1.6 s.
-  max_exhaustive: 60000
+  # 80,000: every pose of the default pose_region grid is searched whole (the
+  # largest, x 0.50, z 0.05, far edge raised 30 deg: 74,802 pairs); layer 1 over
+  # 39,006 pairs x 40 forces takes about 1.6 s.
+  max_exhaustive: 80000
   samples: 1500            # grasp-pair samples (configurations) where the set is sampled
 
 tasks:

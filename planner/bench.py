@@ -66,6 +66,7 @@ def _run_task(args: tuple) -> list[dict[str, Any]]:
             "pose": list(task.pose),
             "pose_search_s": choice.seconds,
             "poses_feasible": sum(e.gripper_moves is not None for e in choice.evaluated),
+            "poses_searched": sum(e.searched for e in choice.evaluated),
         }
     for planner in BENCH_PLANNERS:
         # min-regrasp and greedy draw the same samples (same stream); random its own
@@ -163,7 +164,9 @@ def bench_regrasps(
 
     With ``choose_pose`` layer 1 first chooses each task's pose
     (:func:`forceplan.planner.sequence.pose_search.choose_pose`); the records then carry
-    ``pose``, ``pose_search_s`` and ``poses_feasible``, and ``timing_s`` includes the search.
+    ``pose``, ``pose_search_s``, ``poses_feasible`` (min-regrasp found a sequence there) and
+    ``poses_searched`` (the rest were ruled out by their bounds), and ``timing_s`` includes
+    the search.
 
     Task i of a category draws from ``default_rng([seed, category, i, k])`` (k = 1 for
     min-regrasp and greedy, which thus share their samples, k = 0 for random), so

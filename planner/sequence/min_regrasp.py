@@ -56,6 +56,7 @@ def lazy_search(
     max_rounds: int = 30,
     with_optimistic: bool = False,
     table: StabilityTable | None = None,
+    first_path: LayeredPath | None = None,
 ) -> tuple:
     """The minimum-move path over ``pairs`` with stability decided lazily.
 
@@ -69,6 +70,9 @@ def lazy_search(
     Args:
         pairs: Candidate configurations. Shape (N, 2) int.
         table: ``problem.table(pairs)`` when already built.
+        first_path: The optimal path over the verdicts the grasp-only bounds leave open
+            (every configuration not rejected by them counted stable), when already known:
+            the first round's path.
 
     Returns:
         stable: Certified verdicts (undecided ones left False). Shape (N, m) bool.
@@ -88,8 +92,9 @@ def lazy_search(
         out = (stable, stable.size, path)
         return (*out, optimistic) if with_optimistic else out
 
-    for _ in range(max_rounds):
-        path = search_layers(stable | und, pairs, weights)
+    for r in range(max_rounds):
+        path = first_path if r == 0 and first_path is not None else None
+        path = path or search_layers(stable | und, pairs, weights)
         if path is None:  # some force has no candidate, even counting the undecided
             return result(None)
         used = und[path.nodes, np.arange(m)]

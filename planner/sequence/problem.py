@@ -265,8 +265,9 @@ class Layer1Problem:
 
     def table(self, pairs: np.ndarray) -> StabilityTable:
         """A :class:`StabilityTable` for the configurations ``pairs`` (n, 2), built from
-        arrays: one geometry per distinct grasp pair, Jᵀ and effort limits per configuration,
-        the :class:`Grip` objects only for the configurations the LP decides."""
+        arrays: one geometry per distinct grasp pair, Jᵀ per arm state, effort limits per
+        configuration, the :class:`Grip` objects only for the configurations the LP
+        decides."""
         pairs = np.asarray(pairs, dtype=int).reshape(-1, 2)
         gl = self.reach.grasp_of["left"][pairs[:, 0]]
         gr = self.reach.grasp_of["right"][pairs[:, 1]]
@@ -277,9 +278,6 @@ class Layer1Problem:
         H = self._grasp_poses()
         geoms = self._pair_cache.get_many(keys, H[ul], H[ur])
         JL, JR = self._jacobians("left"), self._jacobians("right")
-        A = np.zeros((len(pairs), 14, 12))
-        A[:, :7, :6] = JL[pairs[:, 0]].transpose(0, 2, 1)
-        A[:, 7:, 6:] = JR[pairs[:, 1]].transpose(0, 2, 1)
         t = np.concatenate([self.robot.arms["left"].effort, self.robot.arms["right"].effort])
         effort = np.broadcast_to(t, (len(pairs), 14))
         return StabilityTable(
@@ -289,9 +287,9 @@ class Layer1Problem:
             keys=keys,
             cache=self._pair_cache,
             pair_index=pair_index.reshape(-1),
-            A=A,
             effort=effort,
             states=pairs,
+            blocks=(JL.transpose(0, 2, 1), JR.transpose(0, 2, 1)),
         )
 
     def _grasp_poses(self) -> np.ndarray:

@@ -54,6 +54,7 @@ class GraspPairCache:
         self._d: dict[tuple[int, int], PairGeometry] = {}
         self._f: dict[tuple[int, int], Facets] = {}
         self._rej: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}
+        self._fc: dict[tuple[int, int], tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
 
     def rejections(self, w: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
         """The grasp-only rejections of the wrenches ``w`` (m, 6) known so far, per grasp
@@ -98,8 +99,71 @@ class GraspPairCache:
             self._f[k] = f
         return [self._f[k] for k in keys]
 
+    def compact_facets(
+        self, keys: list[tuple[int, int]]
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The facets of grasp pairs without repeats, padded to one shape.
+
+        Of the 792 5-subsets of a pair's 12 generators most span no hyperplane (no facet)
+        or the same one as another subset: a pair's zonotope has 12-20 distinct facet
+        normals where both grippers' frames are parallel. Each distinct normal (up to sign,
+        rounded to 1e-9) is kept once, with its largest half-width (so the test never
+        rejects what a repeat of it would accept); padding rows bound nothing.
+
+        Returns:
+            normals (k, F, 6), center (k, F), halfwidth (k, F) (padding: 0, 0, inf).
+        """
+        missing = [k for k in dict.fromkeys(keys) if k not in self._fc]
+        for s0 in range(0, len(missing), 512):
+            part = missing[s0 : s0 + 512]
+            # the full facets (792 rows, 50 kB a pair) are not kept
+            full = [self._f.get(k) for k in part]
+            todo = [k for k, f in zip(part, full, strict=True) if f is None]
+            new = iter(pair_facets([self._d[k] for k in todo]))
+            full = [f if f is not None else next(new) for f in full]
+            self._fc.update(zip(part, _dedupe_facets(full), strict=True))
+        parts = [self._fc[k] for k in keys]
+        F = max((len(p[0]) for p in parts), default=0)
+        N = np.zeros((len(parts), F, 6))
+        C = np.zeros((len(parts), F))
+        H = np.full((len(parts), F), np.inf)
+        for i, (n, c, h) in enumerate(parts):
+            N[i, : len(n)], C[i, : len(n)], H[i, : len(n)] = n, c, h
+        return N, C, H
+
     def __len__(self) -> int:
         return len(self._d)
+
+
+#: Weights hashing a rounded facet normal (6,) to one number (distinct normals collide
+#: only on an exact linear coincidence; a collision merges two facets, which only keeps a
+#: wrench from being rejected, never rejects one).
+_NORMAL_HASH = np.array([1.0, np.pi, np.e, np.sqrt(2.0), np.sqrt(3.0), np.sqrt(5.0)])
+
+
+def _dedupe_facets(fcs: list[Facets]) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """The distinct bounding facets of each of ``fcs`` (see
+    :meth:`GraspPairCache.compact_facets`): per pair, normals (F, 6), center (F,),
+    halfwidth (F,)."""
+    if not fcs:
+        return []
+    N = np.stack([fc.normals for fc in fcs])  # (b, 792, 6)
+    C = np.stack([fc.center for fc in fcs])
+    H = np.stack([fc.halfwidth for fc in fcs])
+    live = np.isfinite(H)
+    lead = np.argmax(np.abs(N) > 1e-6, axis=2)
+    sign = np.where(np.take_along_axis(N, lead[:, :, None], 2)[:, :, 0] < 0, -1.0, 1.0)
+    N, C = N * sign[:, :, None], C * sign
+    h = np.where(live, np.round(N, 9) @ _NORMAL_HASH, np.inf)
+    order = np.lexsort((-np.where(live, H, 0.0), h), axis=-1)  # per hash, largest width first
+    hs = np.take_along_axis(h, order, 1)
+    first = np.concatenate([np.ones((len(fcs), 1), bool), hs[:, 1:] != hs[:, :-1]], axis=1)
+    first &= np.isfinite(hs)
+    out = []
+    for i in range(len(fcs)):
+        k = order[i][first[i]]
+        out.append((N[i, k], C[i, k], H[i, k]))
+    return out
 
 
 class StabilityTable:
@@ -140,8 +204,12 @@ class StabilityTable:
         A: np.ndarray | None = None,
         effort: np.ndarray | None = None,
         states: np.ndarray | None = None,
+        blocks: tuple[np.ndarray, np.ndarray] | None = None,
     ) -> None:
         self._states = None if states is None else np.asarray(states, dtype=int).reshape(-1, 2)
+        if blocks is not None and self._states is None:
+            raise ValueError("blocks need states")
+        self._blocks = blocks
         self.project_iterations = project_iterations
         self.box = box
         self.grips = grips
@@ -159,7 +227,9 @@ class StabilityTable:
         self._line_u = np.array([g.line_dir for g in geometries]).reshape(U, 6)
         self._limit_u = np.array([g.line_limit for g in geometries]).reshape(U)
         self._f0u, self._Ku = f0u, Ku
-        if A is None or effort is None:
+        if effort is not None and blocks is not None:
+            A = None  # built from the blocks when read (:attr:`A`)
+        elif A is None or effort is None:
             A = np.zeros((self.C, 14, 12))
             for i, gg in enumerate(grips):
                 A[i, :7, :6] = gg[0].jacobian.T
@@ -167,13 +237,36 @@ class StabilityTable:
             effort = np.array(
                 [np.concatenate([gg[0].effort, gg[1].effort]) for gg in grips]
             ).reshape(self.C, 14)
-        self.A = np.asarray(A, dtype=float)
+        self._Afull = None if A is None else np.asarray(A, dtype=float)
         self.t = np.asarray(effort, dtype=float).reshape(self.C, 14)
         self.lo = np.tile(box.lower, 2)
         self.hi = np.tile(box.upper, 2)
         self._scale = np.maximum(np.abs(self.lo), np.abs(self.hi))
         self.counters = CheckCounters()
         self._lp: dict[int, ConfigurationCheck] = {}
+
+    @property
+    def pair_index(self) -> np.ndarray:
+        """Distinct grasp pair (row of the per-pair arrays) of each configuration. Shape (C,)."""
+        return self._pair
+
+    @property
+    def A(self) -> np.ndarray:
+        """Block-diagonal Jᵀ of each configuration. Shape (C, 14, 12)."""
+        if self._Afull is None:
+            self._Afull = self._A_of(np.arange(self.C))
+        return self._Afull
+
+    def _A_of(self, c: np.ndarray) -> np.ndarray:
+        """A of the configurations ``c`` (P,), from the arm-state blocks when the full
+        array was not built. Shape (P, 14, 12)."""
+        if self._Afull is not None:
+            return self._Afull[c]
+        AL, AR = self._state_blocks()
+        out = np.zeros((len(c), 14, 12))
+        out[:, :7, :6] = AL[self._states[c, 0]]  # type: ignore[index]
+        out[:, 7:, 6:] = AR[self._states[c, 1]]  # type: ignore[index]
+        return out
 
     # per-configuration views of the per-grasp-pair arrays, built only when read (the
     # checks index the per-pair arrays through ``_pair``)
@@ -253,7 +346,7 @@ class StabilityTable:
             st = self._states[cs, k]
             _, first, back = np.unique(st, return_index=True, return_inverse=True)
             rep = cs[first]
-            At = self.A[rep][:, rows, cols] / self.t[rep][:, rows][:, :, None]  # (u, 7, 6)
+            At = self._state_blocks()[k][st[first]] / self.t[rep][:, rows][:, :, None]  # (u,7,6)
             Hinv = np.linalg.inv(np.einsum("cki,ckj->cij", At, At) + np.diag(D2[cols])[None])
             G = self._Wu[self._pair[rep]][:, :, cols]  # (u, 6, 6)
             Pk = Hinv @ G.transpose(0, 2, 1)  # (u, 6, 6)
@@ -369,7 +462,7 @@ class StabilityTable:
         lo, hi = self.lo + margin, self.hi - margin
         K = self._Ku[self._pair[c]]
         W = self._Wu[self._pair[c]]
-        A = self.A[c]  # (P, 14, 12)
+        A = self._A_of(c)  # (P, 14, 12)
         t = self.t[c] * (1 - 1e-6)  # (P, 14)
         an2 = np.maximum(np.einsum("pki,pki->pk", A, A), 1e-300)
         f = self._f0u[self._pair[c]] + np.einsum("pij,pj->pi", K, w)
@@ -396,7 +489,8 @@ class StabilityTable:
         if d is None:
             N = np.linalg.svd(self._Wu[self._pair[k]])[2][6:, :].T  # (12, 6)
             eye = np.eye(12)
-            M = np.concatenate([eye, -eye, self.A[k], -self.A[k]], axis=0)  # (52, 12)
+            Ak = self._A_of(np.array([k]))[0]
+            M = np.concatenate([eye, -eye, Ak, -Ak], axis=0)  # (52, 12)
             norm = np.linalg.norm(M, axis=1, keepdims=True)
             norm = np.where(norm > 0, norm, 1.0)
             M = M / norm
@@ -462,38 +556,65 @@ class StabilityTable:
         stable[c, j] = self.resolve(c, j, wrenches)
         return stable
 
-    def decide_cheap(self, wrenches: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def decide_cheap(
+        self, wrenches: np.ndarray, columns: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
         """The cheap exact stages of :meth:`check`: grasp-only rejections per grasp pair and
         acceptance by two closed-form candidates. What they leave is undecided
         (:meth:`resolve` decides it), so a search can resolve only what it needs.
 
+        The verdicts of each wrench are computed once per table (a later call with the same
+        wrenches reuses the columns already decided).
+
         Args:
             wrenches: Shape (m, 6) [N, N·m], weight included.
+            columns: The wrenches to decide (indices into ``wrenches``); None: all.
 
         Returns:
-            stable: Shape (C, m) bool, certified stable.
-            undecided: Shape (C, m) bool, neither certified nor rejected.
+            stable: Shape (C, k) bool, certified stable (k: len(columns), else m).
+            undecided: Shape (C, k) bool, neither certified nor rejected.
         """
         self._candidates(np.zeros(0, dtype=int))
         w = np.atleast_2d(np.asarray(wrenches, dtype=float))
         m = w.shape[0]
-        out = np.zeros((self.C, m), dtype=bool)
-        undecided = np.zeros((self.C, m), dtype=bool)
+        cols = np.arange(m) if columns is None else np.asarray(columns, dtype=int).reshape(-1)
+        memo = getattr(self, "_cheap_memo", None)
+        if memo is None or memo[0] != w.tobytes():
+            memo = self._cheap_memo = (
+                w.tobytes(),
+                np.zeros((self.C, m), dtype=bool),
+                np.zeros((self.C, m), dtype=bool),
+                np.zeros(m, dtype=bool),
+            )
+        _, out, undecided, done = memo
+        todo = np.unique(cols[~done[cols]])
+        if todo.size:
+            self._decide_columns(w, todo, out, undecided)
+            done[todo] = True
+        return out[:, cols].copy(), undecided[:, cols].copy()
+
+    def _decide_columns(
+        self, w: np.ndarray, todo: np.ndarray, out: np.ndarray, undecided: np.ndarray
+    ) -> None:
+        """:meth:`decide_cheap` of the wrenches ``todo`` (k,) of ``w`` (m, 6), written into
+        the columns ``todo`` of ``out`` and ``undecided`` (C, m)."""
         # 1. exact rejections that depend on the grasp pair only, once per distinct pair
-        rejected = self.reject_grasp_pairs(w)[self._pair]  # (C, m)
+        rejected = self.reject_grasp_pairs(w)[:, todo][self._pair]  # (C, k)
         self.counters.rejected_by_zonotope += int(rejected.sum())
-        ci_all, mi_all = np.nonzero(~rejected)
+        ci_all, mj_all = np.nonzero(~rejected)
+        mi_all = todo[mj_all]
         # the grasp-only candidate f0 + K w and its box test, once per (grasp pair, wrench)
-        fu = self._f0u[:, None, :] + np.einsum("uij,mj->umi", self._Ku, w)  # (U, m, 12)
-        box_u = self._box_ok(fu)  # (U, m)
+        fu = self._f0u[:, None, :] + np.einsum("uij,mj->umi", self._Ku, w[todo])  # (U, k, 12)
+        box_u = self._box_ok(fu)  # (U, k)
         step = max(self.chunk, 1) * 16
         for s0 in range(0, ci_all.size, step):
             ci, mi = ci_all[s0 : s0 + step], mi_all[s0 : s0 + step]
+            mj = mj_all[s0 : s0 + step]
             # 2. exact acceptance by two candidate solutions
             pu = self._pair[ci]
-            acc = box_u[pu, mi]
+            acc = box_u[pu, mj]
             a = np.flatnonzero(acc)
-            acc[a] = self._torque_ok(fu[pu[a], mi[a]], ci[a])
+            acc[a] = self._torque_ok(fu[pu[a], mj[a]], ci[a])
             r = ~acc
             self._candidates(ci[r])
             f2 = self._f02[ci[r]] + np.einsum("pij,pj->pi", self._K2[ci[r]], w[mi[r]])
@@ -501,7 +622,6 @@ class StabilityTable:
             out[ci[acc], mi[acc]] = True
             self.counters.accepted_by_certificate += int(acc.sum())
             undecided[ci[~acc], mi[~acc]] = True
-        return out, undecided
 
     def resolve(self, c: np.ndarray, j: np.ndarray, wrenches: np.ndarray) -> np.ndarray:
         """Exact verdicts of pairs (configuration c, wrench j) inside the zonotope W(box)
@@ -585,14 +705,20 @@ class StabilityTable:
         rejected = line.copy()
         ks = np.flatnonzero(need.any(axis=1))
         if ks.size:
-            if self._cache is not None and self._keys is not None:
-                fs = self._cache.facets([self._keys[int(us[i])] for i in ks])
-            else:
-                fs = pair_facets([self._ugeoms[int(us[i])] for i in ks])
-            for i, fc in zip(ks, fs, strict=True):
-                rows = np.flatnonzero(need[i])
-                d = np.abs(-w[rows] @ fc.normals.T - fc.center)
-                rejected[i, rows] = np.any(d > fc.halfwidth * (1 + 1e-7) + 1e-7, axis=1)
+            # the facet test of every wrench, a chunk of grasp pairs at a time (k, m, F)
+            step = 4096
+            for s0 in range(0, ks.size, step):
+                k = ks[s0 : s0 + step]
+                if self._cache is not None and self._keys is not None:
+                    N, C, H = self._cache.compact_facets([self._keys[int(us[i])] for i in k])
+                else:
+                    fs = pair_facets([self._ugeoms[int(us[i])] for i in k])
+                    N = np.array([fc.normals for fc in fs])
+                    C = np.array([fc.center for fc in fs])
+                    H = np.array([fc.halfwidth for fc in fs])
+                d = np.abs((-w)[None] @ N.transpose(0, 2, 1) - C[:, None, :])
+                out = np.any(d > H[:, None, :] * (1 + 1e-7) + 1e-7, axis=-1)  # (k, m)
+                rejected[k] |= out & need[k]
         return rejected
 
 

@@ -88,3 +88,33 @@ def test_verify_refuses_a_pose_outside_the_region(task):
     problem.task = replace(task, pose_region=inside)
     errs = verify_plan(plan_dict(problem, seq, "min-regrasp", 0), task=given)
     assert any("outside the task's pose_region" in e for e in errs)
+
+
+def test_bounded_search_makes_the_choice_of_a_full_search(task):
+    """The poses ruled out by their bounds could not have won: planning min-regrasp at
+    every pose of the grid and taking (fewest moves, largest margin, first) picks the same
+    pose, and each pose searched reports the moves a plan there has."""
+    from forceplan.planner.sequence.min_regrasp import plan_min_regrasp
+    from forceplan.planner.sequence.problem import Layer1Problem
+
+    d = load_defaults()
+    x, y, z = d.pose[:3]
+    region = PoseRegion((x, y, z), (x, y, z), (0.0, 0.0), (-30.0, 0.0))
+    defaults = replace(d, pose_search=replace(d.pose_search, grid=(1, 1, 1, 1, 3)))
+    choice = choose_pose(task, np.random.default_rng(0), region, defaults)
+    poses = region.grid(defaults.pose_search.grid)
+    keys = []
+    for i, pose in enumerate(poses):
+        problem = Layer1Problem(replace(task, pose=pose), defaults=defaults)
+        pairs, exhaustive = problem.candidate_pairs(np.random.default_rng(0))
+        assert exhaustive
+        moves = plan_min_regrasp(problem, np.random.default_rng(0)).gripper_moves
+        certified, _ = problem.table(pairs).decide_cheap(problem.wrenches)
+        keys.append((moves, -float(certified.sum(axis=0).min()) / len(pairs), i))
+        ev = choice.evaluated[i]
+        assert ev.lower_bound is not None and ev.lower_bound <= moves
+        if ev.searched:
+            assert ev.gripper_moves == moves and ev.margin == -keys[-1][1]
+    best = min(keys)
+    assert choice.task.pose == poses[best[2]]
+    assert choice.sequence.gripper_moves == best[0]
