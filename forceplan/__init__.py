@@ -15,12 +15,20 @@ no plugins), so ``gymnasium.make("forceplan/BaxterForceSequence-v0")`` works aft
 
 from __future__ import annotations
 
-from importlib.metadata import PackageNotFoundError, version
 
-try:
-    __version__ = version("forceplan")
-except PackageNotFoundError:  # pragma: no cover - running from a bare checkout
-    __version__ = "0+unknown"
+def __getattr__(name: str) -> str:
+    """``__version__``, read from the installed metadata when first asked for
+    (importlib.metadata costs the command line a tenth of a second at import)."""
+    if name != "__version__":
+        raise AttributeError(f"module 'forceplan' has no attribute {name!r}")
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        v = version("forceplan")
+    except PackageNotFoundError:  # pragma: no cover - running from a bare checkout
+        v = "0+unknown"
+    globals()["__version__"] = v
+    return v
 
 
 def _register_envs() -> None:

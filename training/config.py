@@ -8,8 +8,6 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 from forceplan.planner.config import configs_dir
 from forceplan.planner.errors import ForceplanError
 
@@ -174,6 +172,8 @@ def load_config(path: str | Path | None = None) -> TrainingConfig:
     Raises:
         TrainingConfigError: unreadable file, unknown key or bad value, naming the key.
     """
+    import yaml  # here: the command line imports this module for its --help
+
     p = str(path or DEFAULT_CONFIG)
     try:
         raw = yaml.safe_load(Path(p).read_text())

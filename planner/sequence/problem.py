@@ -13,6 +13,7 @@ import logging
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
@@ -277,6 +278,7 @@ class Layer1Problem:
         keys = list(zip(ul.tolist(), ur.tolist(), strict=True))
         H = self._grasp_poses()
         geoms = self._pair_cache.get_many(keys, H[ul], H[ur])
+        self._ensure_facets(keys)
         JL, JR = self._jacobians("left"), self._jacobians("right")
         t = np.concatenate([self.robot.arms["left"].effort, self.robot.arms["right"].effort])
         effort = np.broadcast_to(t, (len(pairs), 14))
@@ -291,6 +293,49 @@ class Layer1Problem:
             states=pairs,
             blocks=(JL.transpose(0, 2, 1), JR.transpose(0, 2, 1)),
         )
+
+    def _ensure_facets(self, keys: list[tuple[int, int]]) -> None:
+        """Bring the compact zonotope facets of the grasp pairs ``keys`` into memory: those of
+        every distinct grasp pair of the pose's candidate set, from the disk cache
+        (``$FORCEPLAN_CACHE/facets``) or computed once and written there. A few missing
+        pairs are left to be computed when the stability check needs them."""
+        cache = self._pair_cache
+        if cache.has_compact(keys):
+            return
+        free = np.argwhere(self.reach.free_matrix())
+        gl = self.reach.grasp_of["left"][free[:, 0]]
+        gr = self.reach.grasp_of["right"][free[:, 1]]
+        ucode = np.unique(gl * len(self.grasps) + gr)
+        every = list(
+            zip(
+                (ucode // len(self.grasps)).tolist(),
+                (ucode % len(self.grasps)).tolist(),
+                strict=True,
+            )
+        )
+        if len(every) < 64:
+            return
+        H = self._grasp_poses()
+        cache.get_many(every, H[ucode // len(self.grasps)], H[ucode % len(self.grasps)])
+        path = self._facets_path()
+        if not cache.load_compact(path, every):
+            cache.save_compact(path, every)
+
+    def _facets_path(self) -> Path | None:
+        """The disk entry of the compact facets of the pose's grasp pairs."""
+        from forceplan.planner.io import disk_cache_path
+
+        b = self.box
+        key = repr(
+            (
+                self._pair_cache.FACETS_VERSION,
+                [round(float(x), 9) for x in self.task.pose],
+                [round(float(x), 12) for x in np.concatenate([b.lower, b.upper])],
+            )
+        ).encode()
+        key += self._grasp_poses().round(9).tobytes()
+        key += self.reach.free_matrix().tobytes()
+        return disk_cache_path("facets", key)
 
     def _grasp_poses(self) -> np.ndarray:
         """object_T_gripper of every grasp candidate, homogeneous. Shape (n_grasps, 4, 4)."""

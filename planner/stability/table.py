@@ -20,6 +20,7 @@ from __future__ import annotations
 import functools
 import logging
 from collections.abc import Sequence
+from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
@@ -130,6 +131,89 @@ class GraspPairCache:
         for i, (n, c, h) in enumerate(parts):
             N[i, : len(n)], C[i, : len(n)], H[i, : len(n)] = n, c, h
         return N, C, H
+
+    #: Format of the disk entries of :meth:`load_compact` / :meth:`save_compact`.
+    FACETS_VERSION = 1
+    #: Pairs of a disk entry recomputed and compared when it is read.
+    FACETS_SPOT_CHECKS = 8
+
+    def has_compact(self, keys: list[tuple[int, int]]) -> bool:
+        """Whether the compact facets of every grasp pair of ``keys`` are in memory."""
+        return all(k in self._fc for k in keys)
+
+    def load_compact(self, path: Path | None, keys: list[tuple[int, int]]) -> bool:
+        """Read the compact facets of the grasp pairs ``keys`` from the disk entry
+        ``path`` (:meth:`save_compact`); False when missing or not usable (then it is
+        deleted with a warning). An entry is used only for exactly these pairs, with unit
+        normals and finite non-negative half-widths, and when the facets of
+        :data:`FACETS_SPOT_CHECKS` of its pairs, recomputed, match it."""
+        from forceplan.planner.io import CacheEntryError, load_npz
+
+        want = np.array(keys, dtype=np.int64).reshape(-1, 2)
+
+        def check(a: dict[str, np.ndarray]) -> None:
+            if not np.array_equal(a["keys"], want):
+                raise CacheEntryError("not the grasp pairs of the pose")
+            if a["counts"].min(initial=0) < 0 or int(a["counts"].sum()) != len(a["normals"]):
+                raise CacheEntryError("facet counts do not add up")
+            if not np.allclose(np.linalg.norm(a["normals"], axis=1), 1.0, atol=1e-9):
+                raise CacheEntryError("a facet normal is not a unit vector")
+            h = a["halfwidth"]
+            if not (np.isfinite(h).all() and (h >= 0).all() and np.isfinite(a["center"]).all()):
+                raise CacheEntryError("a facet is not finite")
+            ends = np.concatenate([[0], np.cumsum(a["counts"])])
+            spots = np.unique(np.linspace(0, len(want) - 1, self.FACETS_SPOT_CHECKS).astype(int))
+            fresh = _dedupe_facets(pair_facets([self._d[keys[i]] for i in spots]))
+            for i, (n, c, hw) in zip(spots, fresh, strict=True):
+                sl = slice(ends[i], ends[i + 1])
+                ok = len(n) == a["counts"][i] and all(
+                    np.allclose(x, y, rtol=1e-9, atol=1e-12)
+                    for x, y in ((n, a["normals"][sl]), (c, a["center"][sl]), (hw, h[sl]))
+                )
+                if not ok:
+                    raise CacheEntryError(f"the facets of grasp pair {keys[i]} do not match")
+
+        if not keys or path is None:
+            return False
+        z = load_npz(
+            path,
+            version=self.FACETS_VERSION,
+            schema={
+                "keys": ("iu", ("k", 2)),
+                "counts": ("iu", ("k",)),
+                "normals": ("f", ("n", 6)),
+                "center": ("f", ("n",)),
+                "halfwidth": ("f", ("n",)),
+            },
+            dims={"k": len(keys)},
+            check=check,
+        )
+        if z is None:
+            return False
+        ends = np.concatenate([[0], np.cumsum(z["counts"])])
+        for i, k in enumerate(keys):
+            sl = slice(ends[i], ends[i + 1])
+            self._fc[k] = (z["normals"][sl], z["center"][sl], z["halfwidth"][sl])
+        return True
+
+    def save_compact(self, path: Path | None, keys: list[tuple[int, int]]) -> None:
+        """Compute (where not in memory) and write the compact facets of ``keys`` to the
+        disk entry ``path``; an unwritable cache is not an error."""
+        from forceplan.planner.io import save_npz
+
+        self.compact_facets(keys)
+        if path is None:
+            return
+        parts = [self._fc[k] for k in keys]
+        arrays = {
+            "keys": np.array(keys, dtype=np.int64).reshape(-1, 2),
+            "counts": np.array([len(p[0]) for p in parts], dtype=np.int64),
+            "normals": np.concatenate([p[0] for p in parts]).reshape(-1, 6),
+            "center": np.concatenate([p[1] for p in parts]),
+            "halfwidth": np.concatenate([p[2] for p in parts]),
+        }
+        if not save_npz(path, arrays, version=self.FACETS_VERSION):
+            log.debug("facet cache not written: %s", path)
 
     def __len__(self) -> int:
         return len(self._d)

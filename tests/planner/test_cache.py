@@ -512,3 +512,44 @@ def test_a_reader_never_sees_a_partial_entry(tmp_path, caplog) -> None:
     assert last is not None and int(last["a"][0]) // 1000 in (1, 2)
     assert _warnings(caplog) == [] and reads > 1
     assert sorted(q.name for q in path.parent.iterdir()) == ["e.npz"]
+
+
+def test_facet_cache_round_trips_and_refuses_a_wrong_entry(cache, caplog):
+    """The compact facets read back as written; an entry for other grasp pairs, or one
+    whose facets differ from a recomputation of a spot-checked pair, is deleted with one
+    warning and not used."""
+    from forceplan.planner.stability.table import GraspPairCache
+
+    grasps = grasp_set_for(*GRASPS)
+    box = load_defaults().wrench_box
+    H = np.array([g.se3.homogeneous for g in grasps.grasps])
+    keys = [(i, j) for i in range(4) for j in range(4, 8)]
+    path = cache / "facets" / "entry.npz"
+
+    def fresh() -> GraspPairCache:
+        c = GraspPairCache(box, n_grasps=len(grasps))
+        c.get_many(keys, H[[k[0] for k in keys]], H[[k[1] for k in keys]])
+        return c
+
+    a = fresh()
+    a.save_compact(path, keys)
+    b = fresh()
+    assert b.load_compact(path, keys) and b.has_compact(keys)
+    for x, y in zip(a.compact_facets(keys), b.compact_facets(keys), strict=True):
+        assert np.array_equal(x, y)
+    assert not fresh().load_compact(path, keys[1:])  # other pairs: refused, deleted
+    assert not path.exists()
+    _assert_healed(caplog, path, "keys: shape")
+    caplog.clear()
+    a.save_compact(path, keys)
+    assert not fresh().load_compact(path, [*keys[:-1], (0, 9)])
+    _assert_healed(caplog, path, "not the grasp pairs")
+    caplog.clear()
+    a.save_compact(path, keys)
+    z = dict(np.load(path))
+    z["halfwidth"] = z["halfwidth"].copy()
+    z["halfwidth"][0] *= 0.5  # pair 0 is always spot-checked
+    np.savez(path, **z)
+    c = fresh()
+    assert not c.load_compact(path, keys) and not c.has_compact(keys)
+    _assert_healed(caplog, path, "do not match")
