@@ -118,3 +118,43 @@ def test_bounded_search_makes_the_choice_of_a_full_search(task):
     best = min(keys)
     assert choice.task.pose == poses[best[2]]
     assert choice.sequence.gripper_moves == best[0]
+
+
+def test_plan_with_motion_at_the_chosen_pose(tmp_path):
+    """`forceplan plan --choose-pose` with motion: every configuration and every waypoint
+    holds the board at the chosen pose (not the default one), and the plan verifies
+    against the task."""
+    import json
+
+    import yaml
+
+    from forceplan.cli import main
+    from forceplan.planner.regrasp.outer import DEFAULT_START
+
+    pose = [0.62, 0.0, 0.05]
+    path = tmp_path / "task.yaml"
+    path.write_text(
+        yaml.safe_dump(
+            {
+                "pose": "auto",
+                "pose_region": {
+                    "position_min": list(pose),
+                    "position_max": list(pose),
+                    "yaw_deg": [0.0, 0.0],
+                    "tilt_deg": [0.0, 0.0],
+                },
+                "start": dict(DEFAULT_START),
+                "forces": [{"kind": "drill", "point": [0.0, 0.0, 0.01], "force": [0, 0, -10.0]}],
+            }
+        )
+    )
+    out = tmp_path / "plan.json"
+    assert main(["plan", str(path), "--time-limit", "60", "--out", str(out)]) == 0
+    plan = json.loads(out.read_text())
+    chosen = [*pose, 0.0, 0.0, 0.0, 1.0]
+    assert chosen != list(load_defaults().pose)
+    assert plan["task"]["pose"] == chosen
+    assert all(np.allclose(c["object_pose"], chosen) for c in plan["configurations"])
+    waypoints = [w for t in plan["trajectories"] for s in t["segments"] for w in s["waypoints"]]
+    assert waypoints and all(np.allclose(w["object_pose"], chosen) for w in waypoints)
+    assert main(["verify", str(out), "--task", str(path)]) == 0
