@@ -688,7 +688,7 @@ class StabilityTable:
         ci_all, mj_all = np.nonzero(~rejected)
         mi_all = todo[mj_all]
         # the grasp-only candidate f0 + K w and its box test, once per (grasp pair, wrench)
-        fu = self._f0u[:, None, :] + np.einsum("uij,mj->umi", self._Ku, w[todo])  # (U, k, 12)
+        fu = self._grasp_candidates(w)[:, todo]  # (U, k, 12)
         box_u = self._box_ok(fu)  # (U, k)
         step = max(self.chunk, 1) * 16
         for s0 in range(0, ci_all.size, step):
@@ -780,10 +780,19 @@ class StabilityTable:
         self._rejected_memo = (w.tobytes(), rejected.copy())
         return rejected
 
+    def _grasp_candidates(self, w: np.ndarray) -> np.ndarray:
+        """The grasp-only least-norm candidate f0 + K w of every distinct grasp pair and
+        wrench of ``w`` (m, 6), kept for the last ``w``. Shape (U, m, 12)."""
+        memo = getattr(self, "_fu_memo", None)
+        if memo is None or memo[0] != w.tobytes():
+            fu = self._f0u[:, None, :] + (self._Ku @ w.T).transpose(0, 2, 1)
+            memo = self._fu_memo = (w.tobytes(), fu)
+        return memo[1]
+
     def _reject(self, us: np.ndarray, w: np.ndarray) -> np.ndarray:
         """:meth:`reject_grasp_pairs` of the distinct grasp pairs ``us`` (k,). Shape (k, m)."""
         line = np.abs(self._line_u[us] @ w.T) > self._limit_u[us, None] * (1 + 1e-7) + 1e-7
-        fg = self._f0u[us, None, :] + np.einsum("uij,mj->umi", self._Ku[us], w)  # (k, m, 12)
+        fg = self._grasp_candidates(w)[us]  # (k, m, 12)
         inside = np.all((fg >= self.lo) & (fg <= self.hi), axis=-1)
         need = ~line & ~inside
         rejected = line.copy()
