@@ -70,7 +70,11 @@ def force_wrenches(forces: list[Force], gravity: np.ndarray) -> np.ndarray:
     """External wrenches of forces plus the board's weight. Shape (k, 6) [N, N·m]."""
     if not forces:
         return np.zeros((0, 6))
-    return np.array([f.wrench() for f in forces]) + gravity
+    p = np.array([f.point for f in forces], dtype=float)
+    f = np.array([f.force for f in forces], dtype=float)
+    t = np.array([f.torque for f in forces], dtype=float)
+    # Force.wrench's arithmetic, [f; p x f + torque], over all forces at once
+    return np.concatenate([f, np.cross(p, f) + t], axis=1) + gravity
 
 
 __all__ = ["CUT_DIRECTIONS", "PROBE_GRID", "force_wrenches", "probe_forces"]
