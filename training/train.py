@@ -104,6 +104,14 @@ def collect_labels(
     return np.array(F), np.array(B), np.array(Y), checks
 
 
+def _write_epochs(path: Path, rows: list[tuple[int, float, float]]) -> None:
+    """A fitting log: one (epoch, loss, accuracy) row per epoch, as CSV."""
+    with open(path, "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(["epoch", "loss", "accuracy"])
+        w.writerows(rows)
+
+
 def pretrain(
     net: Any,
     F: np.ndarray,
@@ -145,10 +153,7 @@ def pretrain(
                 float(pos),
             )
     if log_path is not None:
-        with open(log_path, "w", newline="") as fh:
-            w = csv.writer(fh)
-            w.writerow(["epoch", "loss", "accuracy"])
-            w.writerows(rows)
+        _write_epochs(log_path, rows)
     return last
 
 
@@ -204,10 +209,7 @@ def fit_pair_head(
         rows.append((epoch, last, acc))
         log.info("pair head epoch %d: loss %.4f accuracy %.4f", epoch, last, acc)
     if log_path is not None:
-        with open(log_path, "w", newline="") as fh:
-            w = csv.writer(fh)
-            w.writerow(["epoch", "loss", "accuracy"])
-            w.writerows(rows)
+        _write_epochs(log_path, rows)
     return last
 
 
