@@ -11,6 +11,10 @@ Every selector plays the same test tasks (task ``k`` of a category from seed
   seeded uniform draws instead);
 - ``greedy`` and ``min-regrasp``: the episode's baselines (``info["baseline"]``).
 
+Records carry ``selector``, ``category``, ``task``, ``test_index``, ``gripper_moves``,
+``failed_choices`` and ``checks_per_force`` (the verdicts the episode asked for per force;
+min-regrasp's is every pair; greedy's record has none).
+
 A refused choice where a stable pair existed counts as 2 moves (as the environment's
 score does). The summary gives mean moves and the share of the gap from greedy to
 min-regrasp closed, per category and on average over the categories.
@@ -55,20 +59,34 @@ def _env() -> Any:
 
 
 def _play(env: Any, cat: str, k: int, pick: Any) -> tuple[int, dict[str, Any]]:
-    """Play test task k of a category with ``pick(obs) -> action``. (adjusted moves, info)."""
+    """Play test task k of a category with ``pick(obs) -> action``. (adjusted moves, info)
+
+    ``info`` is the last step's, with ``checks_per_force`` added (the verdicts the
+    episode asked for, the masks' included, per force)."""
     obs, _ = env.reset(options={"split": "test", "category": cat, "task_index": k})
     done = False
     info: dict[str, Any] = {}
     while not done:
         obs, _, done, _, info = env.step(pick(obs))
+    info["checks_per_force"] = info["total_checks"] / len(env.task.forces)
     return int(info["gripper_moves"] + 2 * info["avoidable_failures"]), info
+
+
+def _record(base: dict[str, Any], name: str, moves: int, info: dict[str, Any]) -> dict[str, Any]:
+    """One selector's record of a task (the fields of ``forceplan evaluate``'s records)."""
+    return {
+        **base,
+        "selector": name,
+        "gripper_moves": moves,
+        "failed_choices": int(info["failed_choices"]),
+        "checks_per_force": float(info["checks_per_force"]),
+    }
 
 
 def _evaluate_task(item: tuple) -> list[dict[str, Any]]:
     """One test task with every selector (a worker's job). ``item``: (selectors, cat, k, seed)."""
     selectors, cat, k, seed = item
     env = _env()
-    base = {"category": cat, "test_index": k}
     records = []
     info: dict[str, Any] = {}
     for name, path in selectors:
@@ -79,22 +97,26 @@ def _evaluate_task(item: tuple) -> list[dict[str, Any]]:
             return int(a)
 
         moves, info = _play(env, cat, k, pick)
-        records.append({**base, "selector": name, "gripper_moves": moves})
+        base = {"category": cat, "task": env.task.name, "test_index": k}
+        records.append(_record(base, name, moves, info))
     moves, info = _play(env, cat, k, lambda obs: 0)
-    records.append({**base, "selector": "ranked", "gripper_moves": moves})
+    base = {"category": cat, "task": env.task.name, "test_index": k}
+    records.append(_record(base, "ranked", moves, info))
     rng = np.random.default_rng([seed, k])
     moves, info = _play(
         env, cat, k, lambda obs: int(rng.choice(np.flatnonzero(env.action_masks())))
     )
-    records.append({**base, "selector": "untrained", "gripper_moves": moves})
-    for name in ("greedy", "min_regrasp"):
-        records.append(
-            {
-                **base,
-                "selector": name.replace("_", "-"),
-                "gripper_moves": int(info["baseline"][name]),
-            }
-        )
+    records.append(_record(base, "untrained", moves, info))
+    for name, checks in (("greedy", None), ("min_regrasp", env.space.n_pairs)):
+        rec = {
+            **base,
+            "selector": name.replace("_", "-"),
+            "gripper_moves": int(info["baseline"][name]),
+            "failed_choices": len(env.baselines().infeasible_forces),
+        }
+        if checks is not None:
+            rec["checks_per_force"] = float(checks)  # every pair against every force
+        records.append(rec)
     return records
 
 
