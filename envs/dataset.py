@@ -117,7 +117,8 @@ def record_expert_episode(env: Any, expert: str, seed: int) -> int:
 
 
 @contextmanager
-def _datasets_path(path: Path):
+def datasets_path(path: Path):
+    """Within the block, Minari reads and writes datasets under ``path``."""
     old = os.environ.get("MINARI_DATASETS_PATH")
     os.environ["MINARI_DATASETS_PATH"] = str(path)
     try:
@@ -158,7 +159,7 @@ def write_dataset(
     os.umask(umask)
     tmp.chmod(0o777 & ~umask)  # a folder the user's umask would give, not mkdtemp's 0700
     try:
-        with _datasets_path(tmp), warnings.catch_warnings():
+        with datasets_path(tmp), warnings.catch_warnings():
             warnings.simplefilter("ignore", UserWarning)
             env = minari.DataCollector(make_v0() if env_id == ENV_ID_V0 else gym.make(env_id))
             for k in range(episodes):
@@ -194,6 +195,7 @@ __all__ = [
     "EXPERTS",
     "CandidateExpert",
     "expert_actions",
+    "datasets_path",
     "record_expert_episode",
     "write_dataset",
 ]

@@ -329,32 +329,51 @@ class ProposerPolicy(MaskableActorCriticPolicy):
         )
 
 
+def load_checkpoint(
+    path: str | Path, policy_class: type, extractor_class: type, kind: str, hint: str
+) -> Any:
+    """Load a MaskablePPO checkpoint of one of forceplan's policies on the CPU.
+
+    Args:
+        path: The checkpoint file.
+        policy_class: The policy class, passed by reference (not by the module path
+            pickled in the file).
+        extractor_class: The features extractor the checkpoint must hold.
+        kind: What the checkpoint is, for the messages (``proposer``, ``selector``).
+        hint: How to make one, for the message of a missing file.
+
+    Raises:
+        ProposerError: the file is missing, unreadable or holds another policy.
+    """
+    from sb3_contrib import MaskablePPO
+
+    path = Path(path)
+    if not path.is_file():
+        raise ProposerError(f"{kind} checkpoint {path} does not exist ({hint})")
+    try:
+        model = MaskablePPO.load(
+            str(path), device="cpu", custom_objects={"policy_class": policy_class}
+        )
+    except Exception as e:  # zip / pickle errors of every kind
+        raise ProposerError(f"cannot load {kind} checkpoint {path}: {e}") from e
+    if not isinstance(model.policy.features_extractor, extractor_class):
+        raise ProposerError(
+            f"{path} is not a {kind} checkpoint (features extractor "
+            f"{type(model.policy.features_extractor).__name__})"
+        )
+    return model
+
+
 def load_model(checkpoint: str | Path | None = None):
-    """Load a MaskablePPO checkpoint on the CPU (default: the shipped one).
+    """Load a MaskablePPO proposer checkpoint on the CPU (default: the shipped one).
 
     Raises:
         ProposerError: the file is missing or is not a proposer checkpoint.
     """
-    from sb3_contrib import MaskablePPO
-
     path = Path(checkpoint) if checkpoint is not None else DEFAULT_CHECKPOINT
-    if not path.is_file():
-        raise ProposerError(
-            f"proposer checkpoint {path} does not exist (train one with `forceplan train`)"
-        )
-    try:
-        # the policy class by reference, not by the module path pickled in the file
-        model = MaskablePPO.load(
-            str(path), device="cpu", custom_objects={"policy_class": ProposerPolicy}
-        )
-    except Exception as e:  # zip / pickle errors of every kind
-        raise ProposerError(f"cannot load proposer checkpoint {path}: {e}") from e
-    if not isinstance(model.policy.features_extractor, GraspProposer):
-        raise ProposerError(
-            f"{path} is not a grasp-proposer checkpoint (features extractor "
-            f"{type(model.policy.features_extractor).__name__})"
-        )
-    return model
+    return load_checkpoint(
+        path, ProposerPolicy, GraspProposer, "proposer", "train one with `forceplan train`"
+    )
 
 
 class LearnedProposer:

@@ -18,7 +18,6 @@ from __future__ import annotations
 import dataclasses
 import json
 import logging
-import math
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -150,7 +149,7 @@ def load_selector_config(path: str | Path | None = None) -> SelectorConfig:
         raise TrainingConfigError(
             f"{p}: key 'ppo': n_steps, batch_size, n_envs and hidden must be >= 1"
         )
-    if not 0.0 < ppo.gamma <= 1.0 or not math.isfinite(ppo.learning_rate):
+    if not 0.0 < ppo.gamma <= 1.0:  # finiteness: checked by _section
         raise TrainingConfigError(f"{p}: key 'ppo.gamma': must be in (0, 1]")
     clone = _section(p, "clone", CloneConfig, raw.get("clone"))
     if clone.batch_size < 1:
@@ -201,24 +200,17 @@ def load_expert_steps(dataset_dir: str | Path) -> tuple[dict[str, np.ndarray], n
     Raises:
         TrainingConfigError: the folder holds no dataset, or one of another environment.
     """
-    import os
-
     import minari
+
+    from forceplan.envs.dataset import datasets_path
 
     root = Path(dataset_dir)
     found = sorted(p.parent.parent for p in root.glob("**/data/metadata.json"))
     if not found:
         raise TrainingConfigError(f"--pretrain {root}: no Minari dataset in this folder")
     dataset_id = found[0].relative_to(root).as_posix()
-    old = os.environ.get("MINARI_DATASETS_PATH")
-    os.environ["MINARI_DATASETS_PATH"] = str(root)
-    try:
+    with datasets_path(root):
         d = minari.load_dataset(dataset_id)
-    finally:
-        if old is None:
-            os.environ.pop("MINARI_DATASETS_PATH", None)
-        else:
-            os.environ["MINARI_DATASETS_PATH"] = old
     obs: dict[str, list[np.ndarray]] = {}
     acts: list[np.ndarray] = []
     for ep in d.iterate_episodes():
@@ -312,23 +304,12 @@ def load_selector(path: str | Path) -> Any:
     Raises:
         ProposerError: missing or not a candidate-selector checkpoint.
     """
-    from sb3_contrib import MaskablePPO
-
     from forceplan.policies.candidate_selector import CandidatePolicy, CandidateScorer
-    from forceplan.policies.proposer import ProposerError
+    from forceplan.policies.proposer import load_checkpoint
 
-    p = Path(path)
-    if not p.is_file():
-        raise ProposerError(f"selector checkpoint {p} does not exist (train one: forceplan train)")
-    try:
-        model = MaskablePPO.load(
-            str(p), device="cpu", custom_objects={"policy_class": CandidatePolicy}
-        )
-    except Exception as e:  # zip / pickle errors of every kind
-        raise ProposerError(f"cannot load selector checkpoint {p}: {e}") from e
-    if not isinstance(model.policy.features_extractor, CandidateScorer):
-        raise ProposerError(f"{p} is not a candidate-selector checkpoint")
-    return model
+    return load_checkpoint(
+        path, CandidatePolicy, CandidateScorer, "selector", "train one: forceplan train"
+    )
 
 
 __all__ = [

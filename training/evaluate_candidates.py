@@ -107,12 +107,14 @@ def _evaluate_task(item: tuple) -> list[dict[str, Any]]:
         env, cat, k, lambda obs: int(rng.choice(np.flatnonzero(env.action_masks())))
     )
     records.append(_record(base, "untrained", moves, info))
+    # the last episode's baselines (the same task for every play)
+    refused = len(env.baselines().infeasible_forces)
     for name, checks in (("greedy", None), ("min_regrasp", env.space.n_pairs)):
         rec = {
             **base,
             "selector": name.replace("_", "-"),
             "gripper_moves": int(info["baseline"][name]),
-            "failed_choices": len(env.baselines().infeasible_forces),
+            "failed_choices": refused,
         }
         if checks is not None:
             rec["checks_per_force"] = float(checks)  # every pair against every force
