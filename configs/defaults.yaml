@@ -57,8 +57,10 @@ pose_search:
 grasps:
   # [m] between grasp points along the edge / rim. 3 cm with yaws 0 and +-45 deg: 348
   # grasps, 39,006 reachable, collision-free pairs at the default pose (the whole set
-  # layer 1 searches; Table I min-regrasp 5.3 / 1.2 / 2.1 at seed 0). Finer spacing or
-  # more yaws grow the pairs with the square of the grasps, and layer-1 time with them.
+  # layer 1 searches; Table I min-regrasp 5.0 / 1.2 / 1.8 at seed 31). Finer spacing or
+  # more yaws grow the pairs with the square of the grasps, and layer-1 time with them:
+  # yaws [-45, -22.5, 0, 22.5, 45] give 115,910 pairs (raise layer1.max_exhaustive),
+  # 0.0-0.1 fewer moves for 3x the layer-1 time (docs/results/README.md).
   spacing: 0.03
   corner_margin: 0.04      # [m] no grasp point closer than this to a corner
   yaws_deg: [-45.0, 0.0, 45.0]   # approach yaw within the board plane

@@ -234,6 +234,7 @@ def _cmd_bench_coverage(args: argparse.Namespace) -> int:
 
     from forceplan.planner.config import load_defaults
     from forceplan.planner.io import write_atomic, write_json
+    from forceplan.planner.model.pose_region import pose_label
     from forceplan.planner.sequence.coverage import measure_coverage
     from forceplan.planner.show import coverage_png
     from forceplan.planner.task import Task
@@ -251,13 +252,14 @@ def _cmd_bench_coverage(args: argparse.Namespace) -> int:
             "cut_covered": cov.cut_fraction,
             "points": len(cov.points),
             "configurations": cov.configurations,
+            "exhaustive": cov.exhaustive,
         }
         write_atomic(
             out / f"coverage_{shape}.png",
             coverage_png(
                 cov,
                 board,
-                f"{shape} at {list(d.pose)[:3]}: drills {cov.drill_fraction:.0%}, "
+                f"{shape} at {pose_label(d.pose)}: drills {cov.drill_fraction:.0%}, "
                 f"60 N cuts {cov.cut_fraction:.0%} covered",
             ),
         )
@@ -360,7 +362,12 @@ def build_parser() -> argparse.ArgumentParser:
     s.set_defaults(func=_cmd_bench_growth)
     s = b.add_parser("coverage", help="which board points the default pose covers")
     s.add_argument("--seed", type=seed, default=0)
-    s.add_argument("--samples", type=positive_int, default=2500)
+    s.add_argument(
+        "--samples",
+        type=positive_int,
+        default=None,
+        help="sample this many configurations (default: every candidate pair at the pose)",
+    )
     s.add_argument("--out", required=True)
     s.set_defaults(func=_cmd_bench_coverage)
 

@@ -236,13 +236,18 @@ def chosen_pose_coverage(records: list[dict[str, Any]], out_dir: Path, seed: int
     pose, n = poses.most_common(1)[0]
     board = load_defaults().board("box", None)
     cov = measure_coverage(Task(board, pose, ()), np.random.default_rng(seed))
+    from forceplan.planner.model.pose_region import pose_label
+
     title = (
-        f"box at {np.round(pose[:3], 3).tolist()} (chosen {n}x): drills "
+        f"box at {pose_label(pose)} (chosen {n}x): drills "
         f"{cov.drill_fraction:.0%}, 60 N cuts {cov.cut_fraction:.0%} covered"
     )
     write_atomic(out_dir / "coverage_chosen_pose.png", coverage_png(cov, board, title))
-    lines = ["", "## Chosen poses", "", "| pose [x y z qx qy qz qw] | tasks |", "|---|---|"]
-    lines += [f"| {np.round(p, 3).tolist()} | {k} |" for p, k in poses.most_common()]
+    lines = ["", "## Chosen poses", ""]
+    lines += ["| pose [x y z qx qy qz qw] | position, yaw, tilt | tasks |", "|---|---|---|"]
+    lines += [
+        f"| {np.round(p, 3).tolist()} | {pose_label(p)} | {k} |" for p, k in poses.most_common()
+    ]
     lines += [
         "",
         f"Coverage of the most chosen pose (`coverage_chosen_pose.png`): drill points "

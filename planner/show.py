@@ -77,20 +77,22 @@ def plan_figure_png(plan: dict[str, Any]) -> bytes:
 
 
 def coverage_png(cov, board, title: str) -> bytes:
-    """Coverage map: drill covered (green) or not (red), cut fraction as marker size."""
-    fig, ax = plt.subplots(figsize=(5, 4))
+    """Coverage map (:class:`forceplan.planner.sequence.coverage.Coverage`): each grid point
+    coloured by the share of the 8 cut directions resisted there, a dot where the drill is
+    resisted and a cross where it is not."""
+    fig, ax = plt.subplots(figsize=(5.6, 4))
     _board_outline(ax, board)
-    col = np.where(cov.drill, "tab:green", "tab:red")
-    ax.scatter(
-        cov.points[:, 0],
-        cov.points[:, 1],
-        c=col,
-        s=20 + 80 * cov.cut,
-        edgecolors="k",
-        linewidths=0.3,
+    ok = np.asarray(cov.drill, dtype=bool)
+    kw = {"cmap": "viridis", "vmin": 0.0, "vmax": 1.0, "s": 90}
+    cut = np.asarray(cov.cut, dtype=float)
+    sc = ax.scatter(
+        cov.points[ok, 0], cov.points[ok, 1], c=cut[ok], edgecolors="k", linewidths=0.3, **kw
     )
+    if (~ok).any():
+        ax.scatter(cov.points[~ok, 0], cov.points[~ok, 1], c=cut[~ok], marker="X", **kw)
+    fig.colorbar(sc, ax=ax, label="share of cut directions resisted")
     ax.set_aspect("equal")
-    ax.set_title(title, fontsize=8)
+    ax.set_title(title.replace(": ", ":\n", 1), fontsize=8)  # pose, then figures
     ax.set_xlabel("x (forward) [m]")
     ax.set_ylabel("y (left) [m]")
     buf = io.BytesIO()

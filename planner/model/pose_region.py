@@ -126,6 +126,15 @@ def yaw_tilt_roll(q: np.ndarray) -> tuple[float, float, float]:
     return math.atan2(R10, R00), tilt, math.atan2(R21, R22)
 
 
+def pose_label(pose: tuple[float, ...] | np.ndarray) -> str:
+    """A short description of the pose [x y z qx qy qz qw]: position [m], yaw and tilt
+    [deg] (:func:`yaw_tilt_roll`; the roll is shown only where it is not zero)."""
+    p = np.asarray(pose, dtype=float)
+    yaw, tilt, roll = (round(math.degrees(a)) + 0 for a in yaw_tilt_roll(p[3:7]))
+    out = f"({p[0]:.2f}, {p[1]:.2f}, {p[2]:.2f}) m, yaw {yaw:+d}°, tilt {tilt:+d}°"
+    return out + (f", roll {roll:+d}°" if roll else "")
+
+
 REGION_KEYS = ("position_min", "position_max", "yaw_deg", "tilt_deg")
 
 
