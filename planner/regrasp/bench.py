@@ -214,6 +214,35 @@ def _label(rs: list[dict], mass: str) -> str:
     return f"{mass} ({', '.join(f'{m:g}' for m in kg)} kg)" if kg else mass
 
 
+#: [s] a task taking longer than this counts in the summary's *over 60 s*.
+SLOW_TASK_S = 60.0
+
+
+def board_times(recs: list[dict]) -> list[str]:
+    """Markdown lines: per object, over every task of every category, the median planning
+    time (``plan_s``: the three layers and the time parameterisation; tasks that failed
+    count with ``total_s``), the median and largest total (verification included) and how
+    many tasks took over :data:`SLOW_TASK_S`."""
+    lines = [
+        "## Time per task, all categories",
+        "",
+        "| object | tasks | median planning [s] | median total [s] | max total [s] | over 60 s |",
+        "|---|---|---|---|---|---|",
+    ]
+    for mass in ("light", "heavy"):
+        rs = [r for r in recs if r["object"] == mass]
+        if not rs:
+            continue
+        plan = [r.get("plan_s", r["total_s"]) for r in rs]
+        tot = [r["total_s"] for r in rs]
+        slow = sum(t > SLOW_TASK_S for t in tot)
+        lines.append(
+            f"| {_label(rs, mass)} | {len(rs)} | {np.median(plan):.1f} | {np.median(tot):.1f} | "
+            f"{max(tot):.1f} | {slow} |"
+        )
+    return lines
+
+
 def summary(recs: list[dict]) -> str:
     """Markdown table: mean (std) per layer beside the paper's figures, success, intermediate poses."""
     lines = [
@@ -246,6 +275,7 @@ def summary(recs: list[dict]) -> str:
                 f"{' | '.join(cells)} | "
                 f"{tot:.1f} | {frac} | {' | '.join(paper)} |"
             )
+    lines += ["", *board_times(recs)]
     lines += [
         "",
         "Our times: this machine, 2 shared CPU cores; the paper: OpenRAVE on its own hardware.",

@@ -84,3 +84,23 @@ def test_summary_puts_the_moves_beside_layer1s_minimum() -> None:
     row = next(line for line in text.splitlines() if line.startswith("| tick-drilling | light"))
     assert "| 5.00 | 4.00 | 1.25 |" in text.split("## Gripper moves")[1]
     assert f"light ({load_defaults().masses['light']:g} kg)" in row
+
+
+def test_summary_gives_each_boards_time_medians() -> None:
+    """Medians and the slow count over every category of one board, by hand: planning
+    times 1, 3, 100 (a failed task counts with its total) -> median 3; totals 2, 4, 100."""
+    recs = []
+    for cat, plan_s, total in (("tick-drilling", 1.0, 2.0), ("random-drilling", 3.0, 4.0)):
+        task = generate_tasks(cat, 1, 0, mass="heavy")[0]
+        r = bench._blank_record(cat, task, "heavy", 0)
+        r.update(success=True, gripper_moves=1, layer1_gripper_moves=1, plan_s=plan_s)
+        r["total_s"] = total
+        recs.append(r)
+    task = generate_tasks("drilling-cutting", 1, 0, mass="heavy")[0]
+    r = bench._blank_record("drilling-cutting", task, "heavy", 0)
+    r["total_s"] = 100.0  # failed: no plan_s
+    recs.append(r)
+    lines = bench.board_times(recs)
+    row = next(line for line in lines if line.startswith("| heavy"))
+    assert row.endswith("| 3 | 3.0 | 4.0 | 100.0 | 1 |")
+    assert "## Time per task, all categories" in bench.summary(recs)
