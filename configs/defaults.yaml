@@ -158,6 +158,7 @@ regrasp:
   moves_first: true              # fewest gripper moves first; the penalties only break ties
   moves_first_failures: 3        # failed regrasps after which the penalties count at face value
   cover_samples: 32              # pairs added per force the samples leave unresisted (0: none)
+  cover_rounds: 3                # times per task the samples are completed again after removals
 
 # Time parameterisation of the regrasp trajectories (TOPP-RA):
 # forceplan.planner.regrasp.timing.TimingOptions documents each option. Velocity limits

@@ -227,18 +227,7 @@ class MotionSequencePlanner:
         self.regrasps = SequenceRegrasps(
             self.problem, self.rp, self.X, self.q0, self.time_limit, verify
         )
-        #: Release filter verdicts by (left, right, holder).
-        self.rel_ok: dict[tuple, bool] = {}
-        n = len(self.pairs)
-        self.leave_extra = np.zeros((n, 2))
-        self.enter_extra = np.zeros((n, 2))
-        # failed regrasps: penalties on the blamed ends, and failures per configuration
-        self.fail_leave = np.zeros((n, 2))
-        self.fail_enter = np.zeros((n, 2))
-        self.failures = np.zeros(n, dtype=int)
-        self.coll_ok: dict[tuple[int, int], bool] = {}
-        self.last_failure: BlamedRegrasp | ConfigurationCollides | None = None
-        self.attempts = 0
+        self._reset_search()
         while self.attempts < self.max_sequence_attempts:
             self.attempts += 1
             seq, nodes = self._search_sequence()
@@ -264,6 +253,24 @@ class MotionSequencePlanner:
             -1,
             -1,
         )
+
+    def _reset_search(self) -> None:
+        """The outer loop's state before its first search: the filters' verdicts, the
+        penalties and failures per sample (none yet) and the counters."""
+        #: Release filter verdicts by (left, right, holder).
+        self.rel_ok: dict[tuple, bool] = {}
+        n = len(self.pairs)
+        self.leave_extra = np.zeros((n, 2))
+        self.enter_extra = np.zeros((n, 2))
+        # failed regrasps: penalties on the blamed ends, and failures per configuration
+        self.fail_leave = np.zeros((n, 2))
+        self.fail_enter = np.zeros((n, 2))
+        self.failures = np.zeros(n, dtype=int)
+        self.coll_ok: dict[tuple[int, int], bool] = {}
+        #: Times the samples were completed after removals (:meth:`_recover_forces`).
+        self.recovers = 0
+        self.last_failure: BlamedRegrasp | ConfigurationCollides | None = None
+        self.attempts = 0
 
     def _last_failure_text(self) -> str:
         return "no sequence" if self.last_failure is None else str(self.last_failure)
@@ -378,6 +385,41 @@ class MotionSequencePlanner:
             tried,
         )
         return np.vstack([pairs, extra]), np.vstack([S, S_extra]), checks + c_extra
+
+    def _recover_forces(self) -> bool:
+        """After configurations were removed from the layered graph: where a force is
+        resisted by no sample still allowed, add pairs that resist it
+        (:meth:`_cover_forces`, never a removed pair again), with their regrasp-aware
+        costs, so the search goes on instead of giving up while the task may still be
+        feasible. At most ``cover_rounds`` times per task.
+
+        Returns:
+            Whether pairs were added.
+        """
+        o = self.options
+        if self.S is None or o.cover_samples == 0 or self.recovers >= o.cover_rounds:
+            return False
+        live = self.S & self.allowed[:, None]
+        if live.any(axis=0).all():  # every force has a sample: the removals cut the links
+            return False
+        self.recovers += 1
+        n0 = len(self.pairs)
+        pairs, S, checks = self._cover_forces(self.pairs, live, self.checks)
+        if len(pairs) == n0:
+            return False
+        n1 = len(pairs) - n0
+        log.info("removals left a force without a sample: %d pairs added", n1)
+        self.pairs, self.checks = pairs, checks
+        self.S = np.vstack([self.S, S[n0:]])
+        self.row.update({(int(a), int(b)): n0 + i for i, (a, b) in enumerate(pairs[n0:])})
+        self.allowed = np.concatenate([self.allowed, np.ones(n1, dtype=bool)])
+        for name in ("leave_extra", "enter_extra", "fail_leave", "fail_enter"):
+            setattr(self, name, np.vstack([getattr(self, name), np.zeros((n1, 2))]))
+        self.failures = np.concatenate([self.failures, np.zeros(n1, dtype=int)])
+        rounds = self.release_rounds
+        self._regrasp_costs()  # hold_cost, blocked, travel of every pair, the new ones too
+        self.release_rounds = rounds
+        return True
 
     def _layer1_minimum(self) -> int | None:
         """Layer 1's min-regrasp gripper moves over ``pairs`` and ``S``: the plain layered
@@ -494,6 +536,8 @@ class MotionSequencePlanner:
                 leave_cost=leave,
                 enter_cost=enter,
             )
+            if path is None and self._recover_forces():
+                return self._search_sequence()
             if path is None:
                 raise RegraspFailedError(
                     f"no stable sequence left among the samples after removing "

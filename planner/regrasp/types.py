@@ -116,6 +116,9 @@ class RegraspOptions:
             up to this many pairs that resist it, drawn among every compatible,
             collision-free pair at x that holds the board against its weight alone, join
             the samples (0: none; the task then fails as infeasible among the samples).
+        cover_rounds: After failed regrasps removed configurations, the times per task the
+            samples are completed again the same way where a force is left with no allowed
+            sample (the search otherwise gives up while the task may be feasible).
         regrasp_checks: Budget of one regrasp (PlanRegrasp) in state validity checks
             (counted in checks so that plans do not depend on the machine's speed); when it
             runs out the regrasp fails and the outer loop searches another stable sequence.
@@ -153,6 +156,7 @@ class RegraspOptions:
     execution_weight: float
     moves_first: bool
     cover_samples: int
+    cover_rounds: int
     moves_first_failures: int | None
 
     @classmethod

@@ -2,8 +2,12 @@
 
 from __future__ import annotations
 
-import numpy as np
+import time
 
+import numpy as np
+import pytest
+
+from forceplan.planner.errors import RegraspFailedError
 from forceplan.planner.regrasp.outer import MotionSequencePlanner
 from forceplan.planner.regrasp.types import RegraspOptions
 from forceplan.planner.sequence.min_regrasp import compress, lazy_search
@@ -91,3 +95,39 @@ def test_forces_the_samples_miss_are_covered_by_pairs_that_resist_them() -> None
     mp.options = RegraspOptions.defaults(cover_samples=0)
     p0, S0, _ = mp._cover_forces(pairs, S, checks)
     assert p0 is pairs and S0 is S
+
+
+def test_removals_that_leave_a_force_unresisted_bring_new_samples() -> None:
+    """Removing every sample that resists force 0 (as failed regrasps do) would leave no
+    stable sequence; the outer loop adds pairs that resist it (never a removed one, with
+    their own costs) and the search finds a sequence; with ``cover_rounds=0`` it gives up
+    as before."""
+    task = generate_tasks("tick-drilling", 1, 3)[0]
+    mp = MotionSequencePlanner(task, seed=2, samples=150)
+    mp.deadline = time.perf_counter() + 120.0
+    mp.rng = np.random.default_rng(2)
+    mp.problem = Layer1Problem(task)
+    mp._sample_configurations()
+    mp.t_layer1 = 0.0
+    mp._start()
+    mp._regrasp_costs()
+    mp._reset_search()
+    n0 = len(mp.pairs)
+    removed = {tuple(p) for p in mp.pairs[mp.S[:, 0]]}
+    mp.allowed[mp.S[:, 0]] = False
+    seq, nodes = mp._search_sequence()
+    n1 = len(mp.pairs)
+    assert mp.recovers == 1 and n1 > n0
+    arrays = (mp.S, mp.allowed, mp.hold_cost, mp.blocked, mp.leave_extra, mp.fail_enter)
+    assert all(len(a) == n1 for a in arrays) and len(mp.failures) == n1
+    new = {tuple(p) for p in mp.pairs[n0:]}
+    assert not new & removed and len(new) == n1 - n0
+    assert all(mp.row[p] >= n0 for p in new)
+    first = seq.configurations[0]
+    assert 0 in first.forces and (first.left, first.right) in new
+    assert np.array_equal(mp.S[n0:], mp.problem.stability(mp.pairs[n0:])[0])
+    # without the rounds: the same removal is the end of the search
+    mp.options = RegraspOptions.defaults(cover_rounds=0)
+    mp.allowed[mp.S[:, 0]] = False
+    with pytest.raises(RegraspFailedError, match="no stable sequence left"):
+        mp._search_sequence()
