@@ -37,6 +37,15 @@ log = logging.getLogger(__name__)
 BACKENDS = ("local", "ray")
 #: Environment for workers: our matrices are small, BLAS threads only oversubscribe.
 WORKER_ENV = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+#: Modules the fork server imports once, so that a fresh process per task does not pay for
+#: them: the planner with motion, its time parameterisation and verifier, and TOPP-RA
+#: (whose import, matplotlib's included, took about 0.5 s of every task's time).
+FORKSERVER_PRELOAD = (
+    "forceplan.planner.regrasp.outer",
+    "forceplan.planner.regrasp.timing",
+    "forceplan.planner.regrasp.verify",
+    "toppra",
+)
 #: Seconds to wait for a cluster's address to answer before giving up.
 CONNECT_TIMEOUT_S = 10.0
 
@@ -363,7 +372,7 @@ def _run_local(
         # a fresh interpreter per task (OMPL unseeded), forked from a server that has the
         # planner imported already
         ctx = multiprocessing.get_context("forkserver")
-        ctx.set_forkserver_preload(["forceplan.planner.regrasp.outer"])
+        ctx.set_forkserver_preload(list(FORKSERVER_PRELOAD))
         kw.update(mp_context=ctx, max_tasks_per_child=1)
     else:
         kw.update(mp_context=multiprocessing.get_context("fork"))

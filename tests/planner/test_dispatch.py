@@ -147,3 +147,14 @@ def test_ray_cluster_gives_the_records_of_one_job_and_retries_a_dead_worker(
         _check_retry(tmp_path, DispatchOptions(backend="ray", address=ray_cluster, progress=False))
     finally:
         ray.cloudpickle.unregister_pickle_by_value(sys.modules[__name__])
+
+
+def test_the_fork_servers_preloads_exist() -> None:
+    """The fork server ignores a preload that fails to import: each must import."""
+    import importlib
+
+    from forceplan.planner.dispatch import FORKSERVER_PRELOAD
+
+    assert "toppra" in FORKSERVER_PRELOAD
+    for name in FORKSERVER_PRELOAD:
+        importlib.import_module(name)
