@@ -83,7 +83,7 @@ from forceplan.planner.sequence.problem import (
     count_moves,
     raise_uncovered,
 )
-from forceplan.planner.sequence.search import search_layers
+from forceplan.planner.sequence.search import LayeredPath, search_layers
 from forceplan.planner.task import Task
 
 log = logging.getLogger(__name__)
@@ -524,20 +524,9 @@ class MotionSequencePlanner:
         t1 = time.perf_counter()
         nodes = None
         if self.S is not None:
-            leave = self.blocked + self.leave_extra + self.fail_leave + self.travel
-            enter = self.blocked + self.enter_extra + self.fail_enter + self.travel
-            w = self._move_weight(leave, enter)
-            path = search_layers(
-                self.S,
-                self.pairs,
-                np.array([w, w]),
-                allowed=self.allowed,
-                hold_cost=self.hold_cost,
-                leave_cost=leave,
-                enter_cost=enter,
-            )
-            if path is None and self._recover_forces():
-                return self._search_sequence()
+            path = self._layered_path()
+            while path is None and self._recover_forces():
+                path = self._layered_path()  # over the completed samples
             if path is None:
                 raise RegraspFailedError(
                     f"no stable sequence left among the samples after removing "
@@ -555,6 +544,21 @@ class MotionSequencePlanner:
             seq = self.seq0
         self.t_layer1 += time.perf_counter() - t1
         return seq, nodes
+
+    def _layered_path(self) -> LayeredPath | None:
+        """The layered search over the allowed samples with the regrasp-aware costs."""
+        leave = self.blocked + self.leave_extra + self.fail_leave + self.travel
+        enter = self.blocked + self.enter_extra + self.fail_enter + self.travel
+        w = self._move_weight(leave, enter)
+        return search_layers(
+            self.S,
+            self.pairs,
+            np.array([w, w]),
+            allowed=self.allowed,
+            hold_cost=self.hold_cost,
+            leave_cost=leave,
+            enter_cost=enter,
+        )
 
     def _move_weight(self, leave: np.ndarray, enter: np.ndarray) -> float:
         """The weight of one gripper move in the layered search: 1 (the preferences count
