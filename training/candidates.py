@@ -28,7 +28,12 @@ import torch as th
 import yaml
 
 from forceplan.planner.config import configs_dir
-from forceplan.training.config import TrainingConfigError, _section
+from forceplan.training.config import (
+    MaskablePPOConfig,
+    TrainingConfigError,
+    _section,
+    with_overrides,
+)
 from forceplan.training.train import TrainResult, atomic_save, atomic_write_text
 
 log = logging.getLogger(__name__)
@@ -70,19 +75,14 @@ class CloneConfig:
 
 
 @dataclass(frozen=True)
-class SelectorPPOConfig:
-    """MaskablePPO stage (SB3 names) and the scorer's width."""
+class SelectorPPOConfig(MaskablePPOConfig):
+    """MaskablePPO stage of the selector (SB3's defaults for n_steps and n_epochs) and the
+    scorer's width."""
 
     total_timesteps: int = 50_000
     n_envs: int = 2
     n_steps: int = 1024
-    batch_size: int = 64
     n_epochs: int = 10
-    learning_rate: float = 3e-4
-    gamma: float = 0.99
-    gae_lambda: float = 0.95
-    clip_range: float = 0.2
-    ent_coef: float = 0.0
     hidden: int = 64
 
 
@@ -97,12 +97,7 @@ class SelectorConfig:
 
     def with_overrides(self, seed: int | None = None, steps: int | None = None) -> SelectorConfig:
         """A copy with the command line's ``--seed`` / ``--steps`` applied."""
-        c = self
-        if seed is not None:
-            c = dataclasses.replace(c, seed=int(seed))
-        if steps is not None:
-            c = dataclasses.replace(c, ppo=dataclasses.replace(c.ppo, total_timesteps=int(steps)))
-        return c
+        return with_overrides(self, seed, steps)
 
 
 def is_selector_config(path: str | Path) -> bool:
@@ -176,14 +171,7 @@ def make_model(cfg: SelectorConfig, vec: Any) -> Any:
     return MaskablePPO(
         CandidatePolicy,
         vec,
-        n_steps=p.n_steps,
-        batch_size=p.batch_size,
-        n_epochs=p.n_epochs,
-        learning_rate=p.learning_rate,
-        gamma=p.gamma,
-        gae_lambda=p.gae_lambda,
-        clip_range=p.clip_range,
-        ent_coef=p.ent_coef,
+        **p.sb3_kwargs(),
         policy_kwargs={"features_extractor_kwargs": {"hidden": p.hidden}},
         seed=cfg.seed,
         device="cpu",

@@ -70,8 +70,9 @@ class PretrainConfig:
 
 
 @dataclass(frozen=True)
-class PPOConfig:
-    """MaskablePPO stage (SB3 names) and the network size."""
+class MaskablePPOConfig:
+    """A MaskablePPO stage: SB3's hyperparameters under their SB3 names (SB3's defaults
+    where they have one), the parallel environments and the network width."""
 
     total_timesteps: int = 2048
     n_envs: int = 1
@@ -84,6 +85,28 @@ class PPOConfig:
     clip_range: float = 0.2
     ent_coef: float = 0.0
     hidden: int = 128
+
+    def sb3_kwargs(self) -> dict[str, Any]:
+        """The keyword arguments of ``MaskablePPO(...)`` this stage sets."""
+        return {
+            k: getattr(self, k)
+            for k in (
+                "n_steps",
+                "batch_size",
+                "n_epochs",
+                "learning_rate",
+                "gamma",
+                "gae_lambda",
+                "clip_range",
+                "ent_coef",
+            )
+        }
+
+
+@dataclass(frozen=True)
+class PPOConfig(MaskablePPOConfig):
+    """The proposer's MaskablePPO stage: also the hand-set keep bonus of its policy."""
+
     keep_prior: float = 4.0
 
 
@@ -127,17 +150,23 @@ class TrainingConfig:
 
     def with_overrides(self, seed: int | None = None, steps: int | None = None) -> TrainingConfig:
         """A copy with the command line's ``--seed`` / ``--steps`` applied."""
-        c = self
-        if seed is not None:
-            c = dataclasses.replace(c, seed=int(seed))
-        if steps is not None:
-            if steps < 0:
-                raise TrainingConfigError(f"--steps must be >= 0, got {steps}")
-            c = dataclasses.replace(c, ppo=dataclasses.replace(c.ppo, total_timesteps=int(steps)))
-        return c
+        return with_overrides(self, seed, steps)
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
+
+
+def with_overrides(cfg: Any, seed: int | None, steps: int | None) -> Any:
+    """A copy of a training config (a frozen dataclass with ``seed`` and ``ppo``) with the
+    command line's ``--seed`` / ``--steps`` (``ppo.total_timesteps``) applied."""
+    c = cfg
+    if seed is not None:
+        c = dataclasses.replace(c, seed=int(seed))
+    if steps is not None:
+        if steps < 0:
+            raise TrainingConfigError(f"--steps must be >= 0, got {steps}")
+        c = dataclasses.replace(c, ppo=dataclasses.replace(c.ppo, total_timesteps=int(steps)))
+    return c
 
 
 def _section(path: str, name: str, cls: type, raw: Any) -> Any:
