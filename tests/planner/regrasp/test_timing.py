@@ -142,3 +142,57 @@ def test_verify_timing_checks_the_grip_with_the_board():
     slow = time_trajectory(traj, replace(board, mass=1.5))
     assert slow.duration_s > d["trajectories"][0]["duration_s"]
     assert verify_timing(_timed_dict(slow), replace(board, mass=1.5)) == []
+
+
+def _grip_states(mass: float):
+    """The golden trajectory's first held segment as grid states: (grip check, profile)."""
+    from forceplan.planner.model.geometry import pose_to_se3
+    from forceplan.planner.model.robot import load_baxter
+    from forceplan.planner.regrasp.timing import _GripCheck, _profile
+
+    traj, task = _golden_trajectory()
+    seg = next(s for s in traj.segments if s.holding_arms)
+    board = replace(task_from_dict(task).board, mass=mass)
+    robot = load_baxter()
+    grip = _GripCheck(
+        robot,
+        board,
+        seg.holding_arms,
+        {a: pose_to_se3(np.asarray(seg.grasps[a].pose_in_object)) for a in seg.holding_arms},
+    )
+    q = np.array([[w.joint_positions[n] for n in JOINTS] for w in seg.waypoints])
+    opts = TimingOptions.defaults()
+    return grip, _profile(q, *joint_limits(opts, robot), opts.grid_refine)
+
+
+def test_inertial_wrench_falls_as_one_over_k_squared():
+    """Velocities scale by 1/k and accelerations by 1/k²: so does the d'Alembert wrench."""
+    from forceplan.planner.regrasp.timing import _states
+
+    grip, p = _grip_states(0.4)
+    _, w0, w1 = grip.wrenches(*_states(p, 1.0))
+    _, v0, v3 = grip.wrenches(*_states(p, 3.0))
+    np.testing.assert_allclose(v0, w0, atol=1e-12)
+    np.testing.assert_allclose(v3 - v0, (w1 - w0) / 9.0, rtol=1e-9, atol=1e-12)
+    assert np.abs(w1 - w0).max() > 1e-3  # the path does accelerate the board
+
+
+@pytest.mark.parametrize("mass", [0.4, 3.0])
+def test_vectorised_state_checks_equal_the_gravity_check(mass: float):
+    """The segment's vectorised verdicts are GravityStability.check's, state by state, at
+    time scales where some states hold and some do not (the LP decides the rest)."""
+    from forceplan.planner.regrasp.timing import _StateChecks, _states
+
+    grip, p = _grip_states(mass)
+    configs, w0, w1 = grip.wrenches(*_states(p, 1.0))
+    checks = _StateChecks(grip.stab, configs)
+    seen = set()
+    for k in (0.05, 0.2, 1.0):
+        w = w0 + (w1 - w0) / (k * k)
+        got = checks.holds(w)
+        want = np.array(
+            [grip.stab.check([c], x[None])[0, 0] for c, x in zip(configs, w, strict=True)]
+        )
+        np.testing.assert_array_equal(got, want)
+        seen.update(map(bool, got))
+    assert seen == {True, False}
