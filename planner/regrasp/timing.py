@@ -42,10 +42,10 @@ import numpy as np
 import pinocchio as pin
 
 from forceplan.planner.model.board import Board
-from forceplan.planner.model.geometry import pose_to_se3
+from forceplan.planner.model.geometry import cross3, pose_to_se3
 from forceplan.planner.model.robot import ARM_JOINTS, ARMS, Baxter, load_baxter
 from forceplan.planner.plan_types import Plan, Segment, Trajectory
-from forceplan.planner.stability.lp import ConfigurationCheck, is_stable_linprog
+from forceplan.planner.stability.lp import ConfigurationCheck, Grip, is_stable_linprog
 
 log = logging.getLogger(__name__)
 
@@ -215,15 +215,17 @@ class _GripCheck:
         Args:
             q, qd, qdd: Joint positions, velocities, accelerations. Shape (n, 14).
         """
-        from forceplan.planner.stability.lp import Grip
-
         a0 = self.holding[0]
         model = self.robot.arms[a0].model
         d = self._data[a0]
         fid = self.robot.arms[a0].gripper_frame_id
         Gi = self.grasps[a0].inverse()
-        configs, w0, w1 = [], [], []
-        for k in range(len(q)):
+        n = len(q)
+        R = np.empty((n, 3, 3))  # board orientation in base
+        r = np.empty((n, 3))  # gripper origin to the centre of mass, in base [m]
+        lin, w, alpha = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3))
+        configs = []
+        for k in range(n):
             pin.forwardKinematics(
                 model, d, self._arm(q[k], a0), self._arm(qd[k], a0), self._arm(qdd[k], a0)
             )
@@ -232,16 +234,9 @@ class _GripCheck:
             vel = pin.getFrameVelocity(model, d, fid, pin.LOCAL_WORLD_ALIGNED)
             acc = pin.getFrameClassicalAcceleration(model, d, fid, pin.LOCAL_WORLD_ALIGNED)
             oMb = oMf * Gi
-            R = oMb.rotation
-            r = oMb.act(self.com) - oMf.translation
-            w, alpha = vel.angular, acc.angular
-            a_c = acc.linear + np.cross(alpha, r) + np.cross(w, np.cross(w, r))
-            Iw = R @ self.inertia @ R.T
-            F = R.T @ (-self.board.mass * a_c)
-            M = R.T @ (-(Iw @ alpha + np.cross(w, Iw @ w))) + np.cross(self.com, F)
-            ww = self.board.weight_wrench(R)
-            w0.append(ww)
-            w1.append(ww + np.concatenate([F, M]))
+            R[k] = oMb.rotation
+            r[k] = oMb.act(self.com) - oMf.translation
+            lin[k], w[k], alpha[k] = acc.linear, vel.angular, acc.angular
             configs.append(
                 [
                     Grip(
@@ -252,7 +247,16 @@ class _GripCheck:
                     for a in self.holding
                 ]
             )
-        return configs, np.array(w0), np.array(w1)
+        # the d'Alembert wrench, all states at once (object frame, about its origin)
+        a_c = lin + cross3(alpha, r) + cross3(w, cross3(w, r))
+        Iw = R @ self.inertia @ R.transpose(0, 2, 1)
+        RT = R.transpose(0, 2, 1)
+        F = np.einsum("nij,nj->ni", RT, -self.board.mass * a_c)
+        Iwa = np.einsum("nij,nj->ni", Iw, alpha)
+        Iww = np.einsum("nij,nj->ni", Iw, w)
+        M = np.einsum("nij,nj->ni", RT, -(Iwa + cross3(w, Iww))) + cross3(self.com, F)
+        w0 = np.array([self.board.weight_wrench(Rk) for Rk in R]).reshape(n, 6)
+        return configs, w0, w0 + np.concatenate([F, M], axis=1)
 
     def holds(self, configs: list[list], wrenches: np.ndarray) -> np.ndarray:
         """Whether each state's grips hold its wrench. Shape (n,) bool."""
