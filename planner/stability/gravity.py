@@ -49,6 +49,10 @@ class GravityStability(StabilityCheck):
         self.reference = reference
         self._lo = box.lower
         self._hi = box.upper
+        tol = 1e-9
+        # the box bounds with the tolerance, for one grip (6,) and two (12,)
+        self._bounds = {k: (np.tile(self._lo, k) - tol, np.tile(self._hi, k) + tol) for k in (1, 2)}
+        self._mid2 = np.tile((self._hi + self._lo) / 2, 2)
         self._single_cache: dict[bytes, np.ndarray] = {}
         self._pair_cache: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}
 
@@ -89,23 +93,24 @@ class GravityStability(StabilityCheck):
         if len(arms) == 1:
             a = arms[0]
             f = -self._single(grips[a][0]) @ w
+            lo, hi = self._bounds[1]
             return bool(
-                np.all(f >= self._lo - tol)
-                and np.all(f <= self._hi + tol)
-                and np.all(
+                (f >= lo).all()
+                and (f <= hi).all()
+                and (
                     np.abs(self.robot.gripper_jacobian(a, grips[a][1]).T @ f)
                     <= self.robot.arms[a].effort + tol
-                )
+                ).all()
             )
         W, P = self._pair([grips[a][0] for a in arms])
-        mid = np.tile((self._hi + self._lo) / 2, len(arms))
+        mid = self._mid2 if len(arms) == 2 else np.tile((self._hi + self._lo) / 2, len(arms))
         f = mid - P @ (w + W @ mid)
-        lo, hi = np.tile(self._lo, len(arms)), np.tile(self._hi, len(arms))
+        lo, hi = self._bounds[len(arms)]
         Js: list[np.ndarray] = []
-        if np.all(f >= lo - tol) and np.all(f <= hi + tol):
+        if (f >= lo).all() and (f <= hi).all():
             Js = [self.robot.gripper_jacobian(a, grips[a][1]) for a in arms]
             if all(
-                np.all(np.abs(J.T @ f[6 * i : 6 * i + 6]) <= self.robot.arms[a].effort + tol)
+                (np.abs(J.T @ f[6 * i : 6 * i + 6]) <= self.robot.arms[a].effort + tol).all()
                 for i, (J, a) in enumerate(zip(Js, arms, strict=True))
             ):
                 return True
