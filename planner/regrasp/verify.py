@@ -481,16 +481,22 @@ def verify_trajectories(
 
     robot = load_baxter()
     checker = collision_checker(robot, task.board.shape, tuple(task.board.size))
-    stab = GravityStability(robot, task.board, load_defaults().wrench_box, reference=True)
+    box = load_defaults().wrench_box
+    stab = GravityStability(robot, task.board, box, reference=True)
+    bd = task.board
+    # what a state's verdict depends on besides the state: the board, the box, the tolerances
+    ctx = repr(
+        (bd.shape, tuple(bd.size), bd.mass, tuple(bd.com), box.lower.tobytes(), box.upper.tobytes())
+        + (approach_depth, grasp_tol_m, grasp_tol_rad)
+    ).encode()
     lo = {a: robot.arms[a].lower for a in ARMS}
     hi = {a: robot.arms[a].upper for a in ARMS}
     for name, segs in todo:
         for si, seg in enumerate(segs):
             qs, Xs = seg.qs, seg.Xs
+            seg_key = ctx + _segment_key(seg)
             inside = [
-                all(
-                    bool(np.all((q[a] >= lo[a] - 1e-9) & (q[a] <= hi[a] + 1e-9))) for a in ARMS
-                )
+                all(bool(np.all((q[a] >= lo[a] - 1e-9) & (q[a] <= hi[a] + 1e-9))) for a in ARMS)
                 for q in qs
             ]
             for wi in range(len(qs)):
@@ -524,24 +530,57 @@ def verify_trajectories(
                         )
                 for t, q, X in steps:
                     at = where if t == 0 else f"{where} (+{t:.2f} towards waypoint {wi + 1})"
-                    why = _check_state(
-                        robot,
-                        checker,
-                        stab,
-                        q,
-                        X,
-                        seg.grasps,
-                        seg.free,
-                        approach_depth,
-                        grasp_tol_m,
-                        grasp_tol_rad,
-                    )
+                    key = seg_key + q["left"].tobytes() + q["right"].tobytes()
+                    key += X.homogeneous.tobytes()
+                    why = _VERDICTS.get(key, _UNSEEN)
+                    if why is _UNSEEN:
+                        why = _check_state(
+                            robot,
+                            checker,
+                            stab,
+                            q,
+                            X,
+                            seg.grasps,
+                            seg.free,
+                            approach_depth,
+                            grasp_tol_m,
+                            grasp_tol_rad,
+                        )
+                        _remember(key, why)
                     if why:
                         msgs.append(f"{at}: {why}")
                         break  # one message per waypoint interval
                 if len(msgs) >= max_messages:
                     return msgs[:max_messages]
     return msgs
+
+
+#: Verdicts of :func:`_check_state` already computed in this process, by everything they
+#: depend on (board, box, tolerances, the segment's grasps, the state). A plan verified
+#: while it is planned, one regrasp at a time, and again whole at the end checks the same
+#: states: the second time they are looked up, not recomputed (the same pure function of
+#: the same inputs). Bounded: cleared when full.
+_VERDICTS: dict[bytes, str | None] = {}
+_VERDICTS_MAX = 200_000
+_UNSEEN = object()
+
+
+def _remember(key: bytes, why: str | None) -> None:
+    if len(_VERDICTS) >= _VERDICTS_MAX:
+        _VERDICTS.clear()
+    _VERDICTS[key] = why
+
+
+def _segment_key(seg: _Seg) -> bytes:
+    """The segment's holding grasps and free grippers' corridor grasps, as bytes."""
+    parts = [b"grasps"]
+    for a in sorted(seg.grasps):
+        parts += [a.encode(), seg.grasps[a].homogeneous.tobytes()]
+    parts.append(b"free")
+    for a in sorted(seg.free):
+        parts.append(a.encode())
+        parts += [G.homogeneous.tobytes() for G in seg.free[a]]
+    return b"|".join(parts)
 
 
 def _check_state(

@@ -96,3 +96,21 @@ def test_gravity_break_is_named(plan: dict) -> None:
     msgs = verify_trajectories(p)
     assert any("waypoint 0" in m and "not stable against gravity" in m for m in msgs), msgs
     assert np.isfinite(p["task"]["object"]["mass"])
+
+
+def test_a_second_verification_reuses_the_verdicts_and_misses_no_change(plan, monkeypatch):
+    """The verdicts are remembered by everything they depend on: verifying the same plan
+    again computes no state, and the same states with a far heavier board are checked anew."""
+    from forceplan.planner.regrasp import verify as V
+
+    assert verify_trajectories(plan) == []
+    calls = []
+    real = V._check_state
+    monkeypatch.setattr(V, "_check_state", lambda *a, **k: calls.append(1) or real(*a, **k))
+    assert verify_trajectories(plan) == []
+    assert calls == []
+    p = copy.deepcopy(plan)
+    p["task"]["object"]["mass"] = 20.0  # beyond what two grips hold
+    msgs = verify_trajectories(p)
+    assert calls
+    assert any("not stable against gravity under the left+right grasp(s)" in m for m in msgs)
