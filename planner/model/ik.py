@@ -240,6 +240,51 @@ class ArmKinematics:
         return out
 
 
+class BimanualKinematics:
+    """Both arms' batched forward kinematics in one batch whose rows mix the arms.
+
+    Args:
+        kins: One :class:`ArmKinematics` per arm; a row's arm is its index in ``kins``.
+    """
+
+    def __init__(self, kins: list[ArmKinematics]) -> None:
+        self.arms = tuple(k.arm for k in kins)
+        self._M = np.stack([k._M for k in kins])  # (A, 7, 4, 4)
+        self._F = np.stack([k._F for k in kins])  # (A, 4, 4)
+        self.lower = np.stack([k.lower for k in kins])  # (A, 7) [rad]
+        self.upper = np.stack([k.upper for k in kins])
+
+    def forward(self, q: np.ndarray, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`ArmKinematics.forward` of each row with its own arm.
+
+        Args:
+            q: Shape (B, 7) [rad].
+            rows: Each row's arm index. Shape (B,) int.
+
+        Returns:
+            (T, axes, origins): shapes (B, 4, 4), (B, 7, 3), (B, 7, 3).
+        """
+        B = q.shape[0]
+        M = self._M[rows]
+        T = np.broadcast_to(np.eye(4), (B, 4, 4)).copy()
+        axes = np.empty((B, 7, 3))
+        origins = np.empty((B, 7, 3))
+        c, s = np.cos(q), np.sin(q)
+        for j in range(7):
+            T = T @ M[:, j]
+            Rz = np.zeros((B, 4, 4))
+            Rz[:, 0, 0] = c[:, j]
+            Rz[:, 0, 1] = -s[:, j]
+            Rz[:, 1, 0] = s[:, j]
+            Rz[:, 1, 1] = c[:, j]
+            Rz[:, 2, 2] = 1.0
+            Rz[:, 3, 3] = 1.0
+            T = T @ Rz
+            axes[:, j] = T[:, :3, 2]
+            origins[:, j] = T[:, :3, 3]
+        return T @ self._F[rows], axes, origins
+
+
 def _rotvec(R: np.ndarray) -> np.ndarray:
     """Rotation vectors of a batch of rotation matrices (B, 3, 3). Shape (B, 3)."""
     tr = np.clip((np.trace(R, axis1=1, axis2=2) - 1) / 2, -1.0, 1.0)

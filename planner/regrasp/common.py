@@ -6,7 +6,7 @@ import numpy as np
 import pinocchio as pin
 
 from forceplan.planner.model.geometry import cross3, pose_to_se3
-from forceplan.planner.model.ik import ArmKinematics
+from forceplan.planner.model.ik import ArmKinematics, BimanualKinematics
 from forceplan.planner.model.robot import ARM_JOINTS
 
 #: Largest joint change [rad] (max over joints) between two emitted waypoints.
@@ -199,23 +199,25 @@ def dls(
 
 
 def dls_batch(
-    kin: ArmKinematics,
+    kin: ArmKinematics | BimanualKinematics,
     q0: np.ndarray,
     targets: np.ndarray,
     iterations: int = 40,
     tol: float = 1e-5,
     max_step: float = 0.2,
+    rows: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Seeded damped least squares for many gripper poses at once (vectorised :func:`dls`,
     with its active set at the joint limits).
 
     Args:
-        kin: The arm.
+        kin: The arm, or both arms (:class:`BimanualKinematics`, with ``rows``).
         q0: Seeds. Shape (B, 7) or (7,) (one seed for all) [rad].
         targets: Gripper poses in ``base``. Shape (B, 4, 4).
         iterations: Iteration limit.
         tol: Position [m] / orientation [rad] tolerance.
         max_step: Largest joint change per iteration [rad].
+        rows: With both arms: each row's arm index. Shape (B,) int.
 
     Returns:
         (q, ok): solutions clipped to the joint limits (B, 7) [rad] and which converged (B,).
@@ -226,10 +228,17 @@ def dls_batch(
     q = np.broadcast_to(np.asarray(q0, dtype=float), (B, 7)).copy()
     ok = np.zeros(B, dtype=bool)
     idx = np.arange(B)
+    if rows is None:
+        lower, upper = kin.lower, kin.upper
+    else:
+        lower_rows, upper_rows = kin.lower[rows], kin.upper[rows]
     for _ in range(iterations):
         if idx.size == 0:
             break
-        T, axes, origins = kin.forward(q[idx])
+        if rows is None:
+            T, axes, origins = kin.forward(q[idx])
+        else:
+            T, axes, origins = kin.forward(q[idx], rows[idx])
         tg = targets[idx]
         ep = tg[:, :3, 3] - T[:, :3, 3]
         eo = _rotvec(tg[:, :3, :3] @ np.transpose(T[:, :3, :3], (0, 2, 1)))
@@ -244,6 +253,8 @@ def dls_batch(
         J = np.concatenate([Jv, axes], axis=2).transpose(0, 2, 1)  # (b,6,7)
         err = np.concatenate([ep, eo], axis=1)
         qi = q[idx]
+        if rows is not None:
+            lower, upper = lower_rows[idx], upper_rows[idx]
         free = np.ones(qi.shape, dtype=bool)
         for _ in range(qi.shape[1]):  # the active set of :func:`dls`, per pose
             Jf = J * free[:, None, :]
@@ -252,14 +263,14 @@ def dls_batch(
                 @ np.linalg.solve(Jf @ Jf.transpose(0, 2, 1) + 1e-6 * np.eye(6), err[:, :, None])
             )[:, :, 0]
             blocked = free & (
-                ((qi <= kin.lower + 1e-12) & (dq < 0)) | ((qi >= kin.upper - 1e-12) & (dq > 0))
+                ((qi <= lower + 1e-12) & (dq < 0)) | ((qi >= upper - 1e-12) & (dq > 0))
             )
             if not blocked.any():
                 break
             free &= ~blocked
         n = np.max(np.abs(dq), axis=1, keepdims=True)
         dq *= np.minimum(1.0, max_step / np.maximum(n, 1e-12))
-        q[idx] = np.clip(q[idx] + dq, kin.lower, kin.upper)
+        q[idx] = np.clip(q[idx] + dq, lower, upper)
     return q, ok
 
 

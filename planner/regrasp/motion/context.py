@@ -21,7 +21,7 @@ from forceplan.planner.errors import PlanningTimeout
 from forceplan.planner.model.board import Board
 from forceplan.planner.model.collision import CollisionChecker
 from forceplan.planner.model.grasps import GraspSet
-from forceplan.planner.model.ik import ArmKinematics
+from forceplan.planner.model.ik import ArmKinematics, BimanualKinematics
 from forceplan.planner.model.robot import ARMS, Baxter
 from forceplan.planner.model.wrench import WrenchBox
 from forceplan.planner.regrasp.motion.holding_projection import ArmClearance
@@ -112,6 +112,8 @@ class PlannerContext:
         self._regrasp_check_limit = 0
         self.stability = GravityStability(robot, board, box)
         self.kin = {arm: ArmKinematics(robot, arm) for arm in ARMS}
+        #: both arms in one batch, rows in :data:`ARMS` order
+        self.kin_both = BimanualKinematics([self.kin[a] for a in ARMS])
         self.lower = {arm: robot.arms[arm].lower for arm in ARMS}
         self.upper = {arm: robot.arms[arm].upper for arm in ARMS}
         self.time_intersections = 0.0

@@ -171,15 +171,21 @@ class ReleaseChecks(PlannerContext):
             return False
         idx = np.arange(len(Xs))
         cur = {a: np.repeat(np.asarray(q[a], dtype=float)[None], len(Xs), axis=0) for a in ARMS}
+        G = [self.grasp_se3(g[a]) for a in ARMS]
+        jump = 2 * self.options.max_joint_jump
         for k in range(1, steps + 1):
-            for a in ARMS:
-                G = self.grasp_se3(g[a])
-                tg = np.array([(interpolate_se3(X, Xs[i], k / steps) * G).homogeneous for i in idx])
-                qn, good = self._track_step(a, cur[a][idx], tg, 20, 2 * self.options.max_joint_jump)
-                cur[a][idx] = qn
-                idx = idx[good]
-                if idx.size == 0:
-                    return False
+            # both grippers' step in one batch: the left rows, then the right rows
+            Ys = [interpolate_se3(X, Xs[i], k / steps) for i in idx]
+            tg = np.array([(Y * Ga).homogeneous for Ga in G for Y in Ys])
+            q0 = np.concatenate([cur[a][idx] for a in ARMS])
+            rows = np.repeat(np.arange(len(ARMS)), len(idx))
+            qn, conv = dls_batch(self.kin_both, q0, tg, iterations=20, rows=rows)
+            good = (conv & (np.max(np.abs(qn - q0), axis=1) <= jump)).reshape(len(ARMS), -1)
+            for j, a in enumerate(ARMS):
+                cur[a][idx] = qn[j * len(idx) : (j + 1) * len(idx)]
+            idx = idx[good.all(axis=0)]
+            if idx.size == 0:
+                return False
         for i in idx:
             qe = {a: cur[a][i] for a in ARMS}
             if self.stable(qe, Xs[i], {holder: g[holder]}) and self.valid(qe, Xs[i], g):

@@ -129,3 +129,28 @@ def test_level_path_ends_at_both_poses_and_keeps_gravity_on_the_arc() -> None:
             u = _down_in(interpolate_level(a, b, t).rotation)
             assert abs(_angle(u, u1) - t * th) < 1e-7
             assert abs(_angle(u, u2) - (1 - t) * th) < 1e-7
+
+
+def test_dls_batch_over_both_arms_is_each_arms_own():
+    """One batch mixing the arms row by row gives each arm's own batched DLS, exactly."""
+    from forceplan.planner.model.ik import ArmKinematics, BimanualKinematics
+    from forceplan.planner.model.robot import ARMS, load_baxter
+    from forceplan.planner.regrasp.common import dls_batch
+
+    robot = load_baxter()
+    kins = [ArmKinematics(robot, a) for a in ARMS]
+    both = BimanualKinematics(kins)
+    rng = np.random.default_rng(3)
+    q = np.concatenate([rng.uniform(k.lower, k.upper, (6, 7)) for k in kins])
+    rows = np.repeat([0, 1], 6)
+    # targets: a 0.05 rad joint offset away, and one unreachable (far outside the workspace)
+    tg = np.concatenate([k.forward(q[rows == j] + 0.05)[0] for j, k in enumerate(kins)])
+    tg[3, :3, 3] += 5.0
+    qa, oka = dls_batch(both, q, tg, iterations=20, rows=rows)
+    for j, k in enumerate(kins):
+        T, axes, origins = both.forward(q, rows)
+        np.testing.assert_array_equal(T[rows == j], k.forward(q[rows == j])[0])
+        qb, okb = dls_batch(k, q[rows == j], tg[rows == j], iterations=20)
+        np.testing.assert_array_equal(qa[rows == j], qb)
+        np.testing.assert_array_equal(oka[rows == j], okb)
+    assert not oka[3] and oka.sum() >= 9
