@@ -108,39 +108,49 @@ def search_layers(
     ec = np.zeros((N, K)) if enter_cost is None else np.asarray(enter_cost, dtype=float)
     D = np.where(stable[:, 0], 0.0, INF)
     back = np.full((m, N), -1, dtype=int)
+    lc_sum, ec_sum, w_sum = lc.sum(axis=1), ec.sum(axis=1), w.sum()
     for i in range(1, m):
-        if not np.isfinite(D).any():
+        # only the reached nodes of column i-1 (src) and the stable ones of column i (tgt)
+        # take part: the rest are infinitely far (same minima and tie-breaks as over all N)
+        src = np.flatnonzero(np.isfinite(D))
+        if not src.size:
             return None
-        cand = np.where(stable[:, i], D, INF)  # stay: same node, weight 0
-        arg = np.where(np.isfinite(cand), np.arange(N), -1)
+        tgt = np.flatnonzero(stable[:, i])
+        Ds = D[src]
+        cand = D[tgt]  # stay: same node, weight 0
+        arg = np.where(np.isfinite(cand), tgt, -1)
         # move everything: the best node overall
         if holdable is None:
-            g = int(np.argmin(D))
-            c_all = np.full(N, D[g] + w.sum())
-            g_all = np.full(N, g)
+            g = int(src[np.argmin(Ds)])
+            c_all = np.full(len(tgt), D[g] + w_sum)
+            g_all = np.full(len(tgt), g)
         else:
             # order 1: gripper 0 of a holds, then gripper 1 of b; order 2: the reverse
-            out_a, in_b = D + lc.sum(axis=1), ec.sum(axis=1)
-            g1, g2 = int(np.argmin(out_a + nh[:, 0])), int(np.argmin(out_a + nh[:, 1]))
-            c1 = out_a[g1] + nh[g1, 0] + nh[:, 1] + in_b + w.sum()
-            c2 = out_a[g2] + nh[g2, 1] + nh[:, 0] + in_b + w.sum()
+            out_a, in_b = Ds + lc_sum[src], ec_sum[tgt]
+            g1 = int(np.argmin(out_a + nh[src, 0]))
+            g2 = int(np.argmin(out_a + nh[src, 1]))
+            c1 = out_a[g1] + nh[src[g1], 0] + nh[tgt, 1] + in_b + w_sum
+            c2 = out_a[g2] + nh[src[g2], 1] + nh[tgt, 0] + in_b + w_sum
             c_all = np.minimum(c1, c2)
-            g_all = np.where(c1 <= c2, g1, g2)
+            g_all = np.where(c1 <= c2, src[g1], src[g2])
         better = c_all < cand
         cand = np.where(better, c_all, cand)
         arg = np.where(better, g_all, arg)
         for k in range(K):
             # gripper k keeps its state; with two grippers the other (j) leaves and enters
             j = 1 - k if K == 2 else k
-            mv_out = lc[:, j] if K == 2 else 0.0
-            mv_in = ec[:, j] if K == 2 else 0.0
-            best, barg = _group_min(keys[:, k], D + mv_out, n_keys[k])
-            c_k = best[keys[:, k]] + (w.sum() - w[k]) + nh[:, k] + mv_in
+            mv_out = lc[src, j] if K == 2 else 0.0
+            mv_in = ec[tgt, j] if K == 2 else 0.0
+            best, barg = _group_min(keys[src, k], Ds + mv_out, n_keys[k])
+            kt = keys[tgt, k]
+            c_k = best[kt] + (w_sum - w[k]) + nh[tgt, k] + mv_in
             better = c_k < cand
             cand = np.where(better, c_k, cand)
-            arg = np.where(better, barg[keys[:, k]], arg)
-        D = np.where(stable[:, i], cand, INF)
-        back[i] = np.where(stable[:, i], arg, -1)
+            ba = barg[kt]
+            arg = np.where(better, np.where(ba >= 0, src[ba], -1), arg)
+        D = np.full(N, INF)
+        D[tgt] = cand
+        back[i, tgt] = arg
     if not np.isfinite(D).any():
         return None
     end = int(np.argmin(D))
