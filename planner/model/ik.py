@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from forceplan.planner.model.geometry import cross3, skew
+from forceplan.planner.model.geometry import cross3
 from forceplan.planner.model.robot import Baxter
 
 log = logging.getLogger(__name__)
@@ -75,6 +75,7 @@ class ArmKinematics:
         self._model = m
         self._data = m.createData()
         self._fid = a.gripper_frame_id
+        self._layouts: dict[tuple, tuple[list[int], np.ndarray, np.ndarray]] = {}
 
     def pose(self, q: np.ndarray) -> np.ndarray:
         """Gripper pose in ``base`` of one configuration q (7,) [rad] (pinocchio). Shape (4, 4)."""
@@ -116,17 +117,28 @@ class ArmKinematics:
         pin.computeJointJacobians(m, d, q)
         pin.updateFramePlacement(m, d, self._fid)
         J = pin.getFrameJacobian(m, d, self._fid, pin.LOCAL_WORLD_ALIGNED)
-        P = np.empty((len(points), 3))
-        JP = np.empty((len(points), 3, 7))
-        Jj: dict[int, np.ndarray] = {}
-        for k, (j, off) in enumerate(points):
-            if j not in Jj:
-                Jj[j] = pin.getJointJacobian(m, d, j, pin.LOCAL_WORLD_ALIGNED)
-            o = d.oMi[j].rotation @ np.asarray(off, dtype=float)
-            P[k] = d.oMi[j].translation + o
-            Jv, Jw = Jj[j][:3], Jj[j][3:]
-            JP[k] = Jv - skew(o) @ Jw
-        return d.oMf[self._fid].homogeneous, J, P, JP
+        joints, inv, offsets = self._point_layout(points)
+        R = np.array([d.oMi[j].rotation for j in joints])[inv]  # (k, 3, 3)
+        t = np.array([d.oMi[j].translation for j in joints])[inv]  # (k, 3)
+        Jj = np.array([pin.getJointJacobian(m, d, j, pin.LOCAL_WORLD_ALIGNED) for j in joints])
+        Jj = Jj[inv]  # (k, 6, 7)
+        o = np.einsum("kij,kj->ki", R, offsets)
+        # the point's velocity: v_joint + ω × o, i.e. Jv - [o]× Jw
+        JP = Jj[:, :3] - cross3(o[:, None, :], Jj[:, 3:].transpose(0, 2, 1)).transpose(0, 2, 1)
+        return d.oMf[self._fid].homogeneous, J, t + o, JP
+
+    def _point_layout(
+        self, points: tuple[tuple[int, tuple[float, float, float]], ...]
+    ) -> tuple[list[int], np.ndarray, np.ndarray]:
+        """The points' distinct joints, each point's index into them, and the offsets (k, 3)."""
+        cache = self._layouts
+        lay = cache.get(points)
+        if lay is None:
+            joints = sorted({j for j, _ in points})
+            inv = np.array([joints.index(j) for j, _ in points], dtype=int)
+            offs = np.array([off for _, off in points], dtype=float).reshape(len(points), 3)
+            lay = cache[points] = (joints, inv, offs)
+        return lay
 
     def forward(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Gripper pose and joint axes for a batch of configurations.
