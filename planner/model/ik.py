@@ -150,24 +150,7 @@ class ArmKinematics:
             (T, axes, origins): gripper poses in ``base`` (B, 4, 4); joint z axes
             in ``base`` (B, 7, 3); joint origins in ``base`` (B, 7, 3).
         """
-        B = q.shape[0]
-        T = np.broadcast_to(np.eye(4), (B, 4, 4)).copy()
-        axes = np.empty((B, 7, 3))
-        origins = np.empty((B, 7, 3))
-        c, s = np.cos(q), np.sin(q)
-        for j in range(7):
-            T = T @ self._M[j]
-            Rz = np.zeros((B, 4, 4))
-            Rz[:, 0, 0] = c[:, j]
-            Rz[:, 0, 1] = -s[:, j]
-            Rz[:, 1, 0] = s[:, j]
-            Rz[:, 1, 1] = c[:, j]
-            Rz[:, 2, 2] = 1.0
-            Rz[:, 3, 3] = 1.0
-            T = T @ Rz
-            axes[:, j] = T[:, :3, 2]
-            origins[:, j] = T[:, :3, 3]
-        return T @ self._F, axes, origins
+        return _chain_forward(self._M, self._F, q)
 
     def solve(
         self, targets: np.ndarray, rng: np.random.Generator, options: IKOptions = IKOptions()
@@ -276,25 +259,41 @@ class BimanualKinematics:
         Returns:
             (T, axes, origins): shapes (B, 4, 4), (B, 7, 3), (B, 7, 3).
         """
-        B = q.shape[0]
-        M = self._M[rows]
-        T = np.broadcast_to(np.eye(4), (B, 4, 4)).copy()
-        axes = np.empty((B, 7, 3))
-        origins = np.empty((B, 7, 3))
-        c, s = np.cos(q), np.sin(q)
-        for j in range(7):
-            T = T @ M[:, j]
-            Rz = np.zeros((B, 4, 4))
-            Rz[:, 0, 0] = c[:, j]
-            Rz[:, 0, 1] = -s[:, j]
-            Rz[:, 1, 0] = s[:, j]
-            Rz[:, 1, 1] = c[:, j]
-            Rz[:, 2, 2] = 1.0
-            Rz[:, 3, 3] = 1.0
-            T = T @ Rz
-            axes[:, j] = T[:, :3, 2]
-            origins[:, j] = T[:, :3, 3]
-        return T @ self._F[rows], axes, origins
+        return _chain_forward(self._M[rows], self._F[rows], q)
+
+
+def _chain_forward(
+    M: np.ndarray, F: np.ndarray, q: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Forward kinematics of a chain of 7 z revolute joints for a batch of configurations.
+
+    Args:
+        M: Joint placements in their parents, shared (7, 4, 4) or per row (B, 7, 4, 4).
+        F: The gripper frame in the last joint's, shared (4, 4) or per row (B, 4, 4).
+        q: Shape (B, 7) [rad].
+
+    Returns:
+        (T, axes, origins): gripper poses (B, 4, 4), joint z axes (B, 7, 3) and joint
+        origins (B, 7, 3), in ``base``.
+    """
+    B = q.shape[0]
+    T = np.broadcast_to(np.eye(4), (B, 4, 4)).copy()
+    axes = np.empty((B, 7, 3))
+    origins = np.empty((B, 7, 3))
+    c, s = np.cos(q), np.sin(q)
+    for j in range(7):
+        T = T @ M[..., j, :, :]
+        Rz = np.zeros((B, 4, 4))
+        Rz[:, 0, 0] = c[:, j]
+        Rz[:, 0, 1] = -s[:, j]
+        Rz[:, 1, 0] = s[:, j]
+        Rz[:, 1, 1] = c[:, j]
+        Rz[:, 2, 2] = 1.0
+        Rz[:, 3, 3] = 1.0
+        T = T @ Rz
+        axes[:, j] = T[:, :3, 2]
+        origins[:, j] = T[:, :3, 3]
+    return T @ F, axes, origins
 
 
 def _rotvec(R: np.ndarray) -> np.ndarray:
