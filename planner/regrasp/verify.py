@@ -494,7 +494,7 @@ def verify_trajectories(
     for name, segs in todo:
         for si, seg in enumerate(segs):
             qs, Xs = seg.qs, seg.Xs
-            seg_key = ctx + _segment_key(seg)
+            seg_key = _segment_id(ctx + _segment_key(seg))
             inside = [
                 all(bool(np.all((q[a] >= lo[a] - 1e-9) & (q[a] <= hi[a] + 1e-9))) for a in ARMS)
                 for q in qs
@@ -560,15 +560,29 @@ def verify_trajectories(
 #: while it is planned, one regrasp at a time, and again whole at the end checks the same
 #: states: the second time they are looked up, not recomputed (the same pure function of
 #: the same inputs). Bounded: cleared when full.
+#: A state's key is its segment's id (what the segment and the board are, interned in
+#: ``_SEGMENTS``) and the state's joints and pose: about 300 bytes an entry, so the bound
+#: (several plans with motion) keeps the memo within about 20 MB.
 _VERDICTS: dict[bytes, str | None] = {}
-_VERDICTS_MAX = 200_000
+_SEGMENTS: dict[bytes, bytes] = {}
+_VERDICTS_MAX = 60_000
 _UNSEEN = object()
 
 
 def _remember(key: bytes, why: str | None) -> None:
+    _VERDICTS[key] = why
+
+
+def _segment_id(full_key: bytes) -> bytes:
+    """A short id (8 bytes) of a segment's full key, the same for the same key while the
+    memo lives; clears the memo (verdicts and ids together) when it is full."""
     if len(_VERDICTS) >= _VERDICTS_MAX:
         _VERDICTS.clear()
-    _VERDICTS[key] = why
+        _SEGMENTS.clear()
+    sid = _SEGMENTS.get(full_key)
+    if sid is None:
+        sid = _SEGMENTS[full_key] = len(_SEGMENTS).to_bytes(8, "little")
+    return sid
 
 
 def _segment_key(seg: _Seg) -> bytes:

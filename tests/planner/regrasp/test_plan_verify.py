@@ -114,3 +114,21 @@ def test_a_second_verification_reuses_the_verdicts_and_misses_no_change(plan, mo
     msgs = verify_trajectories(p)
     assert calls
     assert any("not stable against gravity under the left+right grasp(s)" in m for m in msgs)
+
+
+def test_a_full_memo_is_cleared_and_the_verdicts_stay_right(plan, monkeypatch):
+    """With room for only a few states the memo clears itself over and over; every
+    verification still gives the full check's answer."""
+    from forceplan.planner.regrasp import verify as V
+
+    monkeypatch.setattr(V, "_VERDICTS_MAX", 3)
+    V._VERDICTS.clear()
+    V._SEGMENTS.clear()
+    assert verify_trajectories(plan) == []
+    assert len(V._VERDICTS) <= 3 + max(
+        len(s["waypoints"]) * 50 for t in plan["trajectories"] for s in t["segments"]
+    )
+    p = copy.deepcopy(plan)
+    p["task"]["object"]["mass"] = 20.0
+    assert any("not stable against gravity" in m for m in verify_trajectories(p))
+    assert verify_trajectories(plan) == []
