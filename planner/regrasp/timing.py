@@ -37,6 +37,7 @@ from __future__ import annotations
 import logging
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pinocchio as pin
@@ -46,6 +47,9 @@ from forceplan.planner.model.geometry import cross3, pose_to_se3
 from forceplan.planner.model.robot import ARM_JOINTS, ARMS, Baxter, load_baxter
 from forceplan.planner.plan_types import Plan, Segment, Trajectory
 from forceplan.planner.stability.lp import ConfigurationCheck, Grip, is_stable_linprog
+
+if TYPE_CHECKING:
+    from forceplan.planner.stability.gravity import GravityStability
 
 log = logging.getLogger(__name__)
 
@@ -276,7 +280,7 @@ class _StateChecks:
         configs: Per state, its grips (one or two :class:`Grip`, the same grasps at every state).
     """
 
-    def __init__(self, stab, configs: list[list]) -> None:
+    def __init__(self, stab: GravityStability, configs: list[list[Grip]]) -> None:
         self.stab = stab
         self.configs = configs
         self.k = len(configs[0]) if configs else 0
@@ -285,7 +289,7 @@ class _StateChecks:
             len(configs), self.k, 7, 6
         )
         self.effort = np.array([g.effort for g in configs[0]]) if configs else np.zeros((0, 7))
-        self._lp: dict[int, object] = {}
+        self._lp: dict[int, ConfigurationCheck] = {}
 
     def holds(self, wrenches: np.ndarray) -> np.ndarray:
         """Verdicts of the n states against their wrenches. Shape (n, 6) -> (n,) bool."""

@@ -546,7 +546,7 @@ def verify_trajectories(
                             grasp_tol_m,
                             grasp_tol_rad,
                         )
-                        _remember(key, why)
+                        _VERDICTS[key] = why
                     if why:
                         msgs.append(f"{at}: {why}")
                         break  # one message per waypoint interval
@@ -556,21 +556,16 @@ def verify_trajectories(
 
 
 #: Verdicts of :func:`_check_state` already computed in this process, by everything they
-#: depend on (board, box, tolerances, the segment's grasps, the state). A plan verified
-#: while it is planned, one regrasp at a time, and again whole at the end checks the same
-#: states: the second time they are looked up, not recomputed (the same pure function of
-#: the same inputs). Bounded: cleared when full.
-#: A state's key is its segment's id (what the segment and the board are, interned in
-#: ``_SEGMENTS``) and the state's joints and pose: about 300 bytes an entry, so the bound
-#: (several plans with motion) keeps the memo within about 20 MB.
+#: depend on: the board, the box, the tolerances, the segment's grasps and corridors (all
+#: interned as the segment's id in ``_SEGMENTS``), and the state's joints and pose. A plan
+#: verified while it is planned, one regrasp at a time, and again whole at the end checks
+#: the same states: the second time they are looked up, not recomputed (the same pure
+#: function of the same inputs). About 300 bytes an entry: at most ``_VERDICTS_MAX``
+#: entries (about 20 MB), then cleared with the ids.
 _VERDICTS: dict[bytes, str | None] = {}
 _SEGMENTS: dict[bytes, bytes] = {}
 _VERDICTS_MAX = 60_000
 _UNSEEN = object()
-
-
-def _remember(key: bytes, why: str | None) -> None:
-    _VERDICTS[key] = why
 
 
 def _segment_id(full_key: bytes) -> bytes:
