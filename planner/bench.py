@@ -13,6 +13,7 @@ import numpy as np
 from forceplan.planner.dispatch import DispatchOptions, TaskFailure, run_tasks
 from forceplan.planner.errors import InfeasibleTaskError
 from forceplan.planner.io import write_atomic, write_json
+from forceplan.planner.model.pose_region import pose_label
 
 log = logging.getLogger(__name__)
 
@@ -236,8 +237,6 @@ def chosen_pose_coverage(records: list[dict[str, Any]], out_dir: Path, seed: int
     pose, n = poses.most_common(1)[0]
     board = load_defaults().board("box", None)
     cov = measure_coverage(Task(board, pose, ()), np.random.default_rng(seed))
-    from forceplan.planner.model.pose_region import pose_label
-
     title = (
         f"box at {pose_label(pose)} (chosen {n}x): drills "
         f"{cov.drill_fraction:.0%}, 60 N cuts {cov.cut_fraction:.0%} covered"

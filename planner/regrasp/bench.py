@@ -220,9 +220,10 @@ SLOW_TASK_S = 60.0
 
 def board_times(recs: list[dict]) -> list[str]:
     """Markdown lines: per object, over every task of every category, the median planning
-    time (``plan_s``: the three layers and the time parameterisation; tasks that failed
-    count with ``total_s``), the median and largest total (verification included) and how
-    many tasks took over :data:`SLOW_TASK_S`."""
+    time (``plan_s``: the three layers, each regrasp verified as it is planned; tasks that
+    failed count with ``total_s``), the median and largest total (with the time
+    parameterisation and the final verification) and how many tasks took over
+    :data:`SLOW_TASK_S`."""
     lines = [
         "## Time per task, all categories",
         "",

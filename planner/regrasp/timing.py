@@ -37,7 +37,6 @@ from __future__ import annotations
 import logging
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
-from typing import TYPE_CHECKING
 
 import numpy as np
 import pinocchio as pin
@@ -46,10 +45,7 @@ from forceplan.planner.model.board import Board
 from forceplan.planner.model.geometry import cross3, pose_to_se3
 from forceplan.planner.model.robot import ARM_JOINTS, ARMS, Baxter, load_baxter
 from forceplan.planner.plan_types import Plan, Segment, Trajectory
-from forceplan.planner.stability.lp import ConfigurationCheck, Grip, is_stable_linprog
-
-if TYPE_CHECKING:
-    from forceplan.planner.stability.gravity import GravityStability
+from forceplan.planner.stability.lp import Grip
 
 log = logging.getLogger(__name__)
 
@@ -264,64 +260,7 @@ class _GripCheck:
 
     def holds(self, configs: list[list], wrenches: np.ndarray) -> np.ndarray:
         """Whether each state's grips hold its wrench. Shape (n,) bool."""
-        return _StateChecks(self.stab, configs).holds(wrenches)
-
-
-class _StateChecks:
-    """Eq. 1 for the grips of n states of one segment, against wrenches that change.
-
-    The grasps are the segment's; the Jacobians are each state's. :meth:`holds` runs
-    :meth:`GravityStability.check`'s algorithm vectorised over the states (the closed form
-    of one grip; the box-weighted least-norm certificate of two, then the exact LP of the
-    states it leaves open, each state's LP model kept warm for the next wrenches).
-
-    Args:
-        stab: The gravity check (box, the grasp pair's factorisation, ``reference``).
-        configs: Per state, its grips (one or two :class:`Grip`, the same grasps at every state).
-    """
-
-    def __init__(self, stab: GravityStability, configs: list[list[Grip]]) -> None:
-        self.stab = stab
-        self.configs = configs
-        self.k = len(configs[0]) if configs else 0
-        # Jᵀ per state and grip, shape (n, k, 7, 6); effort limits (k, 7)
-        self.JT = np.array([[g.jacobian.T for g in c] for c in configs]).reshape(
-            len(configs), self.k, 7, 6
-        )
-        self.effort = np.array([g.effort for g in configs[0]]) if configs else np.zeros((0, 7))
-        self._lp: dict[int, ConfigurationCheck] = {}
-
-    def holds(self, wrenches: np.ndarray) -> np.ndarray:
-        """Verdicts of the n states against their wrenches. Shape (n, 6) -> (n,) bool."""
-        w = np.asarray(wrenches, dtype=float).reshape(len(self.configs), 6)
-        if not self.configs:
-            return np.zeros(0, dtype=bool)
-        st, tol = self.stab, 1e-9
-        lo, hi = np.tile(st._lo, self.k), np.tile(st._hi, self.k)
-        grasps = [g.grasp for g in self.configs[0]]
-        if self.k == 1:
-            f = -w @ st._single(grasps[0]).T
-        else:
-            W, P = st._pair(grasps)
-            mid = np.tile((st._hi + st._lo) / 2, self.k)
-            f = mid - (w + W @ mid) @ P.T
-        ok = np.all((f >= lo - tol) & (f <= hi + tol), axis=1)
-        tau = np.einsum("nkij,nkj->nki", self.JT, f.reshape(len(w), self.k, 6))
-        ok &= np.all(np.abs(tau) <= self.effort + tol, axis=(1, 2))
-        if self.k == 1:  # the closed form is exact
-            return ok
-        for i in np.flatnonzero(~ok):
-            ok[i] = self._exact(i, w[i])
-        return ok
-
-    def _exact(self, i: int, w: np.ndarray) -> bool:
-        grips = list(self.configs[i])
-        if self.stab.reference:
-            return bool(is_stable_linprog(grips, w, self.stab.box))
-        c = self._lp.get(i)
-        if c is None:
-            c = self._lp[i] = ConfigurationCheck(grips, self.stab.box, lp_only=True)
-        return bool(c.lp(w))
+        return self.stab.states(configs).holds(wrenches)
 
 
 def _states(p: _Profile, k: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -364,7 +303,7 @@ def time_segment(
     if grip is not None:
         # one kinematics pass: at time scale k the inertial wrench is (w1 - w0) / k²
         configs, w0, w1 = grip.wrenches(*_states(p, 1.0))
-        checks = _StateChecks(grip.stab, configs)
+        checks = grip.stab.states(configs)
         held = checks.holds(w0)
         unheld = int(np.count_nonzero(~held))
         if unheld:

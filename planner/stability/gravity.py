@@ -103,9 +103,9 @@ class GravityStability(StabilityCheck):
                 ).all()
             )
         W, P = self._pair([grips[a][0] for a in arms])
-        mid = self._mid2 if len(arms) == 2 else np.tile((self._hi + self._lo) / 2, len(arms))
+        mid = self._mid2
         f = mid - P @ (w + W @ mid)
-        lo, hi = self._bounds[len(arms)]
+        lo, hi = self._bounds[2]
         Js: list[np.ndarray] = []
         if (f >= lo).all() and (f <= hi).all():
             Js = [self.robot.gripper_jacobian(a, grips[a][1]) for a in arms]
@@ -120,6 +120,14 @@ class GravityStability(StabilityCheck):
         if self.reference:
             return is_stable_linprog(gl, w, self.box)
         return bool(ConfigurationCheck(gl, self.box, lp_only=True).lp(w))
+
+    def states(self, configs: list[list[Grip]]) -> StateChecks:
+        """The verdicts of many states of the same grasps, vectorised (:class:`StateChecks`).
+
+        Args:
+            configs: Per state, its grips (one or two, the same grasps at every state).
+        """
+        return StateChecks(self, configs)
 
     def check(self, configs: Sequence[Configuration], wrenches: np.ndarray) -> np.ndarray:
         """Verdicts of every configuration against every wrench, by :meth:`stable`'s algorithm.
@@ -171,3 +179,60 @@ class GravityStability(StabilityCheck):
         if self.reference:
             return is_stable_linprog(list(grips), w, self.box)
         return bool(ConfigurationCheck(list(grips), self.box, lp_only=True).lp(w))
+
+
+class StateChecks:
+    """Eq. 1 for the grips of n states of one segment, against wrenches that change.
+
+    The grasps are the same at every state; the Jacobians are each state's (a held
+    segment of a trajectory, for its time parameterisation). :meth:`holds` runs
+    :meth:`GravityStability.check`'s algorithm vectorised over the states (the closed form
+    of one grip; the box-weighted least-norm certificate of two, then the exact LP of the
+    states it leaves open, each state's LP model kept warm for the next wrenches).
+
+    Args:
+        stab: The gravity check (box, the grasp pair's factorisation, ``reference``).
+        configs: Per state, its grips (one or two :class:`Grip`, the same grasps at every state).
+    """
+
+    def __init__(self, stab: GravityStability, configs: list[list[Grip]]) -> None:
+        self.stab = stab
+        self.configs = configs
+        self.k = len(configs[0]) if configs else 0
+        # Jᵀ per state and grip, shape (n, k, 7, 6); effort limits (k, 7)
+        self.JT = np.array([[g.jacobian.T for g in c] for c in configs]).reshape(
+            len(configs), self.k, 7, 6
+        )
+        self.effort = np.array([g.effort for g in configs[0]]) if configs else np.zeros((0, 7))
+        self._lp: dict[int, ConfigurationCheck] = {}
+
+    def holds(self, wrenches: np.ndarray) -> np.ndarray:
+        """Verdicts of the n states against their wrenches. Shape (n, 6) -> (n,) bool."""
+        w = np.asarray(wrenches, dtype=float).reshape(len(self.configs), 6)
+        if not self.configs:
+            return np.zeros(0, dtype=bool)
+        st, tol = self.stab, 1e-9
+        lo, hi = st._bounds[self.k]
+        grasps = [g.grasp for g in self.configs[0]]
+        if self.k == 1:
+            f = -w @ st._single(grasps[0]).T
+        else:
+            W, P = st._pair(grasps)
+            f = st._mid2 - (w + W @ st._mid2) @ P.T
+        ok = np.all((f >= lo) & (f <= hi), axis=1)
+        tau = np.einsum("nkij,nkj->nki", self.JT, f.reshape(len(w), self.k, 6))
+        ok &= np.all(np.abs(tau) <= self.effort + tol, axis=(1, 2))
+        if self.k == 1:  # the closed form is exact
+            return ok
+        for i in np.flatnonzero(~ok):
+            ok[i] = self._exact(i, w[i])
+        return ok
+
+    def _exact(self, i: int, w: np.ndarray) -> bool:
+        grips = list(self.configs[i])
+        if self.stab.reference:
+            return bool(is_stable_linprog(grips, w, self.stab.box))
+        c = self._lp.get(i)
+        if c is None:
+            c = self._lp[i] = ConfigurationCheck(grips, self.stab.box, lp_only=True)
+        return bool(c.lp(w))

@@ -181,11 +181,11 @@ def test_inertial_wrench_falls_as_one_over_k_squared():
 def test_vectorised_state_checks_equal_the_gravity_check(mass: float):
     """The segment's vectorised verdicts are GravityStability.check's, state by state, at
     time scales where some states hold and some do not (the LP decides the rest)."""
-    from forceplan.planner.regrasp.timing import _StateChecks, _states
+    from forceplan.planner.regrasp.timing import _states
 
     grip, p = _grip_states(mass)
     configs, w0, w1 = grip.wrenches(*_states(p, 1.0))
-    checks = _StateChecks(grip.stab, configs)
+    checks = grip.stab.states(configs)
     seen = set()
     for k in (0.05, 0.2, 1.0):
         w = w0 + (w1 - w0) / (k * k)
