@@ -293,7 +293,7 @@ class MotionSequencePlanner:
             # one uniform stream of pairs (the first n of them that do), so for the light
             # board, which nearly every pair holds, these are nearly the first n pairs drawn
             cand = problem.sample_pairs(GRAVITY_OVERSAMPLE * n, self.rng)
-            pairs = cand[problem.gravity_stability(cand)][:n]
+            pairs = self._first_holding(cand, n)
             if len(pairs) == 0:
                 raise InfeasibleTaskError(
                     f"none of the {len(cand)} sampled configurations holds the board against "
@@ -324,6 +324,24 @@ class MotionSequencePlanner:
         else:
             raise ValueError(f"unknown planner {planner!r}")
         self.pairs, self.S, self.checks, self.row = pairs, S, checks, row
+
+    def _first_holding(self, cand: np.ndarray, n: int) -> np.ndarray:
+        """The first n pairs of ``cand`` (in order) that hold the board against its weight
+        alone at x, checked a block at a time: the first block a tenth larger than n (nearly
+        every pair holds the light board), then the rest.
+
+        Args:
+            cand: Pairs drawn. Shape (N, 2) int.
+            n: How many to keep.
+
+        Returns:
+            Shape (n', 2) int, n' <= n.
+        """
+        first = min(len(cand), n + n // 10 + 1)
+        holds = self.problem.gravity_stability(cand[:first])
+        if holds.sum() < n and first < len(cand):
+            holds = np.concatenate([holds, self.problem.gravity_stability(cand[first:])])
+        return cand[: len(holds)][holds][:n]
 
     def _cover_forces(
         self, pairs: np.ndarray, S: np.ndarray, checks: int

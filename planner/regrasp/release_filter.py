@@ -33,14 +33,28 @@ def release_filter(
     Returns:
         (sample row, moved gripper index, ``leave`` | ``enter``) for each end that fails.
     """
+    confs = seq.configurations
+    # the verdicts this sequence needs, in the order the test below asks for them, decided
+    # together (one batch of closed chains)
+    need: list[tuple] = []
+    for a, b in zip(confs[:-1], confs[1:], strict=True):
+        moved = [j for j, (x, y) in enumerate(((a.left, b.left), (a.right, b.right))) if x != y]
+        if len(moved) == 1:
+            h = ARMS[1 - moved[0]]
+            need += [(a, h), (b, h)]
+        elif len(moved) == 2:
+            need += [(a, ARMS[0]), (b, ARMS[1]), (a, ARMS[1]), (b, ARMS[0])]
+    todo: dict[tuple, tuple] = {}
+    for c, h in need:
+        k = (c.left, c.right, h)
+        if k not in rel_ok and k not in todo:
+            q, grasps = state_of(problem, c)
+            todo[k] = (q, dict(zip(ARMS, map(int, grasps), strict=True)), h)
+    if todo:
+        rel_ok.update(zip(todo, rp.releases_ok(list(todo.values()), X), strict=True))
 
     def ok(c, holder: str) -> bool:
-        k = (c.left, c.right, holder)
-        if k not in rel_ok:
-            q, grasps = state_of(problem, c)
-            g = dict(zip(ARMS, map(int, grasps), strict=True))
-            rel_ok[k] = rp.release_ok(q, X, g, holder)
-        return rel_ok[k]
+        return rel_ok[(c.left, c.right, holder)]
 
     def row_of(c) -> int:
         k = (c.left, c.right)
@@ -49,7 +63,6 @@ def release_filter(
         return row[replaced_sample(nodes, pairs, c.forces)]
 
     out: list[tuple[int, int, str]] = []
-    confs = seq.configurations
     for a, b in zip(confs[:-1], confs[1:], strict=True):
         moved = [j for j, (x, y) in enumerate(((a.left, b.left), (a.right, b.right))) if x != y]
         if len(moved) == 1:

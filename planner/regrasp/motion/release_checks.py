@@ -159,35 +159,80 @@ class ReleaseChecks(PlannerContext):
         Returns:
             True when some candidate passes.
         """
-        if self.stable(q, X, {holder: g[holder]}):
-            return True
-        Gh = self.grasp_se3(g[holder])
-        Xs = [
-            Y
-            for Y in self._candidate_poses(n_poses, g[holder], X, (g[other(holder)],))
-            if self.stability.box_ok(Y, Gh)
-        ]
-        if not Xs:
-            return False
-        idx = np.arange(len(Xs))
-        cur = {a: np.repeat(np.asarray(q[a], dtype=float)[None], len(Xs), axis=0) for a in ARMS}
-        G = [self.grasp_se3(g[a]) for a in ARMS]
+        return self.releases_ok([(q, g, holder)], X, n_poses, steps)[0]
+
+    def releases_ok(
+        self,
+        states: list[tuple[dict[str, np.ndarray], dict[str, int], str]],
+        X: pin.SE3,
+        n_poses: int = 16,
+        steps: int = 20,
+    ) -> list[bool]:
+        """:meth:`release_ok` of several bimanual states at X, their closed chains tracked in
+        one batch: the same verdicts, and the same draws in the same order, as one call
+        per state in turn.
+
+        Args:
+            states: (joints {arm: (7,)} [rad], grasps {arm: index}, holder) per state.
+            X: Object pose.
+            n_poses: Candidate poses per state.
+            steps: Tracking steps along each line.
+
+        Returns:
+            One verdict per state.
+        """
+        out = [False] * len(states)
+        # per state tracked: (its index, candidate poses, joints {arm: (n, 7)}, alive rows)
+        track: list[tuple[int, list[pin.SE3], dict[str, np.ndarray], np.ndarray]] = []
+        for s, (q, g, holder) in enumerate(states):
+            if self.stable(q, X, {holder: g[holder]}):
+                out[s] = True
+                continue
+            Gh = self.grasp_se3(g[holder])
+            Xs = [
+                Y
+                for Y in self._candidate_poses(n_poses, g[holder], X, (g[other(holder)],))
+                if self.stability.box_ok(Y, Gh)
+            ]
+            if Xs:
+                cur = {
+                    a: np.repeat(np.asarray(q[a], dtype=float)[None], len(Xs), axis=0) for a in ARMS
+                }
+                track.append((s, Xs, cur, np.arange(len(Xs))))
         jump = 2 * self.options.max_joint_jump
         for k in range(1, steps + 1):
-            # both grippers' step in one batch: the left rows, then the right rows
-            Ys = [interpolate_se3(X, Xs[i], k / steps) for i in idx]
-            tg = np.array([(Y * Ga).homogeneous for Ga in G for Y in Ys])
-            q0 = np.concatenate([cur[a][idx] for a in ARMS])
-            rows = np.repeat(np.arange(len(ARMS)), len(idx))
-            qn, conv = dls_batch(self.kin_both, q0, tg, iterations=20, rows=rows)
-            good = (conv & (np.max(np.abs(qn - q0), axis=1) <= jump)).reshape(len(ARMS), -1)
+            track = [t for t in track if t[3].size]
+            if not track:
+                break
+            # every state's rows in one batch: per arm (left, then right), per state, per pose
+            Ys = [[interpolate_se3(X, Xs[i], k / steps) for i in idx] for _, Xs, _, idx in track]
+            tg, q0, rows = [], [], []
             for j, a in enumerate(ARMS):
-                cur[a][idx] = qn[j * len(idx) : (j + 1) * len(idx)]
-            idx = idx[good.all(axis=0)]
-            if idx.size == 0:
-                return False
-        for i in idx:
-            qe = {a: cur[a][i] for a in ARMS}
-            if self.stable(qe, Xs[i], {holder: g[holder]}) and self.valid(qe, Xs[i], g):
-                return True
-        return False
+                for (s, _, cur, idx), Ys_s in zip(track, Ys, strict=True):
+                    Ga = self.grasp_se3(states[s][1][a])
+                    tg.extend((Y * Ga).homogeneous for Y in Ys_s)
+                    q0.append(cur[a][idx])
+                    rows.append(np.full(idx.size, j))
+            q0_ = np.concatenate(q0)
+            qn, conv = dls_batch(
+                self.kin_both, q0_, np.array(tg), iterations=20, rows=np.concatenate(rows)
+            )
+            good = conv & (np.max(np.abs(qn - q0_), axis=1) <= jump)
+            half = len(q0_) // len(ARMS)
+            at = 0
+            for t, (s, Xs, cur, idx) in enumerate(track):
+                n = idx.size
+                ok = np.ones(n, dtype=bool)
+                for j, a in enumerate(ARMS):
+                    cur[a][idx] = qn[j * half + at : j * half + at + n]
+                    ok &= good[j * half + at : j * half + at + n]
+                track[t] = (s, Xs, cur, idx[ok])
+                at += n
+        for s, Xs, cur, idx in track:
+            g, holder = states[s][1], states[s][2]
+            for i in idx:
+                qe = {a: cur[a][i] for a in ARMS}
+                if self.stable(qe, Xs[i], {holder: g[holder]}) and self.valid(qe, Xs[i], g):
+                    out[s] = True
+                    break
+        return out

@@ -232,3 +232,17 @@ def test_an_empty_intersection_is_sampled_once() -> None:
     # the other holder's intersection is a different one
     assert list(rp.sample_intersection(g, "right")) == []
     assert sum(calls) == rp.options.pose_tries
+
+
+def test_releases_decided_together_equal_one_at_a_time() -> None:
+    # the release filter decides a sequence's releases in one batch of closed chains: the
+    # verdicts and the random draws must be those of one release_ok call per state in turn
+    states = [(q, g, h) for q, g in _bimanual_states(6) for h in ("left", "right")]
+    one = _planner(0.4)
+    alone = [one.release_ok(q, X, g, h) for q, g, h in states]
+    many = _planner(0.4)
+    together = many.releases_ok(states, X)
+    assert together == alone
+    assert any(alone) and not all(alone)  # both verdicts among the states
+    assert many.rng.random() == one.rng.random()  # the same draws, in the same order
+    assert many.checks == one.checks
