@@ -53,6 +53,12 @@ class GravityStability(StabilityCheck):
         # the box bounds with the tolerance, for one grip (6,) and two (12,)
         self._bounds = {k: (np.tile(self._lo, k) - tol, np.tile(self._hi, k) + tol) for k in (1, 2)}
         self._mid2 = np.tile((self._hi + self._lo) / 2, 2)
+        # one grip's tests as floats (the planner's inner loops ask them some 10,000 times a
+        # task; on 6 and 7 values plain Python is several times faster than numpy)
+        self._ranges1 = tuple(
+            zip(self._bounds[1][0].tolist(), self._bounds[1][1].tolist(), strict=True)
+        )
+        self._effort_tol = {a: (arm.effort + tol).tolist() for a, arm in robot.arms.items()}
         self._single_cache: dict[bytes, np.ndarray] = {}
         self._pair_cache: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}
 
@@ -93,15 +99,11 @@ class GravityStability(StabilityCheck):
         if len(arms) == 1:
             a = arms[0]
             f = -self._single(grips[a][0]) @ w
-            lo, hi = self._bounds[1]
-            return bool(
-                (f >= lo).all()
-                and (f <= hi).all()
-                and (
-                    np.abs(self.robot.gripper_jacobian(a, grips[a][1]).T @ f)
-                    <= self.robot.arms[a].effort + tol
-                ).all()
-            )
+            for x, (lo, hi) in zip(f.tolist(), self._ranges1, strict=True):
+                if not lo <= x <= hi:
+                    return False
+            tau = self.robot.gripper_jacobian(a, grips[a][1]).T @ f
+            return all(abs(t) <= e for t, e in zip(tau.tolist(), self._effort_tol[a], strict=True))
         W, P = self._pair([grips[a][0] for a in arms])
         mid = self._mid2
         f = mid - P @ (w + W @ mid)

@@ -116,6 +116,18 @@ class PlannerContext:
         self.kin_both = BimanualKinematics([self.kin[a] for a in ARMS])
         self.lower = {arm: robot.arms[arm].lower for arm in ARMS}
         self.upper = {arm: robot.arms[arm].upper for arm in ARMS}
+        # the joint ranges widened by 1e-9 rad, as floats: :meth:`valid`'s first test, run
+        # some 10,000 times a task, in plain Python (3 µs where numpy takes 20 on 7 values)
+        self._ranges = {
+            arm: tuple(
+                zip(
+                    (self.lower[arm] - 1e-9).tolist(),
+                    (self.upper[arm] + 1e-9).tolist(),
+                    strict=True,
+                )
+            )
+            for arm in ARMS
+        }
         self.time_intersections = 0.0
         #: (left grasp, right grasp, holder) of intersections whose sampled poses gave no
         #: stable sample: later calls try only their ``first`` states (see sample_intersection)
@@ -169,8 +181,9 @@ class PlannerContext:
         """
         self.checks += 1
         for arm in ARMS:
-            if (q[arm] < self.lower[arm] - 1e-9).any() or (q[arm] > self.upper[arm] + 1e-9).any():
-                return False
+            for x, (lo, hi) in zip(q[arm].tolist(), self._ranges[arm], strict=True):
+                if not lo <= x <= hi:
+                    return False
         if (
             self.checker.collision(
                 q["left"], q["right"], X, frozenset(holding) | exempt, moving, explain=False
