@@ -118,8 +118,8 @@ class ArmKinematics:
         pin.updateFramePlacement(m, d, self._fid)
         J = pin.getFrameJacobian(m, d, self._fid, pin.LOCAL_WORLD_ALIGNED)
         joints, inv, offsets = self._point_layout(points)
-        R = np.array([d.oMi[j].rotation for j in joints])[inv]  # (k, 3, 3)
-        t = np.array([d.oMi[j].translation for j in joints])[inv]  # (k, 3)
+        H = np.array([d.oMi[j].homogeneous for j in joints])[inv]  # (k, 4, 4)
+        R, t = H[:, :3, :3], H[:, :3, 3]
         Jj = np.array([pin.getJointJacobian(m, d, j, pin.LOCAL_WORLD_ALIGNED) for j in joints])
         Jj = Jj[inv]  # (k, 6, 7)
         o = np.einsum("kij,kj->ki", R, offsets)

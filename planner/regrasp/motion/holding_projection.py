@@ -107,32 +107,43 @@ def _clearance_rows(
     J: np.ndarray,
     clearance: ArmClearance,
     margin: float,
+    spheres: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Violated clearance inequalities of one arm: residuals (k,) (negative) and Jacobian
-    rows (k, 7). P (n, 3), JP (n, 3, 7): the sphere points, then the table points."""
+    rows (k, 7). P (n, 3), JP (n, 3, 7): the sphere points, then the table points;
+    ``spheres``: the clearance's sphere centres (S, 3) and radii (S,) as arrays (default:
+    built from ``clearance``). Rows in the order sphere by sphere, then the table."""
     ns = len(clearance.sphere_points)
     es: list[np.ndarray] = []
     rows: list[np.ndarray] = []
     if clearance.spheres:
+        C, r = spheres if spheres is not None else _sphere_arrays(clearance)
         pts = np.vstack([P[:ns], T[:3, 3][None]])
-        Jps = np.concatenate([JP[:ns], J[:3][None]])
-        for c, r in clearance.spheres:
-            v = pts - np.asarray(c)
-            d = np.linalg.norm(v, axis=1)
-            hit = d < r + margin
-            if hit.any():
-                es.append(d[hit] - r - margin)
-                n = v[hit] / np.maximum(d[hit], 1e-9)[:, None]
-                rows.append(np.einsum("ki,kij->kj", n, Jps[hit]))
+        v = pts[None] - C[:, None]  # (S, n, 3)
+        d = np.linalg.norm(v, axis=2)
+        hit = d < (r + margin)[:, None]
+        if hit.any():
+            si, pi = np.nonzero(hit)  # sphere by sphere, points in order
+            Jps = np.concatenate([JP[:ns], J[:3][None]])
+            dh = d[si, pi]
+            es.append(dh - r[si] - margin)
+            n = v[si, pi] / np.maximum(dh, 1e-9)[:, None]
+            rows.append(np.einsum("ki,kij->kj", n, Jps[pi]))
     pts = np.vstack([P[ns:], T[:3, 3][None]])
-    Jps = np.concatenate([JP[ns:], J[:3][None]])
     hit = (pts[:, 0] > clearance.table_x_min) & (pts[:, 2] < clearance.table_z_min + margin)
     if hit.any():
+        Jps = np.concatenate([JP[ns:], J[:3][None]])
         es.append(pts[hit, 2] - clearance.table_z_min - margin)
         rows.append(Jps[hit, 2])
     if not es:
         return np.zeros(0), np.zeros((0, 7))
     return np.concatenate(es), np.vstack(rows)
+
+
+def _sphere_arrays(clearance: ArmClearance) -> tuple[np.ndarray, np.ndarray]:
+    """The clearance's keep-out balls as centres (S, 3) [m] and radii (S,) [m]."""
+    C = np.array([c for c, _ in clearance.spheres], dtype=float).reshape(-1, 3)
+    return C, np.array([r for _, r in clearance.spheres], dtype=float)
 
 
 def project_to_holding(
@@ -194,6 +205,7 @@ def project_to_holding(
     x = np.clip(x, lo, hi)
     u = np.asarray(gravity_dir, dtype=float)
     points = clearance.sphere_points + clearance.table_points
+    spheres = _sphere_arrays(clearance)
     margin = 0.01
     hist: list[float] = []
     for it in range(iterations):
@@ -206,7 +218,7 @@ def project_to_holding(
             T, J, P, JP = kin.pose_jacobian_points(x[7 * b : 7 * b + 7], points)
             Ts.append(T)
             Js.append(J)
-            es, rows = _clearance_rows(P, JP, T, J, clearance, margin)
+            es, rows = _clearance_rows(P, JP, T, J, clearance, margin, spheres)
             if es.size:
                 full = np.zeros((es.size, n))
                 full[:, 7 * b : 7 * b + 7] = rows
