@@ -281,15 +281,16 @@ def _chain_forward(
     axes = np.empty((B, 7, 3))
     origins = np.empty((B, 7, 3))
     c, s = np.cos(q), np.sin(q)
+    # each joint's rotation about z, written into one array (its constant entries set once)
+    Rz = np.zeros((B, 4, 4))
+    Rz[:, 2, 2] = 1.0
+    Rz[:, 3, 3] = 1.0
     for j in range(7):
         T = T @ M[..., j, :, :]
-        Rz = np.zeros((B, 4, 4))
         Rz[:, 0, 0] = c[:, j]
         Rz[:, 0, 1] = -s[:, j]
         Rz[:, 1, 0] = s[:, j]
         Rz[:, 1, 1] = c[:, j]
-        Rz[:, 2, 2] = 1.0
-        Rz[:, 3, 3] = 1.0
         T = T @ Rz
         axes[:, j] = T[:, :3, 2]
         origins[:, j] = T[:, :3, 3]

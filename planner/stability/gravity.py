@@ -55,6 +55,9 @@ class GravityStability(StabilityCheck):
         self._mid2 = np.tile((self._hi + self._lo) / 2, 2)
         # one grip's tests as floats (the planner's inner loops ask them some 10,000 times a
         # task; on 6 and 7 values plain Python is several times faster than numpy)
+        self._ranges2 = tuple(
+            zip(self._bounds[2][0].tolist(), self._bounds[2][1].tolist(), strict=True)
+        )
         self._ranges1 = tuple(
             zip(self._bounds[1][0].tolist(), self._bounds[1][1].tolist(), strict=True)
         )
@@ -95,7 +98,6 @@ class GravityStability(StabilityCheck):
         """
         w = self.board.weight_wrench(object_pose.rotation)
         arms = list(grips)
-        tol = 1e-9
         if len(arms) == 1:
             a = arms[0]
             f = -self._single(grips[a][0]) @ w
@@ -107,12 +109,16 @@ class GravityStability(StabilityCheck):
         W, P = self._pair([grips[a][0] for a in arms])
         mid = self._mid2
         f = mid - P @ (w + W @ mid)
-        lo, hi = self._bounds[2]
         Js: list[np.ndarray] = []
-        if (f >= lo).all() and (f <= hi).all():
+        if all(lo <= x <= hi for x, (lo, hi) in zip(f.tolist(), self._ranges2, strict=True)):
             Js = [self.robot.gripper_jacobian(a, grips[a][1]) for a in arms]
             if all(
-                (np.abs(J.T @ f[6 * i : 6 * i + 6]) <= self.robot.arms[a].effort + tol).all()
+                all(
+                    abs(t) <= e
+                    for t, e in zip(
+                        (J.T @ f[6 * i : 6 * i + 6]).tolist(), self._effort_tol[a], strict=True
+                    )
+                )
                 for i, (J, a) in enumerate(zip(Js, arms, strict=True))
             ):
                 return True

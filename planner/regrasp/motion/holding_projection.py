@@ -248,14 +248,14 @@ def project_to_holding(
         # the board's corners stay out of the keep-out spheres too (its top edge, raised,
         # otherwise meets the head)
         pc = Th[:3, 3] + (Th[:3, :3] @ corners.T).T
-        for c, r in clearance.spheres:
-            vv = pc - np.asarray(c)
-            dd = np.linalg.norm(vv, axis=1)
-            for i in np.flatnonzero(dd < r + margin):
+        if clearance.spheres:
+            vv = pc[None] - spheres[0][:, None]  # (S, corners, 3)
+            dd = np.linalg.norm(vv, axis=2)
+            for s_, i in zip(*np.nonzero(dd < (spheres[1] + margin)[:, None]), strict=True):
                 rc = pc[i] - Th[:3, 3]
                 row = np.zeros(n)
-                row[:7] = (vv[i] / max(dd[i], 1e-9)) @ (Jh[:3] - skew(rc) @ Jh[3:])
-                ineq_es.append(np.array([dd[i] - r - margin]))
+                row[:7] = (vv[s_, i] / max(dd[s_, i], 1e-9)) @ (Jh[:3] - skew(rc) @ Jh[3:])
+                ineq_es.append(np.array([dd[s_, i] - spheres[1][s_] - margin]))
                 ineq_Js.append(row[None])
         ineq_e = np.concatenate(ineq_es) if ineq_es else np.zeros(0)
         if ineq_es:
