@@ -131,3 +131,23 @@ def test_removals_that_leave_a_force_unresisted_bring_new_samples() -> None:
     mp.allowed[mp.S[:, 0]] = False
     with pytest.raises(RegraspFailedError, match="no stable sequence left"):
         mp._search_sequence()
+
+
+@pytest.mark.parametrize("mass", ["light", "heavy"])
+def test_the_first_pairs_that_hold_are_those_of_checking_every_pair(mass: str) -> None:
+    """Layer 1's samples are the first n drawn pairs that hold the board against its weight
+    alone: checked a block at a time they are the same pairs as checking all of them (the
+    light board: nearly every pair holds, one block; the heavy: about a third, two)."""
+    task = generate_tasks("tick-drilling", 1, 0, mass=mass)[0]
+    mp = MotionSequencePlanner(task, seed=3)
+    mp.problem = Layer1Problem(task)
+    cand = mp.problem.sample_pairs(1200, np.random.default_rng(5))
+    n = 300
+    every = cand[mp.problem.gravity_stability(cand)][:n]
+    got = mp._first_holding(cand, n)
+    assert np.array_equal(got, every)
+    assert len(got) == n
+    # fewer holding pairs than asked for: all of them, in order
+    assert np.array_equal(
+        mp._first_holding(cand[:200], n), cand[:200][mp.problem.gravity_stability(cand[:200])]
+    )
