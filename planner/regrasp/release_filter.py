@@ -38,7 +38,7 @@ def release_filter(
     # together (one batch of closed chains)
     need: list[tuple] = []
     for a, b in zip(confs[:-1], confs[1:], strict=True):
-        moved = [j for j, (x, y) in enumerate(((a.left, b.left), (a.right, b.right))) if x != y]
+        moved = _moved(a, b)
         if len(moved) == 1:
             h = ARMS[1 - moved[0]]
             need += [(a, h), (b, h)]
@@ -64,7 +64,7 @@ def release_filter(
 
     out: list[tuple[int, int, str]] = []
     for a, b in zip(confs[:-1], confs[1:], strict=True):
-        moved = [j for j, (x, y) in enumerate(((a.left, b.left), (a.right, b.right))) if x != y]
+        moved = _moved(a, b)
         if len(moved) == 1:
             j = moved[0]
             h = ARMS[1 - j]
@@ -81,3 +81,8 @@ def release_filter(
                     if not ok(b, ARMS[1 - j]):
                         out.append((row_of(b), j, "enter"))
     return out
+
+
+def _moved(a, b) -> list[int]:
+    """The grippers (0 left, 1 right) whose arm state differs between configurations a and b."""
+    return [j for j, (x, y) in enumerate(((a.left, b.left), (a.right, b.right))) if x != y]

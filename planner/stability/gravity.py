@@ -53,14 +53,13 @@ class GravityStability(StabilityCheck):
         # the box bounds with the tolerance, for one grip (6,) and two (12,)
         self._bounds = {k: (np.tile(self._lo, k) - tol, np.tile(self._hi, k) + tol) for k in (1, 2)}
         self._mid2 = np.tile((self._hi + self._lo) / 2, 2)
-        # one grip's tests as floats (the planner's inner loops ask them some 10,000 times a
-        # task; on 6 and 7 values plain Python is several times faster than numpy)
-        self._ranges2 = tuple(
-            zip(self._bounds[2][0].tolist(), self._bounds[2][1].tolist(), strict=True)
-        )
-        self._ranges1 = tuple(
-            zip(self._bounds[1][0].tolist(), self._bounds[1][1].tolist(), strict=True)
-        )
+        # the same bounds and the effort limits (with the tolerance) as floats: the planner's
+        # inner loops ask :meth:`stable` some 10,000 times a task, and on 6 to 12 values plain
+        # Python compares several times faster than numpy
+        self._ranges = {
+            k: tuple(zip(lo.tolist(), hi.tolist(), strict=True))
+            for k, (lo, hi) in self._bounds.items()
+        }
         self._effort_tol = {a: (arm.effort + tol).tolist() for a, arm in robot.arms.items()}
         self._single_cache: dict[bytes, np.ndarray] = {}
         self._pair_cache: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}
@@ -101,24 +100,17 @@ class GravityStability(StabilityCheck):
         if len(arms) == 1:
             a = arms[0]
             f = -self._single(grips[a][0]) @ w
-            for x, (lo, hi) in zip(f.tolist(), self._ranges1, strict=True):
-                if not lo <= x <= hi:
-                    return False
-            tau = self.robot.gripper_jacobian(a, grips[a][1]).T @ f
-            return all(abs(t) <= e for t, e in zip(tau.tolist(), self._effort_tol[a], strict=True))
+            return self._in_box(f, 1) and self._efforts_ok(
+                a, self.robot.gripper_jacobian(a, grips[a][1]), f
+            )
         W, P = self._pair([grips[a][0] for a in arms])
         mid = self._mid2
         f = mid - P @ (w + W @ mid)
         Js: list[np.ndarray] = []
-        if all(lo <= x <= hi for x, (lo, hi) in zip(f.tolist(), self._ranges2, strict=True)):
+        if self._in_box(f, 2):
             Js = [self.robot.gripper_jacobian(a, grips[a][1]) for a in arms]
             if all(
-                all(
-                    abs(t) <= e
-                    for t, e in zip(
-                        (J.T @ f[6 * i : 6 * i + 6]).tolist(), self._effort_tol[a], strict=True
-                    )
-                )
+                self._efforts_ok(a, J, f[6 * i : 6 * i + 6])
                 for i, (J, a) in enumerate(zip(Js, arms, strict=True))
             ):
                 return True
@@ -128,6 +120,17 @@ class GravityStability(StabilityCheck):
         if self.reference:
             return is_stable_linprog(gl, w, self.box)
         return bool(ConfigurationCheck(gl, self.box, lp_only=True).lp(w))
+
+    def _in_box(self, f: np.ndarray, k: int) -> bool:
+        """Whether the wrenches f (6k,) of k grips lie in their boxes (tolerance included)."""
+        return all(lo <= x <= hi for x, (lo, hi) in zip(f.tolist(), self._ranges[k], strict=True))
+
+    def _efforts_ok(self, arm: str, J: np.ndarray, f: np.ndarray) -> bool:
+        """Whether the arm's joint torques Jᵀ f for its gripper wrench f (6,) are within its
+        effort limits (tolerance included); J (6, 7) is its gripper Jacobian."""
+        return all(
+            abs(t) <= e for t, e in zip((J.T @ f).tolist(), self._effort_tol[arm], strict=True)
+        )
 
     def states(self, configs: list[list[Grip]]) -> StateChecks:
         """The verdicts of many states of the same grasps, vectorised (:class:`StateChecks`).
