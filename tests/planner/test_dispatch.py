@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import os
+import secrets
 import signal
 import socket
 import subprocess
@@ -108,13 +109,19 @@ def _stop_cluster(temp_dir: str) -> None:
 
 
 @pytest.fixture
-def ray_cluster(request):
+def ray_cluster(request, monkeypatch):
     """``ray start --head --num-cpus 2`` on 127.0.0.1 and a free port, in a temp dir;
-    stopped in a finalizer, whatever the test did. Yields its address."""
+    stopped in a finalizer, whatever the test did. Yields its address.
+
+    The cluster uses Ray's token authentication (``RAY_AUTH_MODE=token``, which recent
+    Ray releases require for ``ray start``; older ones ignore the variables) with a fresh
+    token that the test's clients inherit from the environment."""
     pytest.importorskip("ray")
     temp_dir = tempfile.mkdtemp(prefix="fpray", dir="/tmp")  # short: Unix socket paths
     request.addfinalizer(lambda: _stop_cluster(temp_dir))
     port = _free_port()
+    monkeypatch.setenv("RAY_AUTH_MODE", "token")
+    monkeypatch.setenv("RAY_AUTH_TOKEN", secrets.token_hex(32))
     env = {**os.environ, "RAY_USAGE_STATS_ENABLED": "0", "OMP_NUM_THREADS": "1"}
     r = subprocess.run(
         [sys.executable, "-m", "ray.scripts.scripts", "start", "--head", "--num-cpus", "2",
