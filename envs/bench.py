@@ -1,4 +1,4 @@
-"""Steps and frames per second of ``forceplan/BaxterForceSequence-v2`` (``python -m forceplan.envs.bench``).
+"""Steps and frames per second of ``forceplan/BaxterForceSequence-v3`` (``python -m forceplan.envs.bench``).
 
 Prints the rate with random actions (one check per step) and with random
 masked actions (the stable choices of every force, one batched check per

@@ -60,7 +60,7 @@ def expert_actions(env: Any, expert: str, seed: int) -> list[int]:
 
 
 class CandidateExpert:
-    """The expert of a ranked-candidates episode (``-v1``, ``-v2``), just reset.
+    """The expert of a ranked-candidates episode (``-v1`` to ``-v3``), just reset.
 
     ``min-regrasp``: among the offered candidates, the fewest moves now plus the exact
     fewest moves to come; ``greedy``: candidate 0.

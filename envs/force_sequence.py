@@ -1,4 +1,4 @@
-"""``forceplan/BaxterForceSequence-v2``: choose a grasp pair for each revealed force.
+"""``forceplan/BaxterForceSequence-v3``: choose a grasp pair for each revealed force.
 
 The online setting of the greedy planner (Sec. III-A of the paper) as a
 Gymnasium environment. Every verdict is the planner's exact Eq. 1 check
@@ -20,6 +20,7 @@ from gymnasium import spaces
 
 from forceplan.envs.baselines import Baselines, baselines, normalised_score
 from forceplan.envs.features import force_wrenches, probe_forces
+from forceplan.envs.hindsight import MAX_POOL, SlotGroups, expected_moves, pool_tasks
 from forceplan.envs.lookahead import extrapolate_forces
 from forceplan.envs.polytopes import board_families
 from forceplan.envs.slots import (
@@ -61,6 +62,8 @@ CANDIDATE_FEATURES = (
 )
 #: Columns added with ``lookahead`` > 0 (v2), after :data:`CANDIDATE_FEATURES`.
 LOOKAHEAD_FEATURES = ("kind_share", "path_run")
+#: Column added with ``hindsight`` > 0 (v3), last.
+HINDSIGHT_FEATURES = ("expected_moves",)
 #: Probe forces within this distance of the revealed force's point count for ``near_share`` [m].
 NEAR_RADIUS = 0.10
 
@@ -255,8 +258,8 @@ class BaxterForceSequenceEnv(gym.Env):
     ``slots``     MultiDiscrete([S+1]*2)   current (left, right) slot; S = no grasp yet
     ``progress``  Box(0, 1, (2,))          [forces done / forces, forces / 64]
     ``board``     Box(0, 100, (4,))        [is_disc, size_0, size_1, mass] (m, kg)
-    ``candidates``  Box(0, 1, (K, C))      v1, v2: the features of the K candidates
-                                           (C = 7 in v1, 9 in v2)
+    ``candidates``  Box(0, 1, (K, C))      v1-v3: the features of the K candidates
+                                           (C = 7 in v1, 9 in v2, 10 in v3)
     ============  =======================  ===============================================
 
     **Candidates (v1).** With ``candidates=K`` (``-v1``: K = 16) the action is an index into
@@ -301,6 +304,24 @@ class BaxterForceSequenceEnv(gym.Env):
 
     The verdicts on predicted forces are the environment's own (like the probe
     verdicts) and do not count in ``info["checks"]``.
+
+    **Hindsight (v3).** With ``hindsight=N`` (``-v3``: N = 32) the environment also
+    estimates, for every candidate, the gripper moves from now to the task's end over
+    sampled futures (:mod:`forceplan.envs.hindsight`): each future is the predicted path
+    followed by the rest of a training-split task with as many forces and the same force
+    kinds so far (N such pool tasks per category, from fixed seeds); the moves to come
+    over each future are solved exactly and averaged. The candidates are ranked by that
+    estimate (fewest first), then as in v2, so candidate 0 is the hindsight-optimisation
+    choice (keeping a pair that still holds is never ranked below another). One column is
+    added:
+
+    ==================  ===========================================================
+    ``expected_moves``  moves now + mean fewest moves to come, / (2 x forces left,
+                        this one included), in [0, 1]
+    ==================  ===========================================================
+
+    The futures never contain the episode's own forces still to come, and their verdicts
+    do not count in ``info["checks"]``.
 
     **Starting state.** ``reset`` draws a category (uniformly from ``categories``) and a
     task seed, generates the task (:func:`forceplan.planner.taskgen.generate_task`) at
@@ -360,11 +381,17 @@ class BaxterForceSequenceEnv(gym.Env):
         render_mode: None or ``rgb_array``.
         candidates: 0 (v0): the action is a pair id; K >= 1 (``-v1``, ``-v2``: 16): the
             action is one of K ranked candidates, with the ``candidates`` observation.
-        lookahead: 0 (v0, v1), or h in [1, 64] (``-v2``: 8; needs ``candidates``): rank
-            and describe the candidates with the predicted path of h forces.
+        lookahead: 0 (v0, v1), or h in [1, 64] (``-v2``, ``-v3``: 8; needs ``candidates``):
+            rank and describe the candidates with the predicted path of h forces.
+        hindsight: 0 (v0-v2), or N in [1, 1000] (``-v3``: 32; needs ``candidates``): rank
+            and describe the candidates by their expected moves over sampled futures, N
+            pool tasks per category.
 
     **Version history.**
 
+    * v3: the candidates are ranked by their expected gripper moves over sampled futures
+      (``hindsight=32``) and described by one more column, ``expected_moves``
+      (``candidates`` is (16, 10)). Everything else as in v2.
     * v2: the candidates are ranked with the revealed forces' predicted path
       (``lookahead=8``) and described by two more columns, ``kind_share`` and
       ``path_run`` (``candidates`` is (16, 9)). Everything else as in v1.
@@ -397,6 +424,7 @@ class BaxterForceSequenceEnv(gym.Env):
         render_mode: str | None = None,
         candidates: int = 0,
         lookahead: int = 0,
+        hindsight: int = 0,
     ) -> None:
         self.defaults = load_defaults()
         cats = _check_args(
@@ -447,7 +475,20 @@ class BaxterForceSequenceEnv(gym.Env):
         if lookahead and not self.n_candidates:
             raise EnvConfigError("lookahead ranks candidates; give candidates >= 1 with it")
         self.lookahead = int(lookahead)
-        self.candidate_features = CANDIDATE_FEATURES + (LOOKAHEAD_FEATURES if lookahead else ())
+        if not _is_int(hindsight) or not 0 <= hindsight <= MAX_POOL:
+            err = EnvConfigError if _is_int(hindsight) else EnvConfigTypeError
+            raise err(f"hindsight must be an int in [0, {MAX_POOL}], got {hindsight!r}")
+        if hindsight and not self.n_candidates:
+            raise EnvConfigError("hindsight ranks candidates; give candidates >= 1 with it")
+        self.hindsight = int(hindsight)
+        self.candidate_features = (
+            CANDIDATE_FEATURES
+            + (LOOKAHEAD_FEATURES if lookahead else ())
+            + (HINDSIGHT_FEATURES if hindsight else ())
+        )
+        self._groups = SlotGroups.of(self.pair_slots) if hindsight else None
+        self._pool: list[Task] | None = None
+        self._pool_verdicts: dict[tuple, list[np.ndarray]] = {}
         self.candidate_pairs = np.full(self.n_candidates, -1, dtype=np.int64)
         if self.n_candidates:
             self.action_space = spaces.Discrete(self.n_candidates)
@@ -478,7 +519,9 @@ class BaxterForceSequenceEnv(gym.Env):
             seed = int(self.np_random.integers(TEST_SEED_START))
         self._task_seed = seed
         rng = np.random.default_rng(seed)
-        return generate_task(category, rng, self.defaults, mass=self.mass, name=f"{category}-{seed}")
+        return generate_task(
+            category, rng, self.defaults, mass=self.mass, name=f"{category}-{seed}"
+        )
 
     def _check_split(self, options: Mapping) -> tuple[str, int | None]:
         """Validate the ``split`` and ``task_index`` reset options."""
@@ -619,6 +662,7 @@ class BaxterForceSequenceEnv(gym.Env):
         self._checks_pending = 0
         self._last_force: int | None = None
         self._avoidable = 0
+        self._predicted_at: tuple[int, np.ndarray] | None = None
         return self._obs(), {
             "task_seed": self._task_seed,
             "split": self._split if self._task_seed is not None else None,
@@ -820,9 +864,12 @@ class BaxterForceSequenceEnv(gym.Env):
         p = np.array(force.point[:2])
         near = np.linalg.norm(pts - p, axis=1) <= NEAR_RADIUS
         near_share = V[stable][:, near].mean(axis=1) if near.any() else np.zeros(stable.size)
-        if self.lookahead:
-            kind = {"drill": drill, "cut": cut}.get(force.kind, (drill + cut) / 2)
-            run = self._path_run(stable)
+        kind = {"drill": drill, "cut": cut}.get(force.kind, (drill + cut) / 2)
+        run = self._path_run(stable) if self.lookahead else np.zeros(stable.size)
+        if self.hindsight:
+            q = self._expected_moves(stable, cost)
+            order = np.lexsort((stable, -kind, -run, cost, q))[:K]
+        elif self.lookahead:
             order = np.lexsort((stable, -kind, -run, cost))[:K]
         else:
             order = np.lexsort((stable, -(drill + cut), cost))[:K]
@@ -837,6 +884,9 @@ class BaxterForceSequenceEnv(gym.Env):
         if self.lookahead:
             f[:n, 7] = kind[order]
             f[:n, 8] = run[order]
+        if self.hindsight:
+            # Q <= 2 moves now + 2 per force to come, so the column lies in [0, 1]
+            f[:n, -1] = q[order] / (2.0 * (len(self._task.forces) - self._i))
         return f
 
     def _path_run(self, pairs: np.ndarray) -> np.ndarray:
@@ -846,14 +896,87 @@ class BaxterForceSequenceEnv(gym.Env):
         revealed forces only. Shape (len(pairs),) in [0, 1]: consecutive predicted forces
         resisted / ``lookahead``; 0 everywhere when the forces follow no path.
         """
+        Vp = self._predicted()[pairs]
+        if Vp.shape[1] == 0:
+            return np.zeros(pairs.size)
+        return np.cumprod(Vp, axis=1).sum(axis=1) / self.lookahead
+
+    def _predicted(self) -> np.ndarray:
+        """Verdicts of every pair against the revealed forces' predicted path (once per force).
+
+        Shape (P, L) bool, L <= ``lookahead`` (0 columns where the forces follow no path).
+        """
         assert self._task is not None and self._table is not None
+        if self._predicted_at is not None and self._predicted_at[0] == self._i:
+            return self._predicted_at[1]
         t = self._task
         pred = extrapolate_forces(t.forces[: self._i + 1], t.board, self.lookahead)
-        if not pred:
-            return np.zeros(pairs.size)
-        g = t.board.gravity_wrench(np.array(t.pose))
-        Vp = self._table.columns(force_wrenches(pred, g), self._families)[pairs]
-        return np.cumprod(Vp, axis=1).sum(axis=1) / self.lookahead
+        if pred:
+            g = t.board.gravity_wrench(np.array(t.pose))
+            Vp = self._table.columns(force_wrenches(pred, g), self._families)
+        else:
+            Vp = np.zeros((self.space.n_pairs, 0), dtype=bool)
+        self._predicted_at = (self._i, Vp)
+        return Vp
+
+    def _pool_columns(self) -> list[np.ndarray]:
+        """Verdicts of every pair against each pool task's forces, once per board and pose.
+
+        The pool (:func:`forceplan.envs.hindsight.pool_tasks`): ``hindsight`` training-split
+        tasks of each of the environment's categories. Returns one (P, m_t) bool per task.
+        """
+        assert self._task is not None and self._table is not None
+        if self._pool is None:
+            self._pool = pool_tasks(self.categories, self.hindsight, self.defaults, self.mass)
+        b = self._task.board
+        key = (b.shape, tuple(b.size), b.mass, tuple(self._task.pose))
+        out = self._pool_verdicts.get(key)
+        if out is None:
+            g = b.gravity_wrench(np.array(self._task.pose))
+            forces = [f for t in self._pool for f in t.forces]
+            V = self._table.columns(force_wrenches(forces, g), self._families)
+            ends = np.cumsum([len(t.forces) for t in self._pool])[:-1]
+            out = self._pool_verdicts[key] = np.split(V, ends, axis=1)
+        return out
+
+    def _futures(self) -> np.ndarray | None:
+        """Verdicts of every pair against the sampled futures of the revealed force.
+
+        A future is the predicted path, then the rest of a pool task with as many forces as
+        this task and the same kinds revealed so far (:mod:`forceplan.envs.hindsight`).
+        Shape (N, P, n) bool with n the forces still to come, or None when none is to come
+        (or no pool task matches and no path is predicted).
+        """
+        assert self._task is not None
+        t = self._task
+        m, i = len(t.forces), self._i
+        rem = m - i - 1
+        if rem <= 0:
+            return None
+        Vp = (
+            self._predicted()[:, :rem]
+            if self.lookahead
+            else np.zeros((self.space.n_pairs, 0), bool)
+        )
+        L = Vp.shape[1]
+        if L == rem:
+            return Vp[None]
+        kinds = [f.kind for f in t.forces[: i + 1]]
+        cols = self._pool_columns()
+        assert self._pool is not None
+        rest = [
+            V[:, i + 1 + L :]
+            for p, V in zip(self._pool, cols, strict=True)
+            if len(p.forces) == m and [f.kind for f in p.forces[: i + 1]] == kinds
+        ]
+        if not rest:
+            return Vp[None] if L else None
+        return np.stack([np.concatenate([Vp, r], axis=1) for r in rest])
+
+    def _expected_moves(self, stable: np.ndarray, cost: np.ndarray) -> np.ndarray:
+        """Q of each stable pair (:func:`forceplan.envs.hindsight.expected_moves`). Shape (c,)."""
+        assert self._table is not None and self._groups is not None
+        return expected_moves(stable, cost, self._futures(), self._groups, self._table.reachable)
 
     # ------------------------------------------------------------------ helpers
     @property

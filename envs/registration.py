@@ -4,9 +4,11 @@ from __future__ import annotations
 
 from typing import Any
 
-#: The online grasp-selection environment: candidates ranked with the revealed forces'
-#: predicted path (the current version).
-ENV_ID = "forceplan/BaxterForceSequence-v2"
+#: The online grasp-selection environment: candidates ranked by their expected gripper
+#: moves over sampled futures (the current version).
+ENV_ID = "forceplan/BaxterForceSequence-v3"
+#: Candidates ranked with the revealed forces' predicted path.
+ENV_ID_V2 = "forceplan/BaxterForceSequence-v2"
 #: Ranked candidates without the path lookahead.
 ENV_ID_V1 = "forceplan/BaxterForceSequence-v1"
 #: The first version: pair ids as actions, the observation without candidates.
@@ -38,10 +40,16 @@ def register_envs() -> None:
         gymnasium.register(id=ENV_ID_V0, entry_point=_ENTRY_POINT)
     if ENV_ID_V1 not in gymnasium.registry:
         gymnasium.register(id=ENV_ID_V1, entry_point=_ENTRY_POINT, kwargs={"candidates": 16})
+    if ENV_ID_V2 not in gymnasium.registry:
+        gymnasium.register(
+            id=ENV_ID_V2, entry_point=_ENTRY_POINT, kwargs={"candidates": 16, "lookahead": 8}
+        )
     if ENV_ID not in gymnasium.registry:
         gymnasium.register(
-            id=ENV_ID, entry_point=_ENTRY_POINT, kwargs={"candidates": 16, "lookahead": 8}
+            id=ENV_ID,
+            entry_point=_ENTRY_POINT,
+            kwargs={"candidates": 16, "lookahead": 8, "hindsight": 32},
         )
 
 
-__all__ = ["ENV_ID", "ENV_ID_V0", "ENV_ID_V1", "make_v0", "register_envs"]
+__all__ = ["ENV_ID", "ENV_ID_V0", "ENV_ID_V1", "ENV_ID_V2", "make_v0", "register_envs"]

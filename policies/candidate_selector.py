@@ -1,6 +1,6 @@
-"""The online candidate selector: one shared network scores each ranked candidate of ``-v2``.
+"""The online candidate selector: one shared network scores each ranked candidate of ``-v3``.
 
-``forceplan/BaxterForceSequence-v2`` offers, at every force, up to K ranked stable grasp
+``forceplan/BaxterForceSequence-v3`` offers, at every force, up to K ranked stable grasp
 pairs with a feature row each (:data:`forceplan.envs.force_sequence.CANDIDATE_FEATURES`
 and ``LOOKAHEAD_FEATURES``). :class:`CandidateScorer` (an SB3 features extractor) gives
 every candidate one logit from the same small MLP over [its row, the episode context],
@@ -30,7 +30,7 @@ from forceplan.policies.proposer import _FirstColumns, _scale_inputs
 
 
 class CandidateScorer(BaseFeaturesExtractor):
-    """Scores each of the K candidates of a ``-v2`` observation with one shared MLP.
+    """Scores each of the K candidates of a ``-v3`` observation with one shared MLP.
 
     Args:
         observation_space: The environment's Dict observation space (with ``candidates``

@@ -1,10 +1,10 @@
-"""Training of the online candidate selector on ``forceplan/BaxterForceSequence-v2``.
+"""Training of the online candidate selector on ``forceplan/BaxterForceSequence-v3``.
 
 Two stages, either of which may be left out:
 
 1. **Behaviour cloning** (``forceplan train --pretrain DIR``): cross-entropy of the
-   selector's masked logits against the expert actions of a Minari dataset of ``-v2``
-   episodes (``forceplan dataset --env forceplan/BaxterForceSequence-v2``).
+   selector's masked logits against the expert actions of a Minari dataset of ``-v3``
+   episodes (``forceplan dataset --env forceplan/BaxterForceSequence-v3``).
 2. **MaskablePPO** on the environment's train split, ``ppo.n_envs`` environments in
    ``SubprocVecEnv`` worker processes (one per core).
 
@@ -46,7 +46,7 @@ CANDIDATES_CONFIG = configs_dir() / "training_candidates.yaml"
 class SelectorEnvConfig:
     """The environment the selector plays (``gymnasium.make`` id and keyword arguments)."""
 
-    id: str = "forceplan/BaxterForceSequence-v2"
+    id: str = "forceplan/BaxterForceSequence-v3"
     categories: tuple[str, ...] = (
         "random-drilling",
         "tick-drilling",
@@ -180,7 +180,7 @@ def make_model(cfg: SelectorConfig, vec: Any) -> Any:
 
 
 def load_expert_steps(dataset_dir: str | Path) -> tuple[dict[str, np.ndarray], np.ndarray]:
-    """The observations and actions of every step of a ``-v2`` Minari dataset folder.
+    """The observations and actions of every step of a ``-v3`` Minari dataset folder.
 
     Returns:
         (observations: key -> (N, ...) arrays, actions (N,) int).
@@ -206,7 +206,7 @@ def load_expert_steps(dataset_dir: str | Path) -> tuple[dict[str, np.ndarray], n
             raise TrainingConfigError(
                 f"--pretrain {root}: dataset {dataset_id} is not of the ranked-candidates "
                 "environment (write one with forceplan dataset --env "
-                "forceplan/BaxterForceSequence-v2)"
+                "forceplan/BaxterForceSequence-v3)"
             )
         n = len(ep.actions)
         for k, v in ep.observations.items():

@@ -154,7 +154,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="train the learned grasp proposer or the candidate selector (MaskablePPO)",
         description="configs/training.yaml: the proposer (supervised stability head, then "
         "MaskablePPO on forceplan/BaxterForceSequence-v0); configs/training_candidates.yaml: "
-        "the online candidate selector (optional behaviour cloning, then MaskablePPO on -v2).",
+        "the online candidate selector (optional behaviour cloning, then MaskablePPO on -v3).",
     )
     t.add_argument(
         "--config",
@@ -170,7 +170,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         default=None,
         metavar="DIR",
         help="candidate selector: behaviour-clone the expert episodes of this Minari dataset "
-        "folder before PPO (forceplan dataset --env forceplan/BaxterForceSequence-v2)",
+        "folder before PPO (forceplan dataset --env forceplan/BaxterForceSequence-v3)",
     )
     t.set_defaults(func=_train)
     e = subparsers.add_parser(
@@ -188,7 +188,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         default=[],
         metavar="NAME=CKPT",
         help="a candidate-selector checkpoint (forceplan train --config "
-        "configs/training_candidates.yaml), repeatable: play them on the test split of -v2 "
+        "configs/training_candidates.yaml), repeatable: play them on the test split of -v3 "
         "beside the ranked, untrained, greedy and min-regrasp rows",
     )
     e.add_argument("--tasks", type=positive_int, default=10, help="tasks per category (default 10)")

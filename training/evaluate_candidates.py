@@ -1,7 +1,7 @@
-"""``forceplan evaluate --selector NAME=CKPT ...``: candidate selectors on the test split of ``-v2``.
+"""``forceplan evaluate --selector NAME=CKPT ...``: candidate selectors on the test split of ``-v3``.
 
 Every selector plays the same test tasks (task ``k`` of a category from seed
-1,000,000,000 + k) of ``forceplan/BaxterForceSequence-v2`` with the same exact verdicts:
+1,000,000,000 + k) of ``forceplan/BaxterForceSequence-v3`` with the same exact verdicts:
 
 - each named checkpoint (:mod:`forceplan.training.candidates`), masked argmax of its logits;
 - ``ranked``: always candidate 0, the environment's hand-set ranking (fewest moves, then

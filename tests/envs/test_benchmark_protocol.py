@@ -11,7 +11,7 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import forceplan  # noqa: F401
-from forceplan.envs import ENV_ID, ENV_ID_V0, ENV_ID_V1
+from forceplan.envs import ENV_ID, ENV_ID_V0, ENV_ID_V1, ENV_ID_V2
 from forceplan.envs.dataset import expert_actions
 from forceplan.envs.force_sequence import (
     CANDIDATE_FEATURES,
@@ -23,17 +23,24 @@ from forceplan.envs.slots import EnvConfigError
 KW = {"n_pairs": 48}
 
 
+def _make(env_id: str, **kw):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # Gymnasium: the version is out of date
+        return gym.make(env_id, **kw)
+
+
 @pytest.fixture(scope="module")
 def env():
-    e = gym.make(ENV_ID, **KW)
+    e = _make(ENV_ID_V2, **KW)
     yield e.unwrapped
     e.close()
 
 
 def test_v2_passes_check_env_and_v0_v1_keep_their_spaces():
+    v2 = _make(ENV_ID_V2, **KW).unwrapped
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        check_env(gym.make(ENV_ID, **KW).unwrapped)
+        check_env(v2)
     v0 = gym.make(ENV_ID_V0, **KW).unwrapped
     assert "candidates" not in v0.observation_space.spaces and v0.action_space.n == 48
     with warnings.catch_warnings():
@@ -41,7 +48,6 @@ def test_v2_passes_check_env_and_v0_v1_keep_their_spaces():
         v1 = gym.make(ENV_ID_V1, **KW)
     assert v1.observation_space["candidates"].shape == (16, len(CANDIDATE_FEATURES))
     assert v1.action_space.n == 16
-    v2 = gym.make(ENV_ID, **KW)
     n = len(CANDIDATE_FEATURES) + len(LOOKAHEAD_FEATURES)
     assert v2.observation_space["candidates"].shape == (16, n) and v2.action_space.n == 16
 

@@ -39,10 +39,10 @@ def test_dataset_refuses_a_non_empty_folder(tmp_path):
 
 
 def test_v2_dataset_records_the_candidate_expert(tmp_path, monkeypatch):
-    from forceplan.envs import ENV_ID
+    from forceplan.envs import ENV_ID_V2
 
     out = tmp_path / "ds2"
-    dataset_id = write_dataset("min-regrasp", 2, out, seed=3, env_id=ENV_ID)
+    dataset_id = write_dataset("min-regrasp", 2, out, seed=3, env_id=ENV_ID_V2)
     assert dataset_id == "forceplan/BaxterForceSequence-v2/min-regrasp-v0"
     monkeypatch.setenv("MINARI_DATASETS_PATH", str(out))
     d = minari.load_dataset(dataset_id)

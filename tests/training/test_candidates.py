@@ -37,7 +37,7 @@ def _params(path):
 @pytest.fixture(scope="module")
 def dataset(tmp_path_factory):
     out = tmp_path_factory.mktemp("ds") / "expert"
-    write_dataset("min-regrasp", 6, out, seed=11, env_id=ENV_ID)
+    write_dataset("min-regrasp", 12, out, seed=11, env_id=ENV_ID)
     return out
 
 
