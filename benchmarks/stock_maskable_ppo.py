@@ -54,7 +54,7 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=50_000)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--tasks", type=int, default=50, help="test tasks per category")
-    ap.add_argument("--env", default="forceplan/BaxterForceSequence-v2")
+    ap.add_argument("--env", default="forceplan/BaxterForceSequence-v3")
     ap.add_argument("--out", default=None, help="write the figures as JSON here")
     args = ap.parse_args()
     env = gym.make(args.env)

@@ -93,11 +93,20 @@ def transition(V: np.ndarray, groups: SlotGroups) -> np.ndarray:
     Returns:
         W. Shape (N, P).
     """
-    minl = np.minimum.reduceat(V[:, groups.left_order], groups.left_starts, axis=1)
-    minr = np.minimum.reduceat(V[:, groups.right_order], groups.right_starts, axis=1)
-    W = np.minimum(V, 1.0 + minl[:, groups.left])
-    np.minimum(W, 1.0 + minr[:, groups.right], out=W)
-    np.minimum(W, 2.0 + V.min(axis=1, keepdims=True), out=W)
+    return _transition_t(np.ascontiguousarray(V.T), groups).T
+
+
+def _transition_t(VT: np.ndarray, groups: SlotGroups) -> np.ndarray:
+    """:func:`transition` on the transposed layout, pairs first: (P, N) -> (P, N).
+
+    Pairs first, the group minima reduce runs of whole rows (numpy's ``reduceat`` along
+    the first axis), several times faster than along the second.
+    """
+    minl = np.minimum.reduceat(VT[groups.left_order], groups.left_starts, axis=0)
+    minr = np.minimum.reduceat(VT[groups.right_order], groups.right_starts, axis=0)
+    W = np.minimum(VT, 1.0 + minl[groups.left])
+    np.minimum(W, 1.0 + minr[groups.right], out=W)
+    np.minimum(W, 2.0 + VT.min(axis=0, keepdims=True), out=W)
     return W
 
 
@@ -116,19 +125,24 @@ def moves_to_come(S: np.ndarray, groups: SlotGroups, allowed: np.ndarray) -> np.
         V. Shape (N, P): moves from the future's first force to its end, ``inf`` where
         the pair does not resist that force.
     """
-    N, P, n = S.shape
+    return _moves_to_come_t(np.transpose(S, (2, 1, 0)), groups, allowed).T
+
+
+def _moves_to_come_t(ST: np.ndarray, groups: SlotGroups, allowed: np.ndarray) -> np.ndarray:
+    """:func:`moves_to_come` on the layout (n, P, N) (force, pair, sample) -> (P, N)."""
+    n = ST.shape[0]
 
     def column(i: int) -> np.ndarray:
-        c = S[:, :, i]
-        free = ~c.any(axis=1)
+        c = ST[i]
+        free = ~c.any(axis=0)
         if free.any():
             c = c.copy()
-            c[free] = allowed
+            c[:, free] = allowed[:, None]
         return c
 
     V = np.where(column(n - 1), 0.0, np.inf)
     for i in range(n - 2, -1, -1):
-        V = np.where(column(i), transition(V, groups), np.inf)
+        V = np.where(column(i), _transition_t(V, groups), np.inf)
     return V
 
 
@@ -155,8 +169,8 @@ def expected_moves(
     q = np.asarray(move_cost, dtype=float).copy()
     if futures is None or futures.shape[0] == 0 or futures.shape[2] == 0:
         return q
-    W = transition(moves_to_come(futures, groups, allowed), groups)
-    return q + W[:, candidates].mean(axis=0)
+    W = _transition_t(_moves_to_come_t(np.transpose(futures, (2, 1, 0)), groups, allowed), groups)
+    return q + W[candidates].mean(axis=1)
 
 
 def pool_tasks(
