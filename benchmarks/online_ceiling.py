@@ -78,7 +78,7 @@ def main() -> None:
     ]
     A = verdicts(env, holes, pose, board)
     cuts = []
-    for k in range(a.cuts):
+    for _ in range(a.cuts):
         t = generate_task("drilling-cutting", np.random.default_rng(rng.integers(TEST_SEED_START)))
         cuts.append(verdicts(env, [f for f in t.forces if f.kind == "cut"], pose, board))
     G = SlotGroups.of(slots)
