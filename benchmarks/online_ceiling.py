@@ -11,8 +11,10 @@ the test split:
   follows (over ``--cuts`` sampled cuts), then the cut with its forces known in advance.
 
 It is given more than an online agent has (the task's category, and the cut's forces
-from its start), so its share of the gap is an upper bound on what an online selector
-can close with the environment's pairs. The hindsight ranking of ``-v3`` (candidate 0)
+from its start), so its expected share of the gap bounds what an online selector can
+close with the environment's pairs, in expectation over tasks (on a finite sample of
+tasks another selector can land above it by chance: about 5 points of the gap is one
+standard error over 100 tasks). The hindsight ranking of ``-v3`` (candidate 0)
 plays the same tasks beside it.
 
     python benchmarks/online_ceiling.py --tasks 100
