@@ -157,3 +157,19 @@ def test_v3_is_deterministic_and_its_futures_are_not_checks(env):
     assert np.array_equal(a[0], b[0]) and a[1:] == b[1:]
     # an online agent with masks asks for one column per force: the reachable pairs
     assert a[1] == len(env.task.forces) * env._table.n_reachable
+
+
+def test_a_task_unlike_any_pool_task_still_plays(env):
+    from dataclasses import replace
+
+    from forceplan.planner.taskgen import generate_task
+
+    t = generate_task("random-drilling", np.random.default_rng(3), env.defaults)
+    obs, _ = env.reset(options={"task": replace(t, forces=t.forces[:3])})
+    assert env._futures() is None  # three random holes: no path, no pool task of 3 forces
+    done = False
+    while not done:
+        f = obs["candidates"]
+        assert np.all((0 <= f[:, -1]) & (f[:, -1] <= 1))
+        obs, _, done, _, info = env.step(0)
+    assert info["failed_choices"] == 0 and info["gripper_moves"] >= info["baseline"]["min_regrasp"]
