@@ -173,3 +173,20 @@ def test_a_task_unlike_any_pool_task_still_plays(env):
         assert np.all((0 <= f[:, -1]) & (f[:, -1] <= 1))
         obs, _, done, _, info = env.step(0)
     assert info["failed_choices"] == 0 and info["gripper_moves"] >= info["baseline"]["min_regrasp"]
+
+
+def test_v3_runs_in_async_vector_envs_like_one_env():
+    v = gym.make_vec(ENV_ID, num_envs=2, vectorization_mode="async", **KW)
+    one = gym.make(ENV_ID, **KW).unwrapped
+    try:
+        obs, _ = v.reset(seed=[7, 8])
+        ref, _ = one.reset(seed=8)
+        assert obs["candidates"].shape == (2, 16, 10)
+        for _ in range(4):
+            obs, r, term, trunc, info = v.step(np.zeros(2, dtype=np.int64))
+            ref, r1, t1, _, _ = one.step(0)
+            assert np.array_equal(obs["candidates"][1], ref["candidates"]) and r[1] == r1
+            if term.any():  # the vector env resets a finished episode on the next step
+                break
+    finally:
+        v.close()
