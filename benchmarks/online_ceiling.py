@@ -17,7 +17,7 @@ tasks another selector can land above it by chance: about 5 points of the gap is
 standard error over 100 tasks). The hindsight ranking of ``-v3`` (candidate 0)
 plays the same tasks beside it.
 
-    python benchmarks/online_ceiling.py --tasks 100
+    python benchmarks/online_ceiling.py --tasks 100 [--first 0]
 """
 
 from __future__ import annotations
@@ -62,6 +62,7 @@ def drill_values(A: np.ndarray, M: np.ndarray, terminal: np.ndarray, n: int) -> 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--tasks", type=int, default=100, help="test tasks per category")
+    ap.add_argument("--first", type=int, default=0, help="index of the first test task")
     ap.add_argument("--drills", type=int, default=1000, help="sampled holes")
     ap.add_argument("--cuts", type=int, default=300, help="sampled cuts")
     ap.add_argument("--seed", type=int, default=0, help="seeds the sampled holes and cuts")
@@ -91,7 +92,7 @@ def main() -> None:
     }
     for cat, (n_holes, U) in plans.items():
         rows = []
-        for k in range(a.tasks):
+        for k in range(a.first, a.first + a.tasks):
             env.reset(options={"split": "test", "category": cat, "task_index": k})
             S, b = env.stability_matrix() & reach[:, None], env.baselines()
             cur, moves = -1, 0
@@ -117,7 +118,7 @@ def main() -> None:
         print(
             f"{cat}: Bayes-optimal online {r[0]:.2f} moves ({100 * (r[2] - r[0]) / gap:.0f}% "
             f"of the gap), v3 hindsight {r[1]:.2f} ({100 * (r[2] - r[1]) / gap:.0f}%), "
-            f"greedy {r[2]:.2f}, min-regrasp {r[3]:.2f} ({a.tasks} test tasks)"
+            f"greedy {r[2]:.2f}, min-regrasp {r[3]:.2f} (test tasks {a.first}-{a.first + a.tasks - 1})"
         )
 
 

@@ -150,7 +150,9 @@ def write_dataset(
         raise ForceplanError(f"--planner must be one of {', '.join(EXPERTS)}, got {expert!r}")
     out = Path(out)
     if out.exists() and (not out.is_dir() or any(out.iterdir())):
-        raise ForceplanError(f"--out {out}: exists and is not an empty folder (nothing overwritten)")
+        raise ForceplanError(
+            f"--out {out}: exists and is not an empty folder (nothing overwritten)"
+        )
     env_id = env_id or ENV_ID_V0
     dataset_id = DATASET_NAME.format(env=env_id.split("/")[-1], expert=expert)
     out.parent.mkdir(parents=True, exist_ok=True)

@@ -308,7 +308,7 @@ class BaxterForceSequenceEnv(gym.Env):
     **Hindsight (v3).** With ``hindsight=N`` (``-v3``: N = 32) the environment also
     estimates, for every candidate, the gripper moves from now to the task's end over
     sampled futures (:mod:`forceplan.envs.hindsight`): each future is the predicted path
-    followed by the rest of a training-split task with as many forces and the same force
+    (as far as it goes, not only h forces) followed by the rest of a training-split task with as many forces and the same force
     kinds so far (N such pool tasks per category, from fixed seeds); the moves to come
     over each future are solved exactly and averaged. The candidates are ranked by that
     estimate (fewest first), then as in v2, so candidate 0 is the hindsight-optimisation
@@ -896,7 +896,7 @@ class BaxterForceSequenceEnv(gym.Env):
         revealed forces only. Shape (len(pairs),) in [0, 1]: consecutive predicted forces
         resisted / ``lookahead``; 0 everywhere when the forces follow no path.
         """
-        Vp = self._predicted()[pairs]
+        Vp = self._predicted()[pairs, : self.lookahead]
         if Vp.shape[1] == 0:
             return np.zeros(pairs.size)
         return np.cumprod(Vp, axis=1).sum(axis=1) / self.lookahead
@@ -904,13 +904,19 @@ class BaxterForceSequenceEnv(gym.Env):
     def _predicted(self) -> np.ndarray:
         """Verdicts of every pair against the revealed forces' predicted path (once per force).
 
-        Shape (P, L) bool, L <= ``lookahead`` (0 columns where the forces follow no path).
+        The path is predicted ``lookahead`` forces ahead, and with ``hindsight`` as far as
+        the task's forces go (the sampled futures follow it to its end; ``path_run`` reads
+        its first ``lookahead``). Shape (P, L) bool (0 columns where the forces follow no
+        path).
         """
         assert self._task is not None and self._table is not None
         if self._predicted_at is not None and self._predicted_at[0] == self._i:
             return self._predicted_at[1]
         t = self._task
-        pred = extrapolate_forces(t.forces[: self._i + 1], t.board, self.lookahead)
+        h = self.lookahead
+        if self.hindsight:
+            h = max(h, len(t.forces) - self._i - 1)
+        pred = extrapolate_forces(t.forces[: self._i + 1], t.board, h)
         if pred:
             g = t.board.gravity_wrench(np.array(t.pose))
             Vp = self._table.columns(force_wrenches(pred, g), self._families)

@@ -14,7 +14,7 @@ future is solved as if it were known, and the choice that is best on average is 
 never looks at the episode's own future forces.
 
 A sampled future is the revealed forces' predicted path
-(:func:`forceplan.envs.lookahead.extrapolate_forces`) followed by the rest of a *pool*
+(:func:`forceplan.envs.lookahead.extrapolate_forces`, as far as it goes) followed by the rest of a *pool*
 task: a training-split task with as many forces as the episode and the same force kinds
 (drill or cut) revealed so far. The pool is drawn once from fixed training-split seeds
 (:data:`POOL_SEED_START`), so random drill holes are sampled as random holes, a task whose

@@ -34,6 +34,8 @@ log = logging.getLogger(__name__)
 ARROW_M_PER_N = 0.008  #: arrow length per newton [m/N]
 ARROW_MAX_M = 0.45  #: longest arrow [m]
 GRASP_RGBA = {"left": (0.15, 0.35, 0.95, 1.0), "right": (0.1, 0.75, 0.2, 1.0)}
+
+
 def _default_board() -> Board:
     from forceplan.planner.config import load_defaults
 
