@@ -4,8 +4,8 @@ Every selector plays the same test tasks (task ``k`` of a category from seed
 1,000,000,000 + k) of ``forceplan/BaxterForceSequence-v3`` with the same exact verdicts:
 
 - each named checkpoint (:mod:`forceplan.training.candidates`), masked argmax of its logits;
-- ``ranked``: always candidate 0, the environment's hand-set ranking (fewest moves, then
-  the predicted path, then the share of the revealed force's kind), no learning;
+- ``ranked``: always candidate 0, the environment's ranking (fewest expected gripper
+  moves over sampled futures, :mod:`forceplan.envs.hindsight`), no learning;
 - ``untrained``: the selector before any training (uniform over the candidates; the
   argmax takes the first of the ties, i.e. candidate 0 as well, so it is reported from
   seeded uniform draws instead);
