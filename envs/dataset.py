@@ -7,8 +7,8 @@ plays online (greedy), records them with :class:`minari.DataCollector`, and writ
 dataset with the environment's spec, so ``minari.load_dataset(id)`` (with
 ``MINARI_DATASETS_PATH=DIR``) and ``dataset.recover_environment()`` work.
 
-``--env forceplan/BaxterForceSequence-v3`` (or ``-v2``, ``-v1``) records episodes of the ranked-candidates
-version instead: there the min-regrasp expert takes, among the offered candidates, the
+``--env forceplan/BaxterForceSequence-v3`` (or ``-v2``, ``-v1``) records episodes of the
+ranked-candidates version instead: there the min-regrasp expert takes, among the offered candidates, the
 one with the fewest moves now plus the exact fewest moves to come
 (:func:`forceplan.envs.baselines.cost_to_go`): min-regrasp itself wherever its pair is
 among the candidates. Its greedy expert is action 0.
