@@ -472,6 +472,8 @@ def test_physically_absurd_values_refused_naming_the_field(tmp_path, capsys, cas
         ["tasks", "random-drilling", "--count", "0", "--out", "OUT"],
         ["tasks", "random-drilling", "--count", "10000000000", "--out", "OUT"],
         ["evaluate", "--tasks", "-3", "--out", "OUT"],
+        ["evaluate", "--first", "-1", "--out", "OUT"],
+        ["evaluate", "--first", "10000", "--out", "OUT"],
     ],
     ids=lambda a: " ".join(a),
 )
@@ -575,3 +577,11 @@ def test_hostile_number_in_a_timed_motion_plan_is_refused_not_crashed(
     rc = main(["verify", str(p)])
     err = capsys.readouterr().err
     assert rc in (1, 2) and "internal error" not in err, err[:500]
+
+
+def test_evaluate_past_the_test_split_is_refused(tmp_path, capsys):
+    out = tmp_path / "ev"
+    assert main(["evaluate", "--tasks", "5", "--first", "9998", "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "--first 9998 --tasks 5" in err and "Traceback" not in err
+    assert not out.exists()

@@ -10,7 +10,7 @@ import argparse
 import logging
 import sys
 
-from forceplan.planner.argtypes import float_range, positive_int, seed
+from forceplan.planner.argtypes import float_range, int_range, positive_int, seed
 from forceplan.planner.dispatch import add_dispatch_arguments, options_from_args
 from forceplan.planner.errors import ForceplanError
 
@@ -59,6 +59,7 @@ def _evaluate(args: argparse.Namespace) -> int:
                 args.out,
                 categories=args.categories,
                 dispatch=options_from_args(args),
+                first=args.first,
             )
         )
         return 0
@@ -71,6 +72,7 @@ def _evaluate(args: argparse.Namespace) -> int:
         args.out,
         categories=args.categories,
         dispatch=options_from_args(args),
+        first=args.first,
     )
     print(s)
     return 0
@@ -176,8 +178,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     e = subparsers.add_parser(
         "evaluate",
         help="learned selector vs greedy, min-regrasp and random",
-        description="Online selection on the environment's test split (tasks 0 .. --tasks - 1 "
-        "of every category).",
+        description="Online selection on the environment's test split (tasks --first .. "
+        "--first + --tasks - 1 of every category).",
     )
     e.add_argument(
         "--policy", default=None, help="checkpoint (default policies/checkpoints/proposer.zip)"
@@ -192,6 +194,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "beside the ranked, untrained, greedy and min-regrasp rows",
     )
     e.add_argument("--tasks", type=positive_int, default=10, help="tasks per category (default 10)")
+    e.add_argument(
+        "--first",
+        type=int_range(0, 9999),
+        default=0,
+        help="index of the first test task (default 0; the test split has 10,000 per category)",
+    )
     e.add_argument(
         "--seed", type=seed, default=0, help="seed of greedy's and random's tie-breaks (default 0)"
     )

@@ -183,8 +183,10 @@ def evaluate(
     out: str | Path,
     categories: list[str] | None = None,
     dispatch: DispatchOptions | None = None,
+    first: int = 0,
 ) -> str:
-    """Run the four selectors on ``tasks`` test tasks per category; write results.
+    """Run the four selectors on ``tasks`` test tasks per category (test tasks ``first`` to
+    ``first + tasks - 1``); write results.
 
     Each task is one job of :func:`forceplan.planner.dispatch.run_tasks` (``dispatch``:
     this process by default, local processes or Ray); the records are appended to
@@ -192,12 +194,24 @@ def evaluate(
     category, task, test_index, gripper_moves, failed_choices, checks_per_force, forces),
     ``summary.md`` and ``selectors.png`` into ``out``. Returns the summary text.
     """
+    from forceplan.training.evaluate_candidates import check_test_range
+
+    check_test_range(first, tasks)
     pol = None if policy is None else str(policy)
     cats = tuple(categories) if categories else None
     _, env = _selector_env(pol, cats)  # checks the checkpoint before any work
-    work = [(pol, cats, cat, k, seed) for cat in env.categories for k in range(tasks)]
+    work = [
+        (pol, cats, cat, k, seed) for cat in env.categories for k in range(first, first + tasks)
+    ]
     keys = [f"{cat}/{k}" for _, _, cat, k, _ in work]
-    meta = {"command": "evaluate", "policy": pol, "categories": cats, "tasks": tasks, "seed": seed}
+    meta = {
+        "command": "evaluate",
+        "policy": pol,
+        "categories": cats,
+        "tasks": tasks,
+        "first": first,
+        "seed": seed,
+    }
     res = run_tasks(
         work,
         _evaluate_task,

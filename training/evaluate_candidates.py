@@ -41,6 +41,21 @@ FIXED = ("ranked", "untrained", "greedy", "min-regrasp")
 CATEGORIES = ("random-drilling", "tick-drilling", "drilling-cutting", "circle-cutting")
 
 
+def check_test_range(first: int, tasks: int) -> None:
+    """Refuse test task indices past the test split (``first + tasks`` <= 10,000).
+
+    Raises:
+        ForceplanError: naming ``--first`` and ``--tasks``.
+    """
+    from forceplan.envs.force_sequence import TEST_SIZE
+
+    if first < 0 or first + tasks > TEST_SIZE:
+        raise ForceplanError(
+            f"--first {first} --tasks {tasks}: the test split has tasks 0-{TEST_SIZE - 1} "
+            "per category"
+        )
+
+
 @functools.lru_cache(maxsize=8)
 def _model(path: str) -> Any:
     from forceplan.training.candidates import load_selector
@@ -148,8 +163,11 @@ def evaluate_selectors(
     out: str | Path,
     categories: list[str] | None = None,
     dispatch: DispatchOptions | None = None,
+    first: int = 0,
 ) -> str:
-    """Play every selector on ``tasks`` test tasks per category; write results.json, summary.md."""
+    """Play every selector on ``tasks`` test tasks per category (test tasks ``first`` to
+    ``first + tasks - 1``); write results.json, summary.md."""
+    check_test_range(first, tasks)
     for _, path in selectors:
         _model(path)  # refuses a bad checkpoint before any work
     cats = list(categories or CATEGORIES)
@@ -157,9 +175,15 @@ def evaluate_selectors(
         if c not in CATEGORIES:
             raise ForceplanError(f"--categories: {c!r} is not one of {', '.join(CATEGORIES)}")
     sel = tuple(selectors)
-    work = [(sel, c, k, seed) for c in cats for k in range(tasks)]
+    work = [(sel, c, k, seed) for c in cats for k in range(first, first + tasks)]
     keys = [f"{c}/{k}" for _, c, k, _ in work]
-    meta = {"command": "evaluate --selector", "selectors": sel, "tasks": tasks, "seed": seed}
+    meta = {
+        "command": "evaluate --selector",
+        "selectors": sel,
+        "tasks": tasks,
+        "first": first,
+        "seed": seed,
+    }
     res = run_tasks(
         work,
         _evaluate_task,
@@ -177,7 +201,7 @@ def evaluate_selectors(
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     atomic_write_text(out / "results.json", json.dumps(records, indent=1))
-    text = summarize(records, [n for n, _ in selectors], tasks)
+    text = summarize(records, [n for n, _ in selectors], tasks, first)
     atomic_write_text(out / "summary.md", text)
     return text
 
@@ -200,12 +224,13 @@ def gap_closed(records: list[dict[str, Any]], selector: str, category: str) -> f
     return (g - mean(selector)) / (g - b) if g > b else float("nan")
 
 
-def summarize(records: list[dict[str, Any]], names: list[str], tasks: int) -> str:
+def summarize(records: list[dict[str, Any]], names: list[str], tasks: int, first: int = 0) -> str:
     """Markdown: mean moves per category and selector, and the share of the gap closed."""
     cats = [c for c in CATEGORIES if any(r["category"] == c for r in records)]
     rows = [*names, "ranked", "untrained", "greedy", "min-regrasp"]
     lines = [
-        f"# Candidate selectors on the test split ({tasks} tasks per category)",
+        f"# Candidate selectors on the test split (tasks {first}-{first + tasks - 1} of "
+        "each category)",
         "",
         "Mean gripper moves (a refused avoidable choice counts 2), and in brackets the share",
         "of the gap from greedy to min-regrasp closed.",
@@ -225,4 +250,4 @@ def summarize(records: list[dict[str, Any]], names: list[str], tasks: int) -> st
     return "\n".join(lines)
 
 
-__all__ = ["evaluate_selectors", "gap_closed", "parse_selectors", "summarize"]
+__all__ = ["check_test_range", "evaluate_selectors", "gap_closed", "parse_selectors", "summarize"]

@@ -12,6 +12,7 @@ pytest.importorskip("minari")
 
 from forceplan.envs import ENV_ID  # noqa: E402
 from forceplan.envs.dataset import write_dataset  # noqa: E402
+from forceplan.planner.errors import ForceplanError  # noqa: E402
 from forceplan.training.candidates import (  # noqa: E402
     CANDIDATES_CONFIG,
     SelectorConfig,
@@ -80,15 +81,25 @@ def test_evaluate_reports_the_selector_beside_its_ablations(tmp_path):
 
     r = train_selector(SMOKE, tmp_path / "s")
     text = evaluate_selectors(
-        [("mine", str(r.checkpoint))], 1, 0, tmp_path / "ev", categories=["tick-drilling"]
+        [("mine", str(r.checkpoint))],
+        1,
+        0,
+        tmp_path / "ev",
+        categories=["tick-drilling"],
+        first=7,
     )
     for row in ("| mine |", "| ranked |", "| untrained |", "| greedy |", "| min-regrasp |"):
         assert row in text
+    assert "tasks 7-7 of each category" in text
     import json
 
     recs = json.loads((tmp_path / "ev" / "results.json").read_text())
+    assert {x["test_index"] for x in recs} == {7}
     by = {x["selector"]: x["gripper_moves"] for x in recs}
     assert by["min-regrasp"] <= min(by.values())
+    with pytest.raises(ForceplanError, match="--first 9999 --tasks 2"):
+        evaluate_selectors([], 2, 0, tmp_path / "ev2", first=9999)
+    assert not (tmp_path / "ev2").exists()
 
 
 def test_not_a_dataset_of_v2_is_refused(tmp_path):
