@@ -18,6 +18,8 @@ action logits and its value head reads all.
 
 from __future__ import annotations
 
+from importlib.resources import files
+from pathlib import Path
 from typing import Any
 
 import torch as th
@@ -27,6 +29,11 @@ from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from torch import nn
 
 from forceplan.policies.proposer import _FirstColumns, _scale_inputs
+
+#: The shipped selector: cloned from 400 expert episodes of ``-v3`` (``forceplan dataset
+#: --env forceplan/BaxterForceSequence-v3 --episodes 400 --seed 0``), then 50,000 PPO
+#: steps with ``configs/training_candidates.yaml`` (``selector_train_meta.json`` beside it).
+SELECTOR_CHECKPOINT = Path(str(files("forceplan.policies"))) / "checkpoints" / "selector.zip"
 
 
 class CandidateScorer(BaseFeaturesExtractor):
@@ -94,4 +101,4 @@ class CandidatePolicy(MaskableActorCriticPolicy):
         )
 
 
-__all__ = ["CandidatePolicy", "CandidateScorer"]
+__all__ = ["SELECTOR_CHECKPOINT", "CandidatePolicy", "CandidateScorer"]

@@ -190,8 +190,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         default=[],
         metavar="NAME=CKPT",
         help="a candidate-selector checkpoint (forceplan train --config "
-        "configs/training_candidates.yaml), repeatable: play them on the test split of -v3 "
-        "beside the ranked, untrained, greedy and min-regrasp rows",
+        "configs/training_candidates.yaml), or NAME alone for the shipped selector; "
+        "repeatable: play them on the test split of -v3 beside the ranked, untrained, greedy "
+        "and min-regrasp rows",
     )
     e.add_argument("--tasks", type=positive_int, default=10, help="tasks per category (default 10)")
     e.add_argument(

@@ -138,16 +138,23 @@ def _evaluate_task(item: tuple) -> list[dict[str, Any]]:
 
 
 def parse_selectors(specs: list[str]) -> list[tuple[str, str]]:
-    """``NAME=CKPT`` arguments as (name, path) pairs.
+    """``NAME=CKPT`` arguments as (name, path) pairs; ``NAME`` alone names the shipped
+    selector (:data:`forceplan.policies.candidate_selector.SELECTOR_CHECKPOINT`).
 
     Raises:
         ForceplanError: a malformed spec, a reserved or repeated name, a missing file.
     """
+    from forceplan.policies.candidate_selector import SELECTOR_CHECKPOINT
+
     out: list[tuple[str, str]] = []
     for s in specs:
         name, sep, path = s.partition("=")
-        if not sep or not name or not path:
-            raise ForceplanError(f"--selector {s!r}: expected NAME=CHECKPOINT")
+        if not sep:
+            path = str(SELECTOR_CHECKPOINT)
+        if not name or not path:
+            raise ForceplanError(
+                f"--selector {s!r}: expected NAME=CHECKPOINT (or NAME for the shipped selector)"
+            )
         if name in FIXED or name in {n for n, _ in out}:
             raise ForceplanError(f"--selector {s!r}: the name {name!r} is taken")
         if not Path(path).is_file():

@@ -127,3 +127,14 @@ def test_config_errors_name_the_key(tmp_path, text, key):
     p.write_text(text)
     with pytest.raises(TrainingConfigError, match=key):
         load_selector_config(p)
+
+
+def test_a_bare_name_is_the_shipped_selector():
+    from forceplan.policies.candidate_selector import SELECTOR_CHECKPOINT
+    from forceplan.training.evaluate_candidates import parse_selectors
+
+    assert parse_selectors(["rl"]) == [("rl", str(SELECTOR_CHECKPOINT))]
+    model = load_selector(SELECTOR_CHECKPOINT)
+    assert model.observation_space["candidates"].shape == (16, 10)
+    with pytest.raises(ForceplanError, match="expected NAME=CHECKPOINT"):
+        parse_selectors(["=x.zip"])
