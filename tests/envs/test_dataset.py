@@ -38,19 +38,21 @@ def test_dataset_refuses_a_non_empty_folder(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["ds"]  # no partial folder left
 
 
-def test_v2_dataset_records_the_candidate_expert(tmp_path, monkeypatch):
-    from forceplan.envs import ENV_ID_V2
-
+@pytest.mark.parametrize("version, columns", [("v2", 9), ("v3", 10)])
+def test_ranked_candidate_datasets_record_the_candidate_expert(
+    tmp_path, monkeypatch, version, columns
+):
+    env_id = f"forceplan/BaxterForceSequence-{version}"
     out = tmp_path / "ds2"
-    dataset_id = write_dataset("min-regrasp", 2, out, seed=3, env_id=ENV_ID_V2)
-    assert dataset_id == "forceplan/BaxterForceSequence-v2/min-regrasp-v0"
+    dataset_id = write_dataset("min-regrasp", 2, out, seed=3, env_id=env_id)
+    assert dataset_id == f"{env_id}/min-regrasp-v0"
     monkeypatch.setenv("MINARI_DATASETS_PATH", str(out))
     d = minari.load_dataset(dataset_id)
     env = d.recover_environment()
     assert env.unwrapped.n_candidates == 16 and env.unwrapped.lookahead == 8
     for ep in d.iterate_episodes():
         assert ((ep.actions >= 0) & (ep.actions < 16)).all()
-        assert ep.observations["candidates"].shape[1:] == (16, 9)
+        assert ep.observations["candidates"].shape[1:] == (16, columns)
     env.close()
 
 
