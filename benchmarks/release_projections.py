@@ -42,7 +42,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--category", default="random-drilling")
     ap.add_argument("--time-limit", type=float, default=120.0)
     ap.add_argument("--jobs", type=int, default=2)
-    ap.add_argument("--projections", type=int, default=RegraspOptions.defaults().release_projections)
+    ap.add_argument(
+        "--projections", type=int, default=RegraspOptions.defaults().release_projections
+    )
     a = ap.parse_args(argv)
     rows = {}
     for n in (a.projections, 0):

@@ -63,13 +63,21 @@ def main() -> None:
     model.learn(args.steps)
     train_s = time.perf_counter() - t
     res = evaluate(model, gym.make(args.env), args.tasks)
-    tot = {k: float(np.mean([r[k] for r in res.values()])) for k in ("agent", "greedy", "min_regrasp")}
-    print(f"{args.env}, MaskablePPO defaults, {args.steps} steps, seed {args.seed}: {train_s:.0f} s")
+    tot = {
+        k: float(np.mean([r[k] for r in res.values()])) for k in ("agent", "greedy", "min_regrasp")
+    }
+    print(
+        f"{args.env}, MaskablePPO defaults, {args.steps} steps, seed {args.seed}: {train_s:.0f} s"
+    )
     print(f"{'category':18s} {'agent':>6s} {'greedy':>6s} {'min':>6s} {'gap closed':>10s}")
     for c, r in res.items():
-        print(f"{c:18s} {r['agent']:6.2f} {r['greedy']:6.2f} {r['min_regrasp']:6.2f} {r['gap_closed']:10.0%}")
+        print(
+            f"{c:18s} {r['agent']:6.2f} {r['greedy']:6.2f} {r['min_regrasp']:6.2f} {r['gap_closed']:10.0%}"
+        )
     overall = (tot["greedy"] - tot["agent"]) / (tot["greedy"] - tot["min_regrasp"])
-    print(f"{'all':18s} {tot['agent']:6.2f} {tot['greedy']:6.2f} {tot['min_regrasp']:6.2f} {overall:10.0%}")
+    print(
+        f"{'all':18s} {tot['agent']:6.2f} {tot['greedy']:6.2f} {tot['min_regrasp']:6.2f} {overall:10.0%}"
+    )
     if args.out:
         with open(args.out, "w") as f:
             json.dump({"args": vars(args), "train_s": train_s, "categories": res}, f, indent=1)

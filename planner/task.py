@@ -280,9 +280,7 @@ def task_from_dict(
         raise TaskFileError(
             path, "<root>", "expected a mapping with keys object, pose, start, forces"
         )
-    unknown = _unknown(
-        d, {"object", "pose", "pose_region", "start", "forces", "category", "name"}
-    )
+    unknown = _unknown(d, {"object", "pose", "pose_region", "start", "forces", "category", "name"})
     if unknown:
         raise TaskFileError(path, unknown, "unknown key")
     defaults = cfg.load_defaults()

@@ -44,5 +44,4 @@ def cmd_export(args: argparse.Namespace) -> int:
     return 0
 
 
-
 __all__ = ["cmd_export", "register"]

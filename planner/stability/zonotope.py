@@ -131,9 +131,7 @@ def pair_geometries(gl: np.ndarray, gr: np.ndarray, box: WrenchBox) -> list[Pair
     lim = np.abs(np.einsum("bji,bj->bi", gl[:, :3, :3], u)) @ rot
     lim = lim + np.abs(np.einsum("bji,bj->bi", gr[:, :3, :3], u)) @ rot
     G = W * half[None, None, :]
-    return [
-        PairGeometry(W[i], f0[i], -P[i], line[i], float(lim[i]), G[i], Wc[i]) for i in range(B)
-    ]
+    return [PairGeometry(W[i], f0[i], -P[i], line[i], float(lim[i]), G[i], Wc[i]) for i in range(B)]
 
 
 def _wedge_tables() -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:

@@ -37,6 +37,7 @@ def test_check_env_no_warnings():
         warnings.simplefilter("error")
         check_env(e.unwrapped)
     img = e.unwrapped.render()
+    e.close()  # the OpenGL context, before interpreter exit tears OSMesa down
     assert img.dtype == np.uint8 and img.ndim == 3 and img.shape[2] == 3
 
 
@@ -275,7 +276,9 @@ def test_bad_arguments_name_the_argument(kwargs, error, names):
 
     # gym.make handles render_mode itself (wrappers for "human", "*_list"): the class here
     make = (
-        BaxterForceSequenceEnv if "render_mode" in kwargs else lambda **kw: gym.make(ENV_ID_V0, **kw)
+        BaxterForceSequenceEnv
+        if "render_mode" in kwargs
+        else lambda **kw: gym.make(ENV_ID_V0, **kw)
     )
     with pytest.raises(error) as ei:
         make(**kwargs)

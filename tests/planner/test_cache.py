@@ -225,7 +225,9 @@ def tables(cache, monkeypatch):
         {"forces": [{"kind": "drill", "point": [0, 0, 0.01], "force": [0, 0, -10]}]}
     )
     problem = SimpleNamespace(task=task, reach=r, grasps=r.grasps, box=load_defaults().wrench_box)
-    rp = SimpleNamespace(options=RegraspOptions.defaults(), checker=SimpleNamespace(scene=("test",)))
+    rp = SimpleNamespace(
+        options=RegraspOptions.defaults(), checker=SimpleNamespace(scene=("test",))
+    )
     calls: list[int] = []
 
     def compute() -> dict[str, np.ndarray]:

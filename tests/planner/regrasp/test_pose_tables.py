@@ -28,7 +28,9 @@ def test_a_pose_table_is_read_back_from_disk(problem, tmp_path, monkeypatch) -> 
     monkeypatch.setenv("FORCEPLAN_CACHE", str(tmp_path))
     monkeypatch.delenv("FORCEPLAN_NO_DISK_CACHE", raising=False)
     monkeypatch.setattr(pose_tables, "_POSE_TABLES", {})
-    rp = SimpleNamespace(options=RegraspOptions.defaults(), checker=SimpleNamespace(scene=load_scene()))
+    rp = SimpleNamespace(
+        options=RegraspOptions.defaults(), checker=SimpleNamespace(scene=load_scene())
+    )
     calls: list[int] = []
 
     def compute() -> dict[str, np.ndarray]:
@@ -71,7 +73,9 @@ def test_no_disk_cache_writes_nothing(problem, tmp_path, monkeypatch) -> None:
     monkeypatch.setenv("FORCEPLAN_CACHE", str(tmp_path))
     monkeypatch.setenv("FORCEPLAN_NO_DISK_CACHE", "1")
     monkeypatch.setattr(pose_tables, "_POSE_TABLES", {})
-    rp = SimpleNamespace(options=RegraspOptions.defaults(), checker=SimpleNamespace(scene=load_scene()))
+    rp = SimpleNamespace(
+        options=RegraspOptions.defaults(), checker=SimpleNamespace(scene=load_scene())
+    )
     n = {arm: len(problem.reach.states[arm]) for arm in ARMS}
     out = pose_tables._pose_table(
         "corridor", problem, rp, False, lambda: {a: np.ones(n[a], bool) for a in ARMS}
