@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import os
 import secrets
+import shutil
 import signal
 import socket
 import subprocess
@@ -118,7 +119,12 @@ def ray_cluster(request, monkeypatch):
     token that the test's clients inherit from the environment."""
     pytest.importorskip("ray")
     temp_dir = tempfile.mkdtemp(prefix="fpray", dir="/tmp")  # short: Unix socket paths
-    request.addfinalizer(lambda: _stop_cluster(temp_dir))
+
+    def stop() -> None:
+        _stop_cluster(temp_dir)
+        shutil.rmtree(temp_dir, ignore_errors=True)
+
+    request.addfinalizer(stop)
     port = _free_port()
     monkeypatch.setenv("RAY_AUTH_MODE", "token")
     monkeypatch.setenv("RAY_AUTH_TOKEN", secrets.token_hex(32))
