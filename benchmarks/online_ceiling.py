@@ -30,11 +30,10 @@ import numpy as np
 import forceplan  # noqa: F401
 from forceplan.envs import ENV_ID
 from forceplan.envs.baselines import cost_to_go
+from forceplan.envs.force_sequence import TEST_SEED_START
 from forceplan.envs.hindsight import SlotGroups, moves_to_come, transition
 from forceplan.planner.task import Task
 from forceplan.planner.taskgen import _drill, _uniform_point, generate_task
-
-TEST_SEED_START = 1_000_000_000
 
 
 def verdicts(env, forces, pose, board) -> np.ndarray:

@@ -188,6 +188,20 @@ def _check_args(
     return cats
 
 
+def _ranking_arg(name: str, value: Any, hi: int, n_candidates: int) -> int:
+    """Validate ``lookahead`` or ``hindsight``: an int in [0, hi], nonzero only with candidates.
+
+    Raises:
+        EnvConfigTypeError: not an int. EnvConfigError: out of range, or without candidates.
+    """
+    if not _is_int(value) or not 0 <= value <= hi:
+        err = EnvConfigError if _is_int(value) else EnvConfigTypeError
+        raise err(f"{name} must be an int in [0, {hi}], got {value!r}")
+    if value and not n_candidates:
+        raise EnvConfigError(f"{name} ranks candidates; give candidates >= 1 with it")
+    return int(value)
+
+
 def _wrenches(task: Task) -> np.ndarray:
     """``task.wrenches()`` in one vectorised pass (same arithmetic). Shape (m, 6) [N, N·m]."""
     g = task.board.gravity_wrench(np.array(task.pose))
@@ -469,18 +483,8 @@ class BaxterForceSequenceEnv(gym.Env):
                 f"{candidates!r}"
             )
         self.n_candidates = int(candidates)
-        if not _is_int(lookahead) or not 0 <= lookahead <= MAX_FORCES:
-            err = EnvConfigError if _is_int(lookahead) else EnvConfigTypeError
-            raise err(f"lookahead must be an int in [0, {MAX_FORCES}], got {lookahead!r}")
-        if lookahead and not self.n_candidates:
-            raise EnvConfigError("lookahead ranks candidates; give candidates >= 1 with it")
-        self.lookahead = int(lookahead)
-        if not _is_int(hindsight) or not 0 <= hindsight <= MAX_POOL:
-            err = EnvConfigError if _is_int(hindsight) else EnvConfigTypeError
-            raise err(f"hindsight must be an int in [0, {MAX_POOL}], got {hindsight!r}")
-        if hindsight and not self.n_candidates:
-            raise EnvConfigError("hindsight ranks candidates; give candidates >= 1 with it")
-        self.hindsight = int(hindsight)
+        self.lookahead = _ranking_arg("lookahead", lookahead, MAX_FORCES, self.n_candidates)
+        self.hindsight = _ranking_arg("hindsight", hindsight, MAX_POOL, self.n_candidates)
         self.candidate_features = (
             CANDIDATE_FEATURES
             + (LOOKAHEAD_FEATURES if lookahead else ())
@@ -488,6 +492,7 @@ class BaxterForceSequenceEnv(gym.Env):
         )
         self._groups = SlotGroups.of(self.pair_slots) if hindsight else None
         self._pool: list[Task] | None = None
+        self._pool_kinds: list[tuple[str, ...]] = []  # per pool task, its force kinds in order
         self._pool_verdicts: dict[tuple, list[np.ndarray]] = {}
         self.candidate_pairs = np.full(self.n_candidates, -1, dtype=np.int64)
         if self.n_candidates:
@@ -934,6 +939,7 @@ class BaxterForceSequenceEnv(gym.Env):
         assert self._task is not None and self._table is not None
         if self._pool is None:
             self._pool = pool_tasks(self.categories, self.hindsight, self.defaults, self.mass)
+            self._pool_kinds = [tuple(f.kind for f in p.forces) for p in self._pool]
         b = self._task.board
         key = (b.shape, tuple(b.size), b.mass, tuple(self._task.pose))
         out = self._pool_verdicts.get(key)
@@ -967,13 +973,12 @@ class BaxterForceSequenceEnv(gym.Env):
         L = Vp.shape[1]
         if L == rem:
             return Vp[None]
-        kinds = [f.kind for f in t.forces[: i + 1]]
         cols = self._pool_columns()
-        assert self._pool is not None
+        kinds = tuple(f.kind for f in t.forces[: i + 1])
         rest = [
             V[:, i + 1 + L :]
-            for p, V in zip(self._pool, cols, strict=True)
-            if len(p.forces) == m and [f.kind for f in p.forces[: i + 1]] == kinds
+            for pk, V in zip(self._pool_kinds, cols, strict=True)
+            if len(pk) == m and pk[: i + 1] == kinds
         ]
         if not rest:
             return Vp[None] if L else None

@@ -1,8 +1,8 @@
 """The online candidate selector: one shared network scores each ranked candidate of ``-v3``.
 
 ``forceplan/BaxterForceSequence-v3`` offers, at every force, up to K ranked stable grasp
-pairs with a feature row each (:data:`forceplan.envs.force_sequence.CANDIDATE_FEATURES`
-and ``LOOKAHEAD_FEATURES``). :class:`CandidateScorer` (an SB3 features extractor) gives
+pairs with a feature row each (:data:`forceplan.envs.force_sequence.CANDIDATE_FEATURES`,
+``LOOKAHEAD_FEATURES`` and ``HINDSIGHT_FEATURES``). :class:`CandidateScorer` (an SB3 features extractor) gives
 every candidate one logit from the same small MLP over [its row, the episode context],
 so the policy is the same function of a candidate wherever the ranking puts it:
 

@@ -27,6 +27,7 @@ import numpy as np
 import torch as th
 import yaml
 
+from forceplan.envs.registration import ENV_ID
 from forceplan.planner.config import configs_dir
 from forceplan.training.config import (
     MaskablePPOConfig,
@@ -46,7 +47,7 @@ CANDIDATES_CONFIG = configs_dir() / "training_candidates.yaml"
 class SelectorEnvConfig:
     """The environment the selector plays (``gymnasium.make`` id and keyword arguments)."""
 
-    id: str = "forceplan/BaxterForceSequence-v3"
+    id: str = ENV_ID
     categories: tuple[str, ...] = (
         "random-drilling",
         "tick-drilling",
@@ -131,7 +132,6 @@ def load_selector_config(path: str | Path | None = None) -> SelectorConfig:
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise TrainingConfigError(f"{p}: key 'seed': expected an integer >= 0, got {seed!r}")
     env = _section(p, "env", SelectorEnvConfig, raw.get("env"))
-    from forceplan.envs.registration import ENV_ID
     from forceplan.planner.taskgen import CATEGORIES
 
     if env.id != ENV_ID:
