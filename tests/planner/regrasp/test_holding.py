@@ -76,6 +76,29 @@ def test_heavy_board_must_be_turned_about_81_degrees() -> None:
     assert np.degrees(rp.release_angle(g, X * rp.grasp_se3(g))) == pytest.approx(81.2, abs=3.0)
 
 
+def test_heavy_board_directions_refined_to_the_caps_area() -> None:
+    # the 1.0 kg board's directions above are the band |u_y| <= a = 0.153 crossed with the
+    # band |n·u| <= b = 0.00510 / |(0.2, 0, -0.015)| = 0.0254, n ⟂ y: for bands this narrow
+    # the crossing's area is 8·b·asin(a), a share 2·b·asin(a)/π = 0.248% of the sphere,
+    # about 10 points of the 4,000-point sphere: refined until at least
+    # MIN_HOLDING_DIRECTIONS are found, and the share is the area's
+    from forceplan.planner.regrasp.intersection import MIN_HOLDING_DIRECTIONS, SPHERE_POINTS
+
+    rp = _planner(1.0)
+    g = _mid_long_edge(rp)
+    a = 0.3 / (0.2 * 9.81)
+    b = 0.05 / 9.81 / np.hypot(0.2, 0.015)
+    share = 2 * b * np.arcsin(a) / np.pi
+    assert share * SPHERE_POINTS < MIN_HOLDING_DIRECTIONS  # the first sphere is too coarse
+    assert len(rp.holding_directions(g)) >= MIN_HOLDING_DIRECTIONS
+    assert rp.holding_share(g) == pytest.approx(share, rel=0.1)
+    # the light board's grip holds it for a share the first sphere resolves: not refined
+    light = _planner(0.1)
+    n = len(light.holding_directions(g))
+    assert n >= MIN_HOLDING_DIRECTIONS
+    assert light.holding_share(g) == pytest.approx(n / SPHERE_POINTS)
+
+
 @pytest.mark.parametrize("mass", [0.1, 1.0])
 def test_nearest_holding_poses_hold(mass: float) -> None:
     rp = _planner(mass)
