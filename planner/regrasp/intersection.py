@@ -53,6 +53,11 @@ SPHERE_POINTS = 4000
 SPHERE_LEVELS = (SPHERE_POINTS, 16000, 64000, 256000)
 #: Directions per grip that :meth:`SampleIntersection.holding_directions` refines to.
 MIN_HOLDING_DIRECTIONS = 32
+#: The share of the wrench box (both bounds scaled about zero) that the weight's wrench
+#: must stay within on the finer spheres: the least rotation on a fine sphere lies at the
+#: cap's edge, and a release there leaves the grip no margin once the board moves (replayed
+#: in MuJoCo, such a release slipped in the grip). The first sphere keeps the whole box.
+REFINED_BOX_SHARE = 0.8
 
 
 @functools.lru_cache(maxsize=len(SPHERE_LEVELS))
@@ -98,16 +103,23 @@ class SampleIntersection(PlannerContext):
             return self._good_dirs[holder_grasp]
         Gh = self.grasp_se3(holder_grasp)
         r = Gh.rotation.T @ (np.asarray(self.board.com, dtype=float) - Gh.translation)
-        lo, hi = self.stability._lo - 1e-9, self.stability._hi + 1e-9
+        lo, hi = self.stability._lo, self.stability._hi
+        found = None
         for n in SPHERE_LEVELS:
+            # the first sphere against the whole box; the finer ones against the box
+            # scaled by REFINED_BOX_SHARE (a fine sphere finds directions at the cap's very
+            # edge, where the grip has no wrench to spare for the board's motion)
+            k = 1.0 if n == SPHERE_POINTS else REFINED_BOX_SHARE
             U = _fibonacci_sphere(n)
             F = self.board.mass * GRAVITY * U
             f = -np.concatenate([F, np.cross(r[None], F)], axis=1)
-            ok = np.all((f >= lo) & (f <= hi), axis=1)
+            ok = np.all((f >= k * lo - 1e-9) & (f <= k * hi + 1e-9), axis=1)
+            if found is None or ok.sum() > 0:
+                found = (U[ok], n)
             if ok.sum() >= MIN_HOLDING_DIRECTIONS:
                 break
-        self._good_dirs[holder_grasp] = (U[ok], n)
-        return self._good_dirs[holder_grasp]
+        self._good_dirs[holder_grasp] = found
+        return found
 
     def release_angle(self, holder_grasp: int, Gw: pin.SE3) -> float:
         """Least rotation [rad] of the board that lets the grip at gripper pose Gw hold it
