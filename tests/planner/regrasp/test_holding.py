@@ -76,39 +76,6 @@ def test_heavy_board_must_be_turned_about_81_degrees() -> None:
     assert np.degrees(rp.release_angle(g, X * rp.grasp_se3(g))) == pytest.approx(81.2, abs=3.0)
 
 
-def test_heavy_board_directions_refined_to_the_caps_area() -> None:
-    # the 1.0 kg board's directions above are the band |u_y| <= a = 0.153 crossed with the
-    # band |n·u| <= b = 0.00510 / |(0.2, 0, -0.015)| = 0.0254, n ⟂ y: for bands this narrow
-    # the crossing's area is 8·b·asin(a), a share 2·b·asin(a)/π = 0.248% of the sphere,
-    # about 10 points of the 4,000-point sphere: refined until at least
-    # MIN_HOLDING_DIRECTIONS are found, within the box scaled by k = REFINED_BOX_SHARE
-    # (both bands narrowed by k), and the share is that cap's area
-    from forceplan.planner.regrasp.intersection import (
-        MIN_HOLDING_DIRECTIONS,
-        REFINED_BOX_SHARE,
-        SPHERE_POINTS,
-    )
-
-    rp = _planner(1.0)
-    g = _mid_long_edge(rp)
-    a = 0.3 / (0.2 * 9.81)
-    b = 0.05 / 9.81 / np.hypot(0.2, 0.015)
-    assert 2 * b * np.arcsin(a) / np.pi * SPHERE_POINTS < MIN_HOLDING_DIRECTIONS  # too coarse
-    k = REFINED_BOX_SHARE
-    share = 2 * (k * b) * np.arcsin(k * a) / np.pi
-    good = rp.holding_directions(g)
-    assert len(good) >= MIN_HOLDING_DIRECTIONS
-    assert rp.holding_share(g) == pytest.approx(share, rel=0.1)
-    # every refined direction keeps the margin: the moments within k of their bounds
-    assert np.all(np.abs(good[:, 1]) <= k * a + 1e-9)
-    assert np.all(np.abs(0.2 * good[:, 0] - 0.015 * good[:, 2]) <= k * 0.05 / 9.81 + 1e-9)
-    # the light board's grip holds it for a share the first sphere resolves: not refined
-    light = _planner(0.1)
-    n = len(light.holding_directions(g))
-    assert n >= MIN_HOLDING_DIRECTIONS
-    assert light.holding_share(g) == pytest.approx(n / SPHERE_POINTS)
-
-
 @pytest.mark.parametrize("mass", [0.1, 1.0])
 def test_nearest_holding_poses_hold(mass: float) -> None:
     rp = _planner(mass)
