@@ -16,6 +16,7 @@ Where a grip alone holds the board: the closed form :meth:`SampleIntersection.ho
 
 from __future__ import annotations
 
+import functools
 import logging
 import time
 from collections.abc import Iterator
@@ -40,17 +41,39 @@ from forceplan.planner.regrasp.types import State
 
 log = logging.getLogger(__name__)
 
-#: Directions checked by :meth:`SampleIntersection.holding_directions`.
+#: Directions first checked by :meth:`SampleIntersection.holding_directions` (spacing
+#: about 0.056 rad).
 SPHERE_POINTS = 4000
+#: Finer spheres tried in turn where the first gives a grip fewer than
+#: :data:`MIN_HOLDING_DIRECTIONS` directions: a heavy board held by one grip must hang
+#: within millimetres of balance (1.0 kg, a 0.05 N·m moment bound: 5 mm of lever arm), a
+#: cap a few sphere spacings wide. Measured on the 348 grasps of the box board: at 1.0 kg
+#: the 4,000-point sphere gives a median of 3 directions per grasp and none for 4 grasps,
+#: the 64,000-point one 50 or more; at 0.4 kg, 22 and 7 at the least.
+SPHERE_LEVELS = (SPHERE_POINTS, 16000, 64000, 256000)
+#: Directions on the first sphere below which a grip's are refined: few enough that the
+#: cap is barely resolved (the 1.0 kg board's median grip has 3; the 0.4 kg board's at
+#: least 7, median 22, and is left as it is).
+MIN_COARSE_DIRECTIONS = 8
+#: Directions per grip that :meth:`SampleIntersection.holding_directions` refines to.
+MIN_HOLDING_DIRECTIONS = 32
+#: The share of the wrench box (both bounds scaled about zero) that the weight's wrench
+#: must stay within on the finer spheres: the least rotation on a fine sphere lies at the
+#: cap's edge, and a release there leaves the grip no margin once the board moves (replayed
+#: in MuJoCo, such a release slipped in the grip). The first sphere keeps the whole box.
+REFINED_BOX_SHARE = 0.8
 
 
+@functools.lru_cache(maxsize=len(SPHERE_LEVELS))
 def _fibonacci_sphere(n: int) -> np.ndarray:
-    """n nearly uniform unit vectors (deterministic). Shape (n, 3)."""
+    """n nearly uniform unit vectors (deterministic, read-only). Shape (n, 3)."""
     k = np.arange(n) + 0.5
     z = 1.0 - 2.0 * k / n
     phi = np.pi * (1.0 + 5.0**0.5) * k
     rho = np.sqrt(1.0 - z * z)
-    return np.stack([rho * np.cos(phi), rho * np.sin(phi), z], axis=1)
+    out = np.stack([rho * np.cos(phi), rho * np.sin(phi), z], axis=1)
+    out.flags.writeable = False
+    return out
 
 
 class SampleIntersection(PlannerContext):
@@ -62,21 +85,48 @@ class SampleIntersection(PlannerContext):
 
         The weight m·g·u (u a unit vector, gripper frame) acts at the centre of mass r
         (gripper frame); the gripper must exert f = -(m·g·u, r × m·g·u). Checked on a
-        Fibonacci sphere of :data:`SPHERE_POINTS` directions, once per grasp.
+        Fibonacci sphere of :data:`SPHERE_POINTS` directions, then on the finer spheres of
+        :data:`SPHERE_LEVELS` in turn when the first has fewer than
+        :data:`MIN_COARSE_DIRECTIONS`, until :data:`MIN_HOLDING_DIRECTIONS` hold (the heavy
+        board's narrow cap); once per grasp.
 
         Returns:
             The good directions u. Shape (k, 3), k may be 0.
         """
+        return self._holding(holder_grasp)[0]
+
+    def holding_share(self, holder_grasp: int) -> float:
+        """The share of all gravity directions (of the unit sphere's area) under which the
+        grip alone holds the board: :meth:`holding_directions` over the points of the
+        sphere they were found on."""
+        good, n = self._holding(holder_grasp)
+        return len(good) / n
+
+    def _holding(self, holder_grasp: int) -> tuple[np.ndarray, int]:
+        """(:meth:`holding_directions`, the number of points of the sphere checked)."""
         if holder_grasp in self._good_dirs:
             return self._good_dirs[holder_grasp]
         Gh = self.grasp_se3(holder_grasp)
         r = Gh.rotation.T @ (np.asarray(self.board.com, dtype=float) - Gh.translation)
-        F = self.board.mass * GRAVITY * _fibonacci_sphere(SPHERE_POINTS)
-        f = -np.concatenate([F, np.cross(r[None], F)], axis=1)
         lo, hi = self.stability._lo, self.stability._hi
-        ok = np.all((f >= lo - 1e-9) & (f <= hi + 1e-9), axis=1)
-        self._good_dirs[holder_grasp] = _fibonacci_sphere(SPHERE_POINTS)[ok]
-        return self._good_dirs[holder_grasp]
+        found = None
+        for n in SPHERE_LEVELS:
+            # the first sphere against the whole box; the finer ones against the box
+            # scaled by REFINED_BOX_SHARE (a fine sphere finds directions at the cap's very
+            # edge, where the grip has no wrench to spare for the board's motion)
+            k = 1.0 if n == SPHERE_POINTS else REFINED_BOX_SHARE
+            U = _fibonacci_sphere(n)
+            F = self.board.mass * GRAVITY * U
+            f = -np.concatenate([F, np.cross(r[None], F)], axis=1)
+            ok = np.all((f >= k * lo - 1e-9) & (f <= k * hi + 1e-9), axis=1)
+            if found is None or ok.sum() > 0:
+                found = (U[ok], n)
+            if ok.sum() >= (
+                MIN_COARSE_DIRECTIONS if n == SPHERE_POINTS else MIN_HOLDING_DIRECTIONS
+            ):
+                break
+        self._good_dirs[holder_grasp] = found
+        return found
 
     def release_angle(self, holder_grasp: int, Gw: pin.SE3) -> float:
         """Least rotation [rad] of the board that lets the grip at gripper pose Gw hold it

@@ -132,7 +132,9 @@ class PlannerContext:
         #: (left grasp, right grasp, holder) of intersections whose sampled poses gave no
         #: stable sample: later calls try only their ``first`` states (see sample_intersection)
         self.empty_intersections: set[tuple[int, int, str]] = set()
-        self._good_dirs: dict[int, np.ndarray] = {}
+        #: grasp -> (gravity directions under which its grip alone holds the board, the
+        #: points of the sphere they were found on)
+        self._good_dirs: dict[int, tuple[np.ndarray, int]] = {}
         self._board_corners = _board_corners(board)
         self.clearance = _arm_clearance(checker)
         self._seed_ompl()

@@ -23,7 +23,6 @@ from forceplan.planner.regrasp.common import (
     other,
     se3_steps,
 )
-from forceplan.planner.regrasp.intersection import SPHERE_POINTS
 from forceplan.planner.regrasp.motion.context import PlannerContext
 from forceplan.planner.regrasp.motion.util import densify
 from forceplan.planner.regrasp.types import State
@@ -75,10 +74,7 @@ class TransferMotion(PlannerContext):
             if path is not None:
                 log.debug("transfer: along the %s line", "level" if level else "straight")
                 break
-        if (
-            path is None
-            and len(self.holding_directions(g)) / SPHERE_POINTS >= RRT_MIN_HOLDING_SHARE
-        ):
+        if path is None and self.holding_share(g) >= RRT_MIN_HOLDING_SHARE:
             path = self._rrt(arm, q[arm], q_goal, ok, try_line=False)
             if path is not None:
                 log.debug("transfer: by RRTConnect")

@@ -76,6 +76,43 @@ def test_heavy_board_must_be_turned_about_81_degrees() -> None:
     assert np.degrees(rp.release_angle(g, X * rp.grasp_se3(g))) == pytest.approx(81.2, abs=3.0)
 
 
+def test_heavy_board_directions_refined_to_the_caps_area(monkeypatch) -> None:
+    # the 1.0 kg board's directions above are the band |u_y| <= a = 0.153 crossed with the
+    # band |n·u| <= b = 0.00510 / |(0.2, 0, -0.015)| = 0.0254, n ⟂ y: for bands this narrow
+    # the crossing's area is 8·b·asin(a), a share 2·b·asin(a)/π = 0.248% of the sphere,
+    # about 10 points of the 4,000-point sphere: refined until at least
+    # MIN_HOLDING_DIRECTIONS are found, within the box scaled by k = REFINED_BOX_SHARE
+    # (both bands narrowed by k), and the share is that cap's area
+    # (this grip has about 10 directions on the first sphere, above MIN_COARSE_DIRECTIONS:
+    # the threshold is raised so that it is refined)
+    from forceplan.planner.regrasp import intersection
+    from forceplan.planner.regrasp.intersection import (
+        MIN_HOLDING_DIRECTIONS,
+        REFINED_BOX_SHARE,
+        SPHERE_POINTS,
+    )
+
+    rp = _planner(1.0)
+    g = _mid_long_edge(rp)
+    monkeypatch.setattr(intersection, "MIN_COARSE_DIRECTIONS", MIN_HOLDING_DIRECTIONS)
+    a = 0.3 / (0.2 * 9.81)
+    b = 0.05 / 9.81 / np.hypot(0.2, 0.015)
+    assert 2 * b * np.arcsin(a) / np.pi * SPHERE_POINTS < MIN_HOLDING_DIRECTIONS  # too coarse
+    k = REFINED_BOX_SHARE
+    share = 2 * (k * b) * np.arcsin(k * a) / np.pi
+    good = rp.holding_directions(g)
+    assert len(good) >= MIN_HOLDING_DIRECTIONS
+    assert rp.holding_share(g) == pytest.approx(share, rel=0.1)
+    # every refined direction keeps the margin: the moments within k of their bounds
+    assert np.all(np.abs(good[:, 1]) <= k * a + 1e-9)
+    assert np.all(np.abs(0.2 * good[:, 0] - 0.015 * good[:, 2]) <= k * 0.05 / 9.81 + 1e-9)
+    # the light board's grip holds it for a share the first sphere resolves: not refined
+    light = _planner(0.1)
+    n = len(light.holding_directions(g))
+    assert n >= MIN_HOLDING_DIRECTIONS
+    assert light.holding_share(g) == pytest.approx(n / SPHERE_POINTS)
+
+
 @pytest.mark.parametrize("mass", [0.1, 1.0])
 def test_nearest_holding_poses_hold(mass: float) -> None:
     rp = _planner(mass)
@@ -246,3 +283,22 @@ def test_releases_decided_together_equal_one_at_a_time() -> None:
     assert any(alone) and not all(alone)  # both verdicts among the states
     assert many.rng.random() == one.rng.random()  # the same draws, in the same order
     assert many.checks == one.checks
+
+
+def test_only_barely_resolved_grips_are_refined() -> None:
+    # the first 40 grasps: at 1.0 kg most grips have under MIN_COARSE_DIRECTIONS on the
+    # first sphere and are refined; at 0.4 kg nearly none (4 of all 348), whose
+    # directions then are those of the first sphere itself
+    from forceplan.planner.regrasp.intersection import MIN_COARSE_DIRECTIONS, SPHERE_POINTS
+
+    for mass, most in ((1.0, True), (0.4, False)):
+        rp = _planner(mass)
+        refined = 0
+        for g in range(40):
+            good, n = rp._holding(g)
+            if n > SPHERE_POINTS:
+                refined += 1
+                assert len(good) > 0
+            else:  # left as it was: enough directions on the first sphere
+                assert len(good) >= MIN_COARSE_DIRECTIONS
+        assert (refined > 20) == most, (mass, refined)

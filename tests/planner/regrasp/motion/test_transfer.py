@@ -100,14 +100,13 @@ def test_rrt_transfers_only_where_the_grip_holds_for_a_fair_share_of_directions(
     # the 0.4 kg board's grips hold it for under 2% of gravity directions (a band a
     # joint-space RRT cannot follow): its transfers skip RRTConnect; the 0.1 kg board's
     # hold it for 3-25% and use it when the straight and level lines fail
-    from forceplan.planner.regrasp.intersection import SPHERE_POINTS
     from forceplan.planner.regrasp.motion.transfer import RRT_MIN_HOLDING_SHARE
 
     for mass, expect_rrt in ((0.4, False), (0.1, True)):
         rp = _planner(mass)
         rp._start_regrasp_budget()
         g, T, q = _grasp_state(rp)
-        share = len(rp.holding_directions(g)) / SPHERE_POINTS
+        share = rp.holding_share(g)
         assert (share >= RRT_MIN_HOLDING_SHARE) == expect_rrt, share
         calls: list[int] = []
         rp._rrt = lambda *a, calls=calls, **k: calls.append(1)  # records the call, no path
