@@ -45,11 +45,11 @@ log = logging.getLogger(__name__)
 #: about 0.056 rad).
 SPHERE_POINTS = 4000
 #: Finer spheres tried in turn where the first gives a grip fewer than
-#: :data:`MIN_HOLDING_DIRECTIONS` directions: a heavy board held by one grip must hang
+#: :data:`MIN_COARSE_DIRECTIONS` directions: a heavy board held by one grip must hang
 #: within millimetres of balance (1.0 kg, a 0.05 N·m moment bound: 5 mm of lever arm), a
-#: cap a few sphere spacings wide. Measured on the 348 grasps of the box board: at 1.0 kg
-#: the 4,000-point sphere gives a median of 3 directions per grasp and none for 4 grasps,
-#: the 64,000-point one 50 or more; at 0.4 kg, 22 and 7 at the least.
+#: cap a few sphere spacings wide. Measured on the 348 grasps of the box board (whole
+#: box): at 1.0 kg the 4,000-point sphere gives a median of 3 directions per grasp and
+#: none for 4 grasps, a 40,000-point one a median of 34 and at least 11.
 SPHERE_LEVELS = (SPHERE_POINTS, 16000, 64000, 256000)
 #: Directions on the first sphere below which a grip's are refined: few enough that the
 #: cap is barely resolved (the 1.0 kg board's median grip has 3; the 0.4 kg board's at
@@ -119,11 +119,10 @@ class SampleIntersection(PlannerContext):
             F = self.board.mass * GRAVITY * U
             f = -np.concatenate([F, np.cross(r[None], F)], axis=1)
             ok = np.all((f >= k * lo - 1e-9) & (f <= k * hi + 1e-9), axis=1)
-            if found is None or ok.sum() > 0:
+            count = int(ok.sum())
+            if found is None or count > 0:  # a finer sphere's empty set keeps the first's
                 found = (U[ok], n)
-            if ok.sum() >= (
-                MIN_COARSE_DIRECTIONS if n == SPHERE_POINTS else MIN_HOLDING_DIRECTIONS
-            ):
+            if count >= (MIN_COARSE_DIRECTIONS if n == SPHERE_POINTS else MIN_HOLDING_DIRECTIONS):
                 break
         self._good_dirs[holder_grasp] = found
         return found
