@@ -157,6 +157,7 @@ regrasp:
   execution_weight: 0.0          # [moves / s] weigh moves by expected arm travel too (0: moves only)
   moves_first: true              # fewest gripper moves first; the penalties only break ties
   moves_first_failures: 3        # failed regrasps after which the penalties count at face value
+  both_move_penalty: 1.0         # [gripper moves] a regrasp that moves both grippers at once
   cover_samples: 32              # pairs added per force the samples leave unresisted (0: none)
   cover_rounds: 3                # times per task the samples are completed again after removals
 

@@ -576,6 +576,7 @@ class MotionSequencePlanner:
             hold_cost=self.hold_cost,
             leave_cost=leave,
             enter_cost=enter,
+            both_cost=self.options.both_move_penalty,
         )
 
     def _move_weight(self, leave: np.ndarray, enter: np.ndarray) -> float:
@@ -596,6 +597,7 @@ class MotionSequencePlanner:
         per_link = 2.0 * float(np.max(self.hold_cost, initial=0.0))
         per_link += float(np.sum(np.max(leave, axis=0, initial=0.0)))
         per_link += float(np.sum(np.max(enter, axis=0, initial=0.0)))
+        per_link += o.both_move_penalty
         return 1.0 + max(self.S.shape[1] - 1, 1) * per_link
 
     def _colliding_configuration(self, seq: StableSequence) -> ConfigurationCollides | None:

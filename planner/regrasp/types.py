@@ -107,6 +107,14 @@ class RegraspOptions:
             ``max_config_failures`` failed regrasps, or colliding at x), or until
             ``moves_first_failures`` regrasps have failed. False: the penalties are traded
             against moves at their face value in gripper moves.
+        both_move_penalty: Cost, in gripper moves, the outer loop's layered search adds to a
+            regrasp that moves both grippers at once (it releases twice in one PlanRegrasp);
+            with ``moves_first`` it only breaks ties, so that the search splits such a regrasp
+            into two one-gripper regrasps where a configuration in between resists the forces
+            between. On the heavy (0.4 kg) board's Table II tasks of seed 411, 46% of the
+            two-gripper regrasps planned, against 75% of the one-gripper ones, and they
+            spent half the regrasp time for a fifth of the planned regrasps (0: no
+            preference).
         moves_first_failures: Failed regrasps (blamed on any configuration) after which the
             layered search counts the penalties at face value again, so that a dearer
             sequence avoiding the regrasps that failed may be taken (None: never; heavy
@@ -158,6 +166,7 @@ class RegraspOptions:
     cover_samples: int
     cover_rounds: int
     moves_first_failures: int | None
+    both_move_penalty: float
 
     @classmethod
     def defaults(cls, **overrides) -> RegraspOptions:

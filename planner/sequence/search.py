@@ -55,6 +55,7 @@ def search_layers(
     leave_cost: np.ndarray | None = None,
     enter_cost: np.ndarray | None = None,
     hold_cost: np.ndarray | None = None,
+    both_cost: float = 0.0,
 ) -> LayeredPath | None:
     """Minimum-weight path visiting, for each force in order, a node stable against it.
 
@@ -80,6 +81,8 @@ def search_layers(
         hold_cost: Optional, instead of ``holdable``/``release_penalty``: the cost of each
             release held by gripper k of configuration c, graded (e.g. 0 where it holds
             alone at x, less where an intermediate pose is likely to be found). Shape (N, 2).
+        both_cost: Two grippers only: added to every link that moves both grippers at once
+            (one regrasp that releases twice), on top of their weights and release costs.
 
     Returns:
         The path, or None when some force has no stable node.
@@ -104,11 +107,16 @@ def search_layers(
         if leave_cost is not None or enter_cost is not None:
             raise ValueError("leave_cost / enter_cost need holdable")
         nh = np.zeros((N, K))
+    if both_cost < 0 or (both_cost and K != 2):
+        raise ValueError(f"both_cost needs two grippers and a cost >= 0, got {both_cost!r}")
     lc = np.zeros((N, K)) if leave_cost is None else np.asarray(leave_cost, dtype=float)
     ec = np.zeros((N, K)) if enter_cost is None else np.asarray(enter_cost, dtype=float)
     D = np.where(stable[:, 0], 0.0, INF)
     back = np.full((m, N), -1, dtype=int)
     lc_sum, ec_sum, w_sum = lc.sum(axis=1), ec.sum(axis=1), w.sum()
+    # moving every gripper: their weights, plus the two-gripper link's own cost (a node that
+    # shares a key with the target is reached more cheaply by keeping that gripper, below)
+    w_all = w_sum + float(both_cost)
     for i in range(1, m):
         # only the reached nodes of column i-1 (src) and the stable ones of column i (tgt)
         # take part: the rest are infinitely far (same minima and tie-breaks as over all N)
@@ -122,15 +130,15 @@ def search_layers(
         # move everything: the best node overall
         if holdable is None:
             g = int(src[np.argmin(Ds)])
-            c_all = np.full(len(tgt), D[g] + w_sum)
+            c_all = np.full(len(tgt), D[g] + w_all)
             g_all = np.full(len(tgt), g)
         else:
             # order 1: gripper 0 of a holds, then gripper 1 of b; order 2: the reverse
             out_a, in_b = Ds + lc_sum[src], ec_sum[tgt]
             g1 = int(np.argmin(out_a + nh[src, 0]))
             g2 = int(np.argmin(out_a + nh[src, 1]))
-            c1 = out_a[g1] + nh[src[g1], 0] + nh[tgt, 1] + in_b + w_sum
-            c2 = out_a[g2] + nh[src[g2], 1] + nh[tgt, 0] + in_b + w_sum
+            c1 = out_a[g1] + nh[src[g1], 0] + nh[tgt, 1] + in_b + w_all
+            c2 = out_a[g2] + nh[src[g2], 1] + nh[tgt, 0] + in_b + w_all
             c_all = np.minimum(c1, c2)
             g_all = np.where(c1 <= c2, src[g1], src[g2])
         better = c_all < cand

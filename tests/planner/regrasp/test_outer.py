@@ -68,6 +68,38 @@ def test_moves_first_weight_keeps_the_fewest_moves_the_penalties_break_ties() ->
     assert tie is not None and list(tie.nodes) == [0, 3]
 
 
+def test_both_move_penalty_splits_a_regrasp_only_among_the_fewest_moves() -> None:
+    """A = (0,0) resists f0, C = (1,1) resists f1-f3, B = (2,0) f1, D = (2,1) f2. Every
+    two-move sequence moves both grippers at once (A -> C, or A -> B -> C); the only one
+    without such a regrasp, A -> B -> D -> C, has three moves. At face value a two-gripper
+    cost of 5 buys it; with ``moves_first`` the fewest moves stay."""
+    pairs = np.array([[0, 0], [1, 1], [2, 0], [2, 1]])
+    S = np.array(
+        [[1, 0, 0, 0], [0, 1, 1, 1], [0, 1, 0, 0], [0, 0, 1, 0]],
+        dtype=bool,
+    )
+    hold = np.zeros((4, 2))
+    zero = np.zeros((4, 2))
+    face = search_layers(S, pairs, np.array([1.0, 1.0]), hold_cost=hold, both_cost=5.0)
+    assert face is not None and list(face.nodes) == [0, 2, 3, 1]
+    assert count_moves(compress(face.nodes, pairs)) == 3
+    mp = MotionSequencePlanner.__new__(MotionSequencePlanner)
+    mp.S, mp.hold_cost = S, hold
+    mp.options = RegraspOptions.defaults(
+        moves_first=True, moves_first_failures=None, both_move_penalty=5.0
+    )
+    mp.failures = np.zeros(4, dtype=int)
+    w = mp._move_weight(zero, zero)
+    first = search_layers(S, pairs, np.array([w, w]), hold_cost=hold, both_cost=5.0)
+    assert first is not None and count_moves(compress(first.nodes, pairs)) == 2
+    # with D resisting f3 too, A -> B -> D (two one-gripper regrasps) ties with the
+    # two-gripper sequences in moves and wins on the penalty
+    S3 = S.copy()
+    S3[3, 3] = True
+    tie = search_layers(S3, pairs, np.array([w, w]), hold_cost=hold, both_cost=5.0)
+    assert tie is not None and list(tie.nodes) == [0, 2, 3, 3]
+
+
 def test_forces_the_samples_miss_are_covered_by_pairs_that_resist_them() -> None:
     """With few samples some force is resisted by none of them; pairs that resist it,
     collision-free and holding the board alone at x, are added from all pairs; with

@@ -278,6 +278,48 @@ def test_hold_cost_matches_dijkstra_on_random_graphs(seed):
     assert got == pytest.approx(p.cost)
 
 
+def test_both_cost_splits_a_two_gripper_regrasp_when_moves_tie():
+    w = np.array([1.0, 1.0])
+    # f0 needs (0,0), f2 needs (1,1); f1 is resisted by (0,0), by (1,0) and by (1,1).
+    # Two moves either way: both grippers at once (0,0) -> (1,1), or the left first,
+    # (0,0) -> (1,0), then the right, (1,0) -> (1,1).
+    keys = np.array([[0, 0], [1, 0], [1, 1]])
+    stable = np.array([[1, 1, 0], [0, 1, 0], [0, 1, 1]], dtype=bool)
+    hc = np.zeros((3, 2))
+    p = search_layers(stable, keys, w, hold_cost=hc)
+    assert p.cost == pytest.approx(2.0)
+    # with the two-gripper link's own cost, the split sequence is the cheaper one
+    p = search_layers(stable, keys, w, hold_cost=hc, both_cost=0.5)
+    assert list(p.nodes) == [0, 1, 2] and p.cost == pytest.approx(2.0)
+    # without the intermediate configuration the regrasp must move both: 2 + 0.5
+    p = search_layers(stable[[0, 2]], keys[[0, 2]], w, hold_cost=hc[[0, 2]], both_cost=0.5)
+    assert p.nodes[0] == 0 and p.nodes[-1] == 1 and p.cost == pytest.approx(2.5)
+    with pytest.raises(ValueError, match="both_cost"):
+        search_layers(stable, keys, w, both_cost=-0.1)
+    with pytest.raises(ValueError, match="both_cost"):
+        search_layers(stable, keys[:, :1], np.array([1.0]), both_cost=0.5)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_both_cost_matches_dijkstra_on_random_graphs(seed):
+    rng = np.random.default_rng(500 + seed)
+    keys, stable = _random_layers(rng, 22, 6, 4, 0.35)
+    w = np.array([1.0, 1.0]) if seed % 2 == 0 else np.array([1.0, 2.0])
+    hc = _per_state(keys, 0.3 * rng.choice([0.0, 0.5, 1.0], size=(2, 4)))
+    lc = 0.4 * _per_state(keys, rng.random((2, 4)) < 0.3)
+    both = [0.25, 0.9, 2.5][seed % 3]
+
+    def link(a, b):
+        c = hold_link_cost(keys, w, hc, a, b, lc)
+        moves_both = a != b and all(keys[a] != keys[b])
+        return c + both if moves_both else c
+
+    p = search_layers(stable, keys, w, hold_cost=hc, leave_cost=lc, both_cost=both)
+    assert p.cost == pytest.approx(dijkstra_cost(stable, link))
+    got = sum(link(a, b) for a, b in zip(p.nodes[:-1], p.nodes[1:], strict=True))
+    assert got == pytest.approx(p.cost)
+
+
 def test_allowed_exact_costs_on_a_hand_made_graph():
     keys = np.array([[0, 0], [0, 1], [1, 1], [2, 2]])
     stable = np.array([[1, 1, 0, 0], [0, 1, 1, 0], [0, 0, 1, 1], [1, 1, 1, 1]], dtype=bool)
