@@ -149,6 +149,7 @@ regrasp:
   release_filter_rounds: 60      # layered searches the release filter may reject
   release_filter_penalty: 2.0    # [gripper moves] added to each ruled-out release
   failure_penalty: 2.0           # [gripper moves] added to the blamed end of a failed regrasp
+  holder_failure_penalty: 2.0    # [gripper moves] added to a holder whose first release failed
   max_config_failures: 3         # failed regrasps blamed on a configuration before removal
   max_extra_releases: 1          # releases beyond the shortest grasp sequence's (null: no bound)
   regrasp_projections: 6         # regrasp states projected onto the holding manifold

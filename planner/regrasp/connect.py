@@ -114,6 +114,7 @@ class RegraspPlanner(
         nxt = path[j + 2]
         gn = self._bimanual(path, graph, j + 2)
         is_target = nxt == ("T",)
+        held = h if j == 0 else None  # a failure of the first release: q_s's holder h
         failure: ConnectFailed | None = None
         any1 = False
         shared = _Memo(self._target_candidates(gn, h, target)) if is_target else None
@@ -174,11 +175,13 @@ class RegraspPlanner(
                 except ConnectFailed as e:
                     failure = e
             if failure is None:
-                failure = ConnectFailed((u, nxt), f"no motion in {u} from {path[j]} to {nxt}")
+                failure = ConnectFailed((u, nxt), f"no motion in {u} from {path[j]} to {nxt}", held)
         if not any1:
-            raise IntersectionEmpty((path[j], u), f"no stable intersection of {path[j]} and {u}")
+            raise IntersectionEmpty(
+                (path[j], u), f"no stable intersection of {path[j]} and {u}", held
+            )
         raise failure or ConnectFailed(
-            (path[j], u), f"no closed-chain motion of {path[j]} to a release pose"
+            (path[j], u), f"no closed-chain motion of {path[j]} to a release pose", held
         )
 
     def _closed_chain_to_release(

@@ -267,6 +267,8 @@ class MotionSequencePlanner:
         self.fail_enter = np.zeros((n, 2))
         self.failures = np.zeros(n, dtype=int)
         self.coll_ok: dict[tuple[int, int], bool] = {}
+        #: Hold-cost penalties per (gripper index, arm state) that failed as the first holder.
+        self.holder_fail: dict[tuple[int, int], float] = {}
         #: Times the samples were completed after removals (:meth:`_recover_forces`).
         self.recovers = 0
         self.last_failure: BlamedRegrasp | ConfigurationCollides | None = None
@@ -436,6 +438,8 @@ class MotionSequencePlanner:
         self.failures = np.concatenate([self.failures, np.zeros(n1, dtype=int)])
         rounds = self.release_rounds
         self._regrasp_costs()  # hold_cost, blocked, travel of every pair, the new ones too
+        for (k_h, s_h), pen in self.holder_fail.items():
+            self.hold_cost[self.pairs[:, k_h] == s_h, k_h] += pen
         self.release_rounds = rounds
         return True
 
@@ -704,6 +708,15 @@ class MotionSequencePlanner:
             if r >= 1
             else []
         )
+        h = failed.failure.holder
+        if h is not None and r >= 1 and o.holder_failure_penalty:
+            # q_{r-1}'s gripper h could not hold the board alone for the first release: its
+            # arm state is made a dearer holder in every configuration that shares it
+            k_h = ARMS.index(h)
+            s_h = int(getattr(confs_[r - 1], h))
+            pen_h = o.holder_failure_penalty
+            self.holder_fail[(k_h, s_h)] = self.holder_fail.get((k_h, s_h), 0.0) + pen_h
+            self.hold_cost[self.pairs[:, k_h] == s_h, k_h] += pen_h
         if self.failures[rk] >= o.max_config_failures or not moved:
             log.info("%s; removing that configuration and searching again", failed)
             self.allowed[rk] = False

@@ -83,6 +83,11 @@ class RegraspOptions:
             regrasp that failed (leaving the start configuration, or entering the target, by
             the moved gripper), so that the search tries that configuration with other
             neighbours before it gives it up (Alg. 1 removes the failing edge, not the node).
+        holder_failure_penalty: Cost, in gripper moves, the outer loop adds to a gripper's
+            arm state as a holder (in every sampled configuration that shares it) when a
+            regrasp failed at its first release held by that arm state, so that the search
+            tries other holders before the same one again (0: only the failed configuration
+            is penalised, by ``failure_penalty``).
         regrasp_projections: Like ``release_projections``, on the target's side: regrasp
             states projected from q_t onto the holder's holding manifold
             (:meth:`~forceplan.planner.regrasp.connect.RegraspPlanner._target_candidates`), tried
@@ -167,6 +172,7 @@ class RegraspOptions:
     cover_rounds: int
     moves_first_failures: int | None
     both_move_penalty: float
+    holder_failure_penalty: float
 
     @classmethod
     def defaults(cls, **overrides) -> RegraspOptions:
@@ -213,11 +219,19 @@ class RegraspResult:
 
 
 class ConnectFailed(Exception):
-    """Connect could not link two grasps of the sequence (carries the failing edge)."""
+    """Connect could not link two grasps of the sequence (carries the failing edge).
 
-    def __init__(self, edge: tuple[Node, Node], reason: str) -> None:
+    Attributes:
+        edge: The failing edge of the grasp sequence G.
+        reason: Why, in words.
+        holder: ``left`` / ``right`` when the failure is the first release from q_s (the
+            gripper of q_s that was to hold the object alone could not make it), else None.
+    """
+
+    def __init__(self, edge: tuple[Node, Node], reason: str, holder: str | None = None) -> None:
         self.edge = edge
         self.reason = reason
+        self.holder = holder
         super().__init__(reason)
 
 
@@ -279,9 +293,12 @@ class RegraspFailure:
 
     Attributes:
         reason: Why, in words (the :class:`ConnectFailed` reason that ended PlanRegrasp).
+        holder: The gripper of q_{i-1} that could not hold the object alone for the first
+            release (:attr:`ConnectFailed.holder`), or None.
     """
 
     reason: str
+    holder: str | None = None
 
     def __str__(self) -> str:
         return self.reason

@@ -9,9 +9,14 @@ import pytest
 
 from forceplan.planner.errors import RegraspFailedError
 from forceplan.planner.regrasp.outer import MotionSequencePlanner
-from forceplan.planner.regrasp.types import RegraspOptions
+from forceplan.planner.regrasp.types import BlamedRegrasp, RegraspFailure, RegraspOptions
 from forceplan.planner.sequence.min_regrasp import compress, lazy_search
-from forceplan.planner.sequence.problem import Layer1Problem, count_moves
+from forceplan.planner.sequence.problem import (
+    Layer1Problem,
+    SelectedConfiguration,
+    StableSequence,
+    count_moves,
+)
 from forceplan.planner.sequence.search import search_layers
 from forceplan.planner.taskgen import generate_tasks
 
@@ -98,6 +103,41 @@ def test_both_move_penalty_splits_a_regrasp_only_among_the_fewest_moves() -> Non
     S3[3, 3] = True
     tie = search_layers(S3, pairs, np.array([w, w]), hold_cost=hold, both_cost=5.0)
     assert tie is not None and list(tie.nodes) == [0, 2, 3, 3]
+
+
+def test_a_failed_first_release_makes_its_holder_dearer_in_every_pair_sharing_it() -> None:
+    """Regrasp 1 -> 2 (the left gripper moves, the right, arm state 7, holds) fails at its
+    first release: every sampled pair whose right arm state is 7 becomes a dearer holder for
+    the right gripper, and only those; a failure of no particular holder adds nothing."""
+    pairs = np.array([[0, 7], [1, 7], [2, 7], [0, 8], [3, 8]])
+    mp = MotionSequencePlanner.__new__(MotionSequencePlanner)
+    mp.options = RegraspOptions.defaults(
+        failure_penalty=2.0, holder_failure_penalty=2.0, max_config_failures=3
+    )
+    mp.pairs, mp.S = pairs, np.ones((5, 3), dtype=bool)
+    mp.row = {(int(a), int(b)): i for i, (a, b) in enumerate(pairs)}
+    mp._reset_search()
+    mp.allowed = np.ones(5, dtype=bool)
+    mp.hold_cost = np.zeros((5, 2))
+    confs = (
+        SelectedConfiguration(0, 7, (0,)),
+        SelectedConfiguration(1, 7, (1,)),
+        SelectedConfiguration(3, 8, (2,)),
+    )
+    seq = StableSequence(confs, 2, 0, 5, None, {})
+    fail = RegraspFailure("no motion in ('U', 'right', 59) from ('S',) to ('T',)", "right")
+    mp._blame(BlamedRegrasp(1, 1, (1, 7), (1,), fail), seq, None)
+    assert mp.hold_cost[:, 1].tolist() == [2.0, 2.0, 2.0, 0.0, 0.0]
+    assert not mp.hold_cost[:, 0].any()
+    assert mp.holder_fail == {(1, 7): 2.0}
+    # the blamed end is penalised as before, and nothing is removed yet
+    assert mp.fail_enter[1, 0] == 2.0 and mp.allowed.all()
+    mp._blame(BlamedRegrasp(2, 2, (3, 8), (2,), RegraspFailure("budget")), seq, None)
+    assert mp.hold_cost[:, 1].tolist() == [2.0, 2.0, 2.0, 0.0, 0.0]
+    # with holder_failure_penalty 0 only the blamed end is penalised
+    mp.options = RegraspOptions.defaults(holder_failure_penalty=0.0)
+    mp._blame(BlamedRegrasp(1, 1, (1, 7), (1,), fail), seq, None)
+    assert mp.hold_cost[:, 1].tolist() == [2.0, 2.0, 2.0, 0.0, 0.0]
 
 
 def test_forces_the_samples_miss_are_covered_by_pairs_that_resist_them() -> None:

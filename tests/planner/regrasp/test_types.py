@@ -36,6 +36,9 @@ def test_connect_failures_carry_their_edge() -> None:
         e = cls((("S",), ("U", "left", 3)), "why")
         assert isinstance(e, ConnectFailed)
         assert e.edge == (("S",), ("U", "left", 3)) and e.reason == "why" and str(e) == "why"
+        assert e.holder is None
+        assert cls((("S",), ("U", "left", 3)), "why", "left").holder == "left"
+    assert RegraspFailure("why").holder is None and RegraspFailure("why", "right").holder == "right"
 
 
 def test_reversed_regrasp_runs_the_states_back() -> None:
