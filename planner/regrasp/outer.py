@@ -439,7 +439,7 @@ class MotionSequencePlanner:
         rounds = self.release_rounds
         self._regrasp_costs()  # hold_cost, blocked, travel of every pair, the new ones too
         for (k_h, s_h), pen in self.holder_fail.items():
-            self.hold_cost[self.pairs[:, k_h] == s_h, k_h] += pen
+            self._add_hold_cost(k_h, s_h, pen)
         self.release_rounds = rounds
         return True
 
@@ -716,7 +716,7 @@ class MotionSequencePlanner:
             s_h = int(getattr(confs_[r - 1], h))
             pen_h = o.holder_failure_penalty
             self.holder_fail[(k_h, s_h)] = self.holder_fail.get((k_h, s_h), 0.0) + pen_h
-            self.hold_cost[self.pairs[:, k_h] == s_h, k_h] += pen_h
+            self._add_hold_cost(k_h, s_h, pen_h)
         if self.failures[rk] >= o.max_config_failures or not moved:
             log.info("%s; removing that configuration and searching again", failed)
             self.allowed[rk] = False
@@ -726,6 +726,11 @@ class MotionSequencePlanner:
             log.info("%s; penalising that end of the regrasp and searching again", failed)
             pen = self.fail_leave if failed.blamed == r - 1 else self.fail_enter
             pen[rk, moved] += o.failure_penalty
+
+    def _add_hold_cost(self, k: int, state: int, cost: float) -> None:
+        """Add ``cost`` [gripper moves] to gripper k's hold cost in every sampled pair whose
+        arm state k is ``state``."""
+        self.hold_cost[self.pairs[:, k] == state, k] += cost
 
     def _motion_plan(
         self, seq: StableSequence, trajectories: list[dict], regrasps: list[dict]
