@@ -49,6 +49,7 @@ from __future__ import annotations
 
 import logging
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -84,6 +85,7 @@ from forceplan.planner.sequence.problem import (
     raise_uncovered,
 )
 from forceplan.planner.sequence.search import LayeredPath, search_layers
+from forceplan.planner.sequence.verdicts import LazyVerdicts
 from forceplan.planner.task import Task
 
 log = logging.getLogger(__name__)
@@ -187,6 +189,9 @@ class MotionSequencePlanner:
     Args: as :func:`plan_with_motion`.
     """
 
+    #: The samples' stability decided lazily (min-regrasp); None: ``S`` is exact as it is.
+    verdicts: LazyVerdicts | None = None
+
     def __init__(
         self,
         task: Task,
@@ -279,8 +284,12 @@ class MotionSequencePlanner:
 
     def _sample_configurations(self) -> None:
         """Layer 1's samples: ``pairs`` (n, 2) of arm-state indices, their stability ``S``
-        against the forces and its ``checks``, ``row`` (pair -> index in ``pairs``); for
-        ``greedy`` / ``random`` the one sequence ``seq0`` (and ``S`` None).
+        against the forces (n, m) bool, ``row`` (pair -> index in ``pairs``); for ``greedy``
+        / ``random`` the one sequence ``seq0`` (and ``S`` None). For min-regrasp ``S`` is
+        ``verdicts.optimistic``: the verdicts the cheap stages leave open count stable until a
+        search needs them (:class:`~forceplan.planner.sequence.verdicts.LazyVerdicts`); which
+        forces the samples resist is exact. ``checks``: verdicts decided for the pairs added
+        to cover forces (``verdicts`` counts its own).
 
         Raises:
             InfeasibleTaskError: no sampled configuration holds the board at x, or the
@@ -306,9 +315,15 @@ class MotionSequencePlanner:
                 len(pairs),
                 len(cand),
             )
-            S, checks = problem.stability(pairs)
+            # verdicts decided where the searches need them (module doc of verdicts)
+            verdicts = self.verdicts = LazyVerdicts(problem.table(pairs), problem.wrenches)
+            verdicts.prove_columns()  # which forces the samples resist: exact
+            S, checks = verdicts.optimistic, 0
             if not S.any(axis=0).all():
+                n0 = len(pairs)
                 pairs, S, checks = self._cover_forces(pairs, S, checks)
+                verdicts.extend(S[n0:])
+                S = verdicts.optimistic
             raise_uncovered(
                 task,
                 S,
@@ -320,6 +335,7 @@ class MotionSequencePlanner:
         elif planner in ("greedy", "random"):
             from forceplan.planner.sequence import plan_stable_sequence
 
+            self.verdicts = None
             self.seq0, self.problem = plan_stable_sequence(task, planner, self.seed, self.samples)
             pairs = np.array([[c.left, c.right] for c in self.seq0.configurations])
             S, checks, row = None, self.seq0.stability_checks, {}
@@ -419,6 +435,9 @@ class MotionSequencePlanner:
         o = self.options
         if self.S is None or o.cover_samples == 0 or self.recovers >= o.cover_rounds:
             return False
+        if self.verdicts is not None:
+            self.verdicts.prove_columns(self.allowed)
+            self.S = self.verdicts.optimistic
         live = self.S & self.allowed[:, None]
         if live.any(axis=0).all():  # every force has a sample: the removals cut the links
             return False
@@ -430,7 +449,11 @@ class MotionSequencePlanner:
         n1 = len(pairs) - n0
         log.info("removals left a force without a sample: %d pairs added", n1)
         self.pairs, self.checks = pairs, checks
-        self.S = np.vstack([self.S, S[n0:]])
+        if self.verdicts is not None:
+            self.verdicts.extend(S[n0:])
+            self.S = self.verdicts.optimistic
+        else:
+            self.S = np.vstack([self.S, S[n0:]])
         self.row.update({(int(a), int(b)): n0 + i for i, (a, b) in enumerate(pairs[n0:])})
         self.allowed = np.concatenate([self.allowed, np.ones(n1, dtype=bool)])
         for name in ("leave_extra", "enter_extra", "fail_leave", "fail_enter"):
@@ -448,8 +471,22 @@ class MotionSequencePlanner:
         search (every sample allowed, no regrasp-aware costs), None for greedy / random."""
         if self.S is None:
             return None
-        path = search_layers(self.S, self.pairs, np.array([1.0, 1.0]))
+        path = self._search(lambda S: search_layers(S, self.pairs, np.array([1.0, 1.0])))
         return None if path is None else int(round(path.cost))
+
+    def _search(self, search: Callable[[np.ndarray], LayeredPath | None]) -> LayeredPath | None:
+        """An exact layered search over the samples' stability: over ``S`` as it is, or,
+        with verdicts decided lazily, resolving those its path uses until it uses certified
+        ones only (:meth:`LazyVerdicts.search`)."""
+        if self.verdicts is None:
+            return search(self.S)
+        path = self.verdicts.search(search)
+        self.S = self.verdicts.optimistic
+        return path
+
+    def _stability_checks(self) -> int:
+        """Stability verdicts decided so far for the samples (those added included)."""
+        return self.checks + (self.verdicts.checks if self.verdicts is not None else 0)
 
     def _start(self) -> None:
         """The regrasp planner ``rp``, the object pose ``X``, the start ``q0`` (None: the plan
@@ -561,7 +598,9 @@ class MotionSequencePlanner:
 
             nodes = path.nodes
             confs = reuse_postures(self.problem, compress(nodes, self.pairs))
-            seq = StableSequence(confs, count_moves(confs), self.checks, len(self.pairs), None, {})
+            seq = StableSequence(
+                confs, count_moves(confs), self._stability_checks(), len(self.pairs), None, {}
+            )
         else:
             seq = self.seq0
         self.t_layer1 += time.perf_counter() - t1
@@ -572,15 +611,17 @@ class MotionSequencePlanner:
         leave = self.blocked + self.leave_extra + self.fail_leave + self.travel
         enter = self.blocked + self.enter_extra + self.fail_enter + self.travel
         w = self._move_weight(leave, enter)
-        return search_layers(
-            self.S,
-            self.pairs,
-            np.array([w, w]),
-            allowed=self.allowed,
-            hold_cost=self.hold_cost,
-            leave_cost=leave,
-            enter_cost=enter,
-            both_cost=self.options.both_move_penalty,
+        return self._search(
+            lambda S: search_layers(
+                S,
+                self.pairs,
+                np.array([w, w]),
+                allowed=self.allowed,
+                hold_cost=self.hold_cost,
+                leave_cost=leave,
+                enter_cost=enter,
+                both_cost=self.options.both_move_penalty,
+            )
         )
 
     def _move_weight(self, leave: np.ndarray, enter: np.ndarray) -> float:
