@@ -47,12 +47,15 @@ def grasp_rotation(inward: np.ndarray, flip: int, yaw: float) -> np.ndarray:
     Returns:
         Rotation matrix with columns (x, y, z). Shape (3, 3).
     """
-    y = np.array([0.0, 0.0, float(flip)])
-    n = inward / np.linalg.norm(inward)
-    # rotate the approach about the gripper y axis by yaw (right-hand rule about y)
+    f = float(flip)
+    y = np.array([0.0, 0.0, f])
+    n = np.asarray(inward, dtype=float) / np.linalg.norm(inward)
+    # rotate the approach about the gripper y axis by yaw (right-hand rule about y);
+    # y × v = f·(-v_1, v_0, 0) for y = (0, 0, f), written out (np.cross costs more than
+    # the whole grasp set's other work)
     c, s = np.cos(yaw), np.sin(yaw)
-    z = c * n + s * np.cross(y, n)
-    x = np.cross(y, z)
+    z = c * n + s * f * np.array([-n[1], n[0], 0.0])
+    x = f * np.array([-z[1], z[0], 0.0])
     return np.column_stack([x, y, z])
 
 
