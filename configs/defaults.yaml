@@ -146,7 +146,7 @@ regrasp:
   release_penalty: 1.01          # [gripper moves] a release whose holder cannot hold alone
   regrasp_checks: 20000          # budget of one regrasp in validity checks
   cbirrt_checks: 600             # budget of the joint-space CBiRRT (0: off)
-  release_filter_rounds: 60      # layered searches the release filter may reject
+  release_filter_rounds: 0       # layered searches the release filter may reject (0: off)
   release_filter_penalty: 2.0    # [gripper moves] added to each ruled-out release
   failure_penalty: 2.0           # [gripper moves] added to the blamed end of a failed regrasp
   holder_failure_penalty: 2.0    # [gripper moves] added to a holder whose first release failed
