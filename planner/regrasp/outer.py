@@ -288,8 +288,8 @@ class MotionSequencePlanner:
         / ``random`` the one sequence ``seq0`` (and ``S`` None). For min-regrasp ``S`` is
         ``verdicts.optimistic``: the verdicts the cheap stages leave open count stable until a
         search needs them (:class:`~forceplan.planner.sequence.verdicts.LazyVerdicts`); which
-        forces the samples resist is exact. ``checks``: verdicts decided for the pairs added
-        to cover forces (``verdicts`` counts its own).
+        forces the samples resist is exact. ``checks``: the (configuration, force) pairs
+        checked for the pairs added to cover forces (``verdicts`` counts its own).
 
         Raises:
             InfeasibleTaskError: no sampled configuration holds the board at x, or the
@@ -485,7 +485,8 @@ class MotionSequencePlanner:
         return path
 
     def _stability_checks(self) -> int:
-        """Stability verdicts decided so far for the samples (those added included)."""
+        """(configuration, force) pairs checked for the samples, those added included: every
+        pair of their stability matrix, as layer 1 counts them."""
         return self.checks + (self.verdicts.checks if self.verdicts is not None else 0)
 
     def _start(self) -> None:

@@ -36,8 +36,10 @@ class LazyVerdicts:
             verdicts are resolved (a resolved unstable verdict turns False).
         undecided: Verdicts the cheap stages left open and no search has needed yet.
             Shape (n, m) bool.
-        checks: Verdicts decided so far: the cheap stages' (stable or rejected) and those
-            resolved since.
+        checks: (configuration, force) pairs checked: every one, since the cheap stages
+            examine each (the convention of layer 1's ``lazy_search``); resolving an open
+            verdict completes a check already counted.
+        resolved: Open verdicts resolved so far.
     """
 
     def __init__(self, table: StabilityTable, wrenches: np.ndarray) -> None:
@@ -52,7 +54,8 @@ class LazyVerdicts:
         stable, und = table.decide_cheap(self.wrenches)
         self.optimistic = stable | und
         self.undecided = und
-        self.checks = int(und.size - und.sum())
+        self.checks = int(und.size)
+        self.resolved = 0
 
     def resolve(self, c: np.ndarray, j: np.ndarray) -> None:
         """Resolve the undecided verdicts (c, j) exactly. Shapes (P,) int, (P,) int."""
@@ -63,7 +66,7 @@ class LazyVerdicts:
             return
         self.optimistic[c, j] = self.table.resolve(c, j, self.wrenches)
         self.undecided[c, j] = False
-        self.checks += int(c.size)
+        self.resolved += int(c.size)
 
     def resolve_rows(self, rows: np.ndarray) -> None:
         """Resolve every undecided verdict of configurations ``rows`` (k,) int: a search's
@@ -115,7 +118,8 @@ class LazyVerdicts:
         return search(self.optimistic)
 
     def extend(self, stable: np.ndarray) -> None:
-        """Append configurations whose verdicts are all decided. Shape (k, m) bool."""
+        """Append configurations whose verdicts are all decided (their checks counted by
+        whoever decided them). Shape (k, m) bool."""
         stable = np.asarray(stable, dtype=bool).reshape(-1, self.optimistic.shape[1])
         self.optimistic = np.vstack([self.optimistic, stable])
         self.undecided = np.vstack([self.undecided, np.zeros_like(stable)])

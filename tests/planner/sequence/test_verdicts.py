@@ -40,11 +40,11 @@ def test_an_unstable_undecided_cell_on_the_optimistic_path_is_resolved_and_avoid
     truth = np.array([[True, False], [False, True], [True, False]])
     table = _Table(stable, und, truth)
     v = LazyVerdicts(table, np.zeros((2, 6)))  # type: ignore[arg-type]
-    assert v.checks == 4  # six cells, two undecided
+    assert v.checks == 6 and v.resolved == 0  # six cells checked, two left open
     path = v.search(lambda S: search_layers(S, pairs, np.array([1.0, 1.0])))
     assert path is not None and list(path.nodes) == [0, 1] and path.cost == 1.0
     assert table.asked == [(0, 1)]  # the one cell the optimistic path used
-    assert v.checks == 5 and not v.optimistic[0, 1] and not v.undecided[0, 1]
+    assert v.resolved == 1 and not v.optimistic[0, 1] and not v.undecided[0, 1]
     assert v.undecided[2, 0]
 
 
@@ -97,6 +97,6 @@ def test_lazy_search_equals_the_search_over_the_fully_checked_matrix(
     assert np.array_equal(v.optimistic[done], full[done])
     assert np.array_equal(v.optimistic & ~v.undecided, full & ~v.undecided)
     assert 0 < done.sum() < open0.sum()
-    assert v.checks == full.size - int(v.undecided.sum())
+    assert v.checks == full.size and v.resolved == done.sum()
     v.prove_columns()
     assert np.array_equal(v.optimistic.any(axis=0), full.any(axis=0))
