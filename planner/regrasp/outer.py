@@ -191,6 +191,20 @@ class MotionSequencePlanner:
 
     #: The samples' stability decided lazily (min-regrasp); None: ``S`` is exact as it is.
     verdicts: LazyVerdicts | None = None
+    _S: np.ndarray | None = None
+
+    @property
+    def S(self) -> np.ndarray | None:
+        """The samples' stability against the forces, (n, m) bool: with lazy verdicts their
+        optimistic matrix (:class:`~forceplan.planner.sequence.verdicts.LazyVerdicts`), else
+        as set (None for greedy / random)."""
+        return self.verdicts.optimistic if self.verdicts is not None else self._S
+
+    @S.setter
+    def S(self, value: np.ndarray | None) -> None:
+        """An exact stability matrix (or None): it replaces any lazy verdicts."""
+        self.verdicts = None
+        self._S = value
 
     def __init__(
         self,
@@ -318,15 +332,14 @@ class MotionSequencePlanner:
             # verdicts decided where the searches need them (module doc of verdicts)
             verdicts = self.verdicts = LazyVerdicts(problem.table(pairs), problem.wrenches)
             verdicts.prove_columns()  # which forces the samples resist: exact
-            S, checks = verdicts.optimistic, 0
-            if not S.any(axis=0).all():
+            checks = 0
+            if not verdicts.optimistic.any(axis=0).all():
                 n0 = len(pairs)
-                pairs, S, checks = self._cover_forces(pairs, S, checks)
+                pairs, S, checks = self._cover_forces(pairs, verdicts.optimistic, checks)
                 verdicts.extend(S[n0:])
-                S = verdicts.optimistic
             raise_uncovered(
                 task,
-                S,
+                verdicts.optimistic,
                 len(pairs),
                 "that hold the board against its weight alone"
                 + ("" if self.options.cover_samples == 0 else " (every collision-free pair tried)"),
@@ -335,13 +348,13 @@ class MotionSequencePlanner:
         elif planner in ("greedy", "random"):
             from forceplan.planner.sequence import plan_stable_sequence
 
-            self.verdicts = None
+            self.S = None  # and no lazy verdicts
             self.seq0, self.problem = plan_stable_sequence(task, planner, self.seed, self.samples)
             pairs = np.array([[c.left, c.right] for c in self.seq0.configurations])
-            S, checks, row = None, self.seq0.stability_checks, {}
+            checks, row = self.seq0.stability_checks, {}
         else:
             raise ValueError(f"unknown planner {planner!r}")
-        self.pairs, self.S, self.checks, self.row = pairs, S, checks, row
+        self.pairs, self.checks, self.row = pairs, checks, row
 
     def _first_holding(self, cand: np.ndarray, n: int) -> np.ndarray:
         """The first n pairs of ``cand`` (in order) that hold the board against its weight
@@ -437,7 +450,6 @@ class MotionSequencePlanner:
             return False
         if self.verdicts is not None:
             self.verdicts.prove_columns(self.allowed)
-            self.S = self.verdicts.optimistic
         live = self.S & self.allowed[:, None]
         if live.any(axis=0).all():  # every force has a sample: the removals cut the links
             return False
@@ -451,7 +463,6 @@ class MotionSequencePlanner:
         self.pairs, self.checks = pairs, checks
         if self.verdicts is not None:
             self.verdicts.extend(S[n0:])
-            self.S = self.verdicts.optimistic
         else:
             self.S = np.vstack([self.S, S[n0:]])
         self.row.update({(int(a), int(b)): n0 + i for i, (a, b) in enumerate(pairs[n0:])})
@@ -480,9 +491,7 @@ class MotionSequencePlanner:
         ones only (:meth:`LazyVerdicts.search`)."""
         if self.verdicts is None:
             return search(self.S)
-        path = self.verdicts.search(search)
-        self.S = self.verdicts.optimistic
-        return path
+        return self.verdicts.search(search)
 
     def _stability_checks(self) -> int:
         """(configuration, force) pairs checked for the samples, those added included: every

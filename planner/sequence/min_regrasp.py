@@ -16,6 +16,7 @@ from forceplan.planner.sequence.problem import (
     timed,
 )
 from forceplan.planner.sequence.search import LayeredPath, search_layers
+from forceplan.planner.sequence.verdicts import LazyVerdicts
 from forceplan.planner.stability.table import StabilityTable
 
 
@@ -82,35 +83,13 @@ def lazy_search(
             counted stable (a force without any there is resisted by no candidate).
     """
     table = table if table is not None else problem.table(pairs)
-    W = problem.wrenches
-    stable, und = table.decide_cheap(W)
+    verdicts = LazyVerdicts(table, problem.wrenches)
+    optimistic = verdicts.optimistic.copy()  # the cheap stages' verdicts, undecided stable
     weights = np.array([1.0, 1.0])
-    m = W.shape[0]
-    optimistic = stable | und
-
-    def result(path: LayeredPath | None) -> tuple:
-        out = (stable, stable.size, path)
-        return (*out, optimistic) if with_optimistic else out
-
-    for r in range(max_rounds):
-        path = first_path if r == 0 and first_path is not None else None
-        path = path or search_layers(stable | und, pairs, weights)
-        if path is None:  # some force has no candidate, even counting the undecided
-            return result(None)
-        used = und[path.nodes, np.arange(m)]
-        if not used.any():
-            return result(path)
-        c, j = path.nodes[used], np.flatnonzero(used)
-        # resolve the whole column of each configuration on the path: its neighbours in
-        # the next round are mostly the same configurations
-        cc, jj = np.nonzero(und[np.unique(c)])
-        cc = np.unique(c)[cc]
-        v = table.resolve(cc, jj, W)
-        stable[cc[v], jj[v]] = True
-        und[cc, jj] = False
-    c, j = np.nonzero(und)
-    stable[c, j] = table.resolve(c, j, W)
-    return result(search_layers(stable, pairs, weights))
+    path = verdicts.search(lambda S: search_layers(S, pairs, weights), max_rounds, first_path)
+    stable = verdicts.optimistic & ~verdicts.undecided
+    out = (stable, verdicts.checks, path)
+    return (*out, optimistic) if with_optimistic else out
 
 
 def plan_min_regrasp(

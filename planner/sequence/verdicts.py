@@ -93,20 +93,25 @@ class LazyVerdicts:
             self.resolve(c, cols[jj])
 
     def search(
-        self, search: Callable[[np.ndarray], LayeredPath | None], max_rounds: int = 40
+        self,
+        search: Callable[[np.ndarray], LayeredPath | None],
+        max_rounds: int = 40,
+        first_path: LayeredPath | None = None,
     ) -> LayeredPath | None:
         """The optimum of ``search`` over the exact verdicts (module doc).
 
         Args:
             search: An exact layered search over a verdict matrix (n, m) bool.
             max_rounds: Rounds before every remaining verdict is resolved at once.
+            first_path: ``search`` over ``optimistic`` as it is now, when already known:
+                the first round's path.
 
         Returns:
             Its path over the exact verdicts, or None where it finds none.
         """
         m = self.optimistic.shape[1]
-        for _ in range(max_rounds):
-            path = search(self.optimistic)
+        for r in range(max_rounds):
+            path = first_path if r == 0 and first_path is not None else search(self.optimistic)
             if path is None:  # none even counting the undecided verdicts stable
                 return None
             used = self.undecided[path.nodes, np.arange(m)]

@@ -22,9 +22,9 @@ from forceplan.planner.taskgen import generate_tasks
 
 
 def test_layer1_minimum_is_min_regrasp_on_the_same_samples() -> None:
-    """The bound the moves with motion are compared with: layer 1's lazy exact search
-    (another code path, stability decided lazily) over the same pairs gives the same
-    minimum, and a sequence with it exists among those pairs."""
+    """The bound the moves with motion are compared with: layer 1's own lazy exact search
+    (``lazy_search``, from its own table) over the same pairs gives the same minimum, and a
+    sequence with it exists among those pairs."""
     task = generate_tasks("random-drilling", 1, 0, mass="light")[0]
     mp = MotionSequencePlanner(task, seed=3, samples=300)
     mp.rng = np.random.default_rng(mp.seed)
