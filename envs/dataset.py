@@ -156,7 +156,9 @@ def write_dataset(
     env_id = env_id or ENV_ID_V0
     dataset_id = DATASET_NAME.format(env=env_id.split("/")[-1], expert=expert)
     out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
+    # absolute: Minari joins the paths it globs under a relative datasets folder to that
+    # folder again (``--out DS`` failed with a doubled path)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent.absolute()))
     umask = os.umask(0)
     os.umask(umask)
     tmp.chmod(0o777 & ~umask)  # a folder the user's umask would give, not mkdtemp's 0700

@@ -28,6 +28,15 @@ def test_dataset_loads_and_recovers_the_environment(tmp_path, monkeypatch):
     env.close()
 
 
+def test_a_relative_out_folder_is_written_and_loads(tmp_path, monkeypatch):
+    """``--out DS`` from the working folder, as a user types it."""
+    monkeypatch.chdir(tmp_path)
+    dataset_id = write_dataset("greedy", 2, "DS", seed=1)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["DS"]  # no temporary folder left
+    monkeypatch.setenv("MINARI_DATASETS_PATH", str(tmp_path / "DS"))
+    assert minari.load_dataset(dataset_id).total_episodes == 2
+
+
 def test_dataset_refuses_a_non_empty_folder(tmp_path):
     out = tmp_path / "ds"
     out.mkdir()
