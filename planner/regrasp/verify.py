@@ -53,6 +53,8 @@ controller executes.
 
 from __future__ import annotations
 
+import hashlib
+import itertools
 import logging
 import math
 from dataclasses import dataclass
@@ -495,6 +497,10 @@ def verify_trajectories(
         for si, seg in enumerate(segs):
             qs, Xs = seg.qs, seg.Xs
             seg_key = _segment_id(ctx + _segment_key(seg))
+            whole = _motion_key(seg_key, seg, resolution, resolution_m)
+            if whole in _PASSED:
+                continue  # this very motion, checked state by state before, passed
+            n_msgs = len(msgs)
             inside = [
                 all(bool(np.all((q[a] >= lo[a] - 1e-9) & (q[a] <= hi[a] + 1e-9))) for a in ARMS)
                 for q in qs
@@ -552,6 +558,8 @@ def verify_trajectories(
                         break  # one message per waypoint interval
                 if len(msgs) >= max_messages:
                     return msgs[:max_messages]
+            if len(msgs) == n_msgs:
+                _PASSED.add(whole)
     return msgs
 
 
@@ -564,20 +572,42 @@ def verify_trajectories(
 #: entries (about 20 MB), then cleared with the ids.
 _VERDICTS: dict[bytes, str | None] = {}
 _SEGMENTS: dict[bytes, bytes] = {}
+#: Digests (:func:`_motion_key`) of the segments whose every interpolated state passed:
+#: the plan verified whole at the end skips the motions verified one regrasp at a time
+#: (the same states, so the same verdicts; without it, the look-ups of their states cost
+#: about a third of checking them). Cleared with the ids it contains.
+_PASSED: set[bytes] = set()
+_SEGMENT_IDS = itertools.count()
 _VERDICTS_MAX = 60_000
 _UNSEEN = object()
 
 
 def _segment_id(full_key: bytes) -> bytes:
     """A short id (8 bytes) of a segment's full key, the same for the same key while the
-    memo lives; clears the memo (verdicts and ids together) when it is full."""
-    if len(_VERDICTS) >= _VERDICTS_MAX:
+    memo lives; clears the memo (verdicts, ids and passed motions together) when it is
+    full."""
+    if len(_VERDICTS) >= _VERDICTS_MAX or len(_PASSED) >= _VERDICTS_MAX:
         _VERDICTS.clear()
         _SEGMENTS.clear()
+        _PASSED.clear()
     sid = _SEGMENTS.get(full_key)
     if sid is None:
-        sid = _SEGMENTS[full_key] = len(_SEGMENTS).to_bytes(8, "little")
+        # never reused, also after a clear: a digest in ``_PASSED`` names one segment only
+        sid = _SEGMENTS[full_key] = next(_SEGMENT_IDS).to_bytes(8, "little")
     return sid
+
+
+def _motion_key(seg_id: bytes, seg: _Seg, resolution: float, resolution_m: float) -> bytes:
+    """A digest (BLAKE2b, 32 bytes) of everything a segment's dense check depends on: its
+    id (board, box, tolerances, grasps, corridors), the resolutions and every waypoint's
+    joints and object pose."""
+    h = hashlib.blake2b(seg_id, digest_size=32)
+    h.update(np.array([resolution, resolution_m]).tobytes())
+    for q, X in zip(seg.qs, seg.Xs, strict=True):
+        h.update(q["left"].tobytes())
+        h.update(q["right"].tobytes())
+        h.update(X.homogeneous.tobytes())
+    return h.digest()
 
 
 def _segment_key(seg: _Seg) -> bytes:

@@ -116,6 +116,40 @@ def test_a_second_verification_reuses_the_verdicts_and_misses_no_change(plan, mo
     assert any("not stable against gravity under the left+right grasp(s)" in m for m in msgs)
 
 
+def test_a_motion_that_passed_is_skipped_only_while_it_is_the_same(plan, monkeypatch):
+    """A segment whose every state passed is not checked again; one waypoint moved by a
+    hair, or a failing segment verified twice, is checked (and fails) every time."""
+    from forceplan.planner.regrasp import verify as V
+
+    assert verify_trajectories(plan) == []
+    looked_up: list[bytes] = []
+    monkeypatch.setattr(V, "_VERDICTS", _Spy(V._VERDICTS, looked_up))
+    assert verify_trajectories(plan) == []
+    assert looked_up == []  # every segment skipped whole
+    p = copy.deepcopy(plan)
+    seg = p["trajectories"][0]["segments"][0]
+    w = seg["waypoints"][len(seg["waypoints"]) // 2]["joint_positions"]
+    w["left_e1"] = 1e-12 + float(w["left_e1"])  # another motion, by a hair
+    assert verify_trajectories(p) == []
+    assert looked_up  # its states were looked up again
+    w["left_e1"] = 10.0  # far outside the joint's range
+    for _ in range(2):
+        msgs = verify_trajectories(p)
+        assert any("joint left_e1 = 10.0000 rad outside" in m for m in msgs), msgs
+
+
+class _Spy(dict):
+    """The verdict memo, recording every look-up."""
+
+    def __init__(self, d: dict, log: list) -> None:
+        super().__init__(d)
+        self._log = log
+
+    def get(self, key, default=None):
+        self._log.append(key)
+        return super().get(key, default)
+
+
 def test_a_full_memo_is_cleared_and_the_verdicts_stay_right(plan, monkeypatch):
     """With room for only a few states the memo clears itself over and over; every
     verification still gives the full check's answer."""
