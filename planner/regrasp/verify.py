@@ -74,6 +74,7 @@ from forceplan.planner.regrasp.common import (
     interpolate_se3,
 )
 from forceplan.planner.stability.gravity import GravityStability
+from forceplan.planner.stability.lp import Grip
 from forceplan.planner.task import Task, task_from_dict
 
 log = logging.getLogger(__name__)
@@ -505,19 +506,11 @@ def verify_trajectories(
                 all(bool(np.all((q[a] >= lo[a] - 1e-9) & (q[a] <= hi[a] + 1e-9))) for a in ARMS)
                 for q in qs
             ]
+            # the states of each waypoint interval: (t, joints, pose, memo key)
+            intervals: list[list[tuple[float, dict[str, np.ndarray], pin.SE3, bytes]]] = []
             for wi in range(len(qs)):
-                where = f"{name} segment {si} waypoint {wi}"
-                for a in ARMS:
-                    bad = np.flatnonzero((qs[wi][a] < lo[a] - 1e-9) | (qs[wi][a] > hi[a] + 1e-9))
-                    for j in bad:
-                        msgs.append(
-                            f"{where}: joint {robot.arms[a].joint_names[j]} = {qs[wi][a][j]:.4f} rad "
-                            f"outside [{lo[a][j]:.4f}, {hi[a][j]:.4f}]"
-                        )
-                if not inside[wi]:
-                    continue  # reported above; no state to check outside the joint ranges
-                steps = [(0.0, qs[wi], Xs[wi])]
-                if wi + 1 < len(qs) and inside[wi + 1]:
+                steps = [(0.0, qs[wi], Xs[wi])] if inside[wi] else []
+                if inside[wi] and wi + 1 < len(qs) and inside[wi + 1]:
                     d = _dq(qs[wi + 1], qs[wi])
                     A, B = Xs[wi], Xs[wi + 1]
                     dp = float(np.linalg.norm(B.translation - A.translation))
@@ -534,26 +527,47 @@ def verify_trajectories(
                                 interpolate_se3(A, B, t),
                             )
                         )
-                for t, q, X in steps:
-                    at = where if t == 0 else f"{where} (+{t:.2f} towards waypoint {wi + 1})"
-                    key = seg_key + q["left"].tobytes() + q["right"].tobytes()
-                    key += X.homogeneous.tobytes()
-                    why = _VERDICTS.get(key, _UNSEEN)
-                    if why is _UNSEEN:
-                        why = _check_state(
-                            robot,
-                            checker,
-                            stab,
+                intervals.append(
+                    [
+                        (
+                            t,
                             q,
                             X,
-                            seg.grasps,
-                            seg.free,
-                            approach_depth,
-                            grasp_tol_m,
-                            grasp_tol_rad,
+                            seg_key
+                            + q["left"].tobytes()
+                            + q["right"].tobytes()
+                            + X.homogeneous.tobytes(),
                         )
-                        _VERDICTS[key] = why
+                        for t, q, X in steps
+                    ]
+                )
+            unseen = {k: (q, X) for iv in intervals for _, q, X, k in iv if k not in _VERDICTS}
+            if unseen:
+                verdicts = _check_states(
+                    robot,
+                    checker,
+                    stab,
+                    list(unseen.values()),
+                    seg.grasps,
+                    seg.free,
+                    approach_depth,
+                    grasp_tol_m,
+                    grasp_tol_rad,
+                )
+                _VERDICTS.update(zip(unseen, verdicts, strict=True))
+            for wi, iv in enumerate(intervals):
+                where = f"{name} segment {si} waypoint {wi}"
+                for a in ARMS:
+                    bad = np.flatnonzero((qs[wi][a] < lo[a] - 1e-9) | (qs[wi][a] > hi[a] + 1e-9))
+                    for j in bad:
+                        msgs.append(
+                            f"{where}: joint {robot.arms[a].joint_names[j]} = {qs[wi][a][j]:.4f} rad "
+                            f"outside [{lo[a][j]:.4f}, {hi[a][j]:.4f}]"
+                        )
+                for t, _, _, key in iv:
+                    why = _VERDICTS[key]
                     if why:
+                        at = where if t == 0 else f"{where} (+{t:.2f} towards waypoint {wi + 1})"
                         msgs.append(f"{at}: {why}")
                         break  # one message per waypoint interval
                 if len(msgs) >= max_messages:
@@ -563,7 +577,7 @@ def verify_trajectories(
     return msgs
 
 
-#: Verdicts of :func:`_check_state` already computed in this process, by everything they
+#: Verdicts of :func:`_check_states` already computed in this process, by everything they
 #: depend on: the board, the box, the tolerances, the segment's grasps and corridors (all
 #: interned as the segment's id in ``_SEGMENTS``), and the state's joints and pose. A plan
 #: verified while it is planned, one regrasp at a time, and again whole at the end checks
@@ -622,41 +636,76 @@ def _segment_key(seg: _Seg) -> bytes:
     return b"|".join(parts)
 
 
-def _check_state(
+def _check_states(
     robot,
     checker,
     stab: GravityStability,
-    q: dict[str, np.ndarray],
-    X: pin.SE3,
+    states: list[tuple[dict[str, np.ndarray], pin.SE3]],
     grasps: dict[str, pin.SE3],
     free: dict[str, list[pin.SE3]],
     depth: float,
     tol_m: float,
     tol_rad: float,
-) -> str | None:
-    """Why a state fails (grasp, collision, gravity), or None."""
-    for a, G in grasps.items():
-        rel = (X * G).inverse() * robot.gripper_pose(a, q[a])
-        dp = float(np.linalg.norm(rel.translation))
-        dr = float(np.linalg.norm(pin.log3(rel.rotation)))
-        if dp > tol_m or dr > tol_rad:
-            return (
-                f"{a} gripper off its grasp by {dp * 1000:.1f} mm / {dr:.3f} rad "
-                f"(tolerance {tol_m * 1000:.1f} mm / {tol_rad:.3f} rad)"
-            )
-    exempt = set(grasps)
-    for a, gs in free.items():
-        if a in exempt:
+) -> list[str | None]:
+    """Why each state of one segment fails (the first of grasp, collision, gravity), or None.
+
+    Args:
+        states: (arm -> joints (7,) [rad], object pose) of each state.
+        grasps: The segment's holding grasps (the same at every state).
+        free: The free grippers' corridor grasps.
+        depth, tol_m, tol_rad: As :func:`verify_trajectories`' approach depth and tolerances.
+
+    Returns:
+        One verdict per state, in order. Gravity is checked for the states that pass the
+        grasp and collision checks, all at once (:meth:`GravityStability.states`: the
+        closed form of one grip, the certificate of two, then the reference LP of the
+        states it leaves open).
+    """
+    out: list[str | None] = [None] * len(states)
+    held: list[int] = []
+    for i, (q, X) in enumerate(states):
+        off = None
+        for a, G in grasps.items():
+            rel = (X * G).inverse() * robot.gripper_pose(a, q[a])
+            dp = math.hypot(*rel.translation.tolist())
+            dr = math.hypot(*pin.log3(rel.rotation).tolist())
+            if dp > tol_m or dr > tol_rad:
+                off = (
+                    f"{a} gripper off its grasp by {dp * 1000:.1f} mm / {dr:.3f} rad "
+                    f"(tolerance {tol_m * 1000:.1f} mm / {tol_rad:.3f} rad)"
+                )
+                break
+        if off is not None:
+            out[i] = off
             continue
-        gi = X.inverse() * robot.gripper_pose(a, q[a])
-        if any(in_approach_corridor(gi, G, depth) for G in gs):
-            exempt.add(a)
-    c = checker.collision(q["left"], q["right"], X, frozenset(exempt))
-    if c is not None:
-        return f"collision {c}"
-    if grasps and not stab.stable(X, {a: (G, q[a]) for a, G in grasps.items()}):
-        return f"not stable against gravity under the {'+'.join(sorted(grasps))} grasp(s)"
-    return None
+        exempt = set(grasps)
+        for a, gs in free.items():
+            if a in exempt:
+                continue
+            gi = X.inverse() * robot.gripper_pose(a, q[a])
+            if any(in_approach_corridor(gi, G, depth) for G in gs):
+                exempt.add(a)
+        c = checker.collision(q["left"], q["right"], X, frozenset(exempt))
+        if c is not None:
+            out[i] = f"collision {c}"
+        elif grasps:
+            held.append(i)
+    if held:
+        arms = list(grasps)
+        configs = [
+            [
+                Grip(grasps[a], robot.gripper_jacobian(a, states[i][0][a]), robot.arms[a].effort)
+                for a in arms
+            ]
+            for i in held
+        ]
+        w = np.array([stab.board.weight_wrench(states[i][1].rotation) for i in held])
+        ok = stab.states(configs).holds(w)
+        why = f"not stable against gravity under the {'+'.join(sorted(grasps))} grasp(s)"
+        for i, o in zip(held, ok, strict=True):
+            if not o:
+                out[i] = why
+    return out
 
 
 __all__ = ["RESOLUTION_M", "RESOLUTION_RAD", "start_joints", "verify_trajectories"]

@@ -105,8 +105,8 @@ def test_a_second_verification_reuses_the_verdicts_and_misses_no_change(plan, mo
 
     assert verify_trajectories(plan) == []
     calls = []
-    real = V._check_state
-    monkeypatch.setattr(V, "_check_state", lambda *a, **k: calls.append(1) or real(*a, **k))
+    real = V._check_states
+    monkeypatch.setattr(V, "_check_states", lambda *a, **k: calls.append(1) or real(*a, **k))
     assert verify_trajectories(plan) == []
     assert calls == []
     p = copy.deepcopy(plan)
@@ -145,9 +145,9 @@ class _Spy(dict):
         super().__init__(d)
         self._log = log
 
-    def get(self, key, default=None):
+    def __contains__(self, key) -> bool:
         self._log.append(key)
-        return super().get(key, default)
+        return super().__contains__(key)
 
 
 def test_a_full_memo_is_cleared_and_the_verdicts_stay_right(plan, monkeypatch):
