@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import functools
 import logging
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -102,6 +103,12 @@ def in_approach_corridor(
         lateral_tol: Allowed distance from the approach line [m].
         angle_tol: Allowed orientation error [rad].
     """
+    # on the corridor the gripper is within this distance of the grasp: a far gripper (most
+    # of them) is answered without composing the poses (with a margin: the same answers)
+    d = gripper_in_object.translation - grasp.translation
+    reach = math.hypot(lateral_tol, depth + lateral_tol)
+    if float(d @ d) > (reach * (1 + 1e-9) + 1e-12) ** 2:
+        return False
     rel = grasp.inverse() * gripper_in_object
     p = rel.translation
     if np.linalg.norm(pin.log3(rel.rotation)) > angle_tol:

@@ -494,6 +494,8 @@ def verify_trajectories(
     ).encode()
     lo = {a: robot.arms[a].lower for a in ARMS}
     hi = {a: robot.arms[a].upper for a in ARMS}
+    lo14 = np.concatenate([lo[a] for a in ARMS])
+    hi14 = np.concatenate([hi[a] for a in ARMS])
     for name, segs in todo:
         for si, seg in enumerate(segs):
             qs, Xs = seg.qs, seg.Xs
@@ -502,16 +504,16 @@ def verify_trajectories(
             if whole in _PASSED:
                 continue  # this very motion, checked state by state before, passed
             n_msgs = len(msgs)
-            inside = [
-                all(bool(np.all((q[a] >= lo[a] - 1e-9) & (q[a] <= hi[a] + 1e-9))) for a in ARMS)
-                for q in qs
-            ]
+            Q = np.array([np.concatenate([q["left"], q["right"]]) for q in qs])  # (N, 14)
+            inside = np.all((Q >= lo14 - 1e-9) & (Q <= hi14 + 1e-9), axis=1).tolist()
+            # the largest joint change of each waypoint interval [rad]
+            dqs = np.max(np.abs(np.diff(Q, axis=0)), axis=1).tolist() if len(Q) > 1 else []
             # the states of each waypoint interval: (t, joints, pose, memo key)
             intervals: list[list[tuple[float, dict[str, np.ndarray], pin.SE3, bytes]]] = []
             for wi in range(len(qs)):
                 steps = [(0.0, qs[wi], Xs[wi])] if inside[wi] else []
                 if inside[wi] and wi + 1 < len(qs) and inside[wi + 1]:
-                    d = _dq(qs[wi + 1], qs[wi])
+                    d = dqs[wi]
                     A, B = Xs[wi], Xs[wi + 1]
                     dp = float(np.linalg.norm(B.translation - A.translation))
                     dr = float(np.linalg.norm(pin.log3(A.rotation.T @ B.rotation)))

@@ -99,3 +99,44 @@ def test_collision_geometry_alone_is_the_full_builds(
         assert got == full.collision(ql, qr, X)
         hits += got is not None
     assert 20 < hits < 190  # both verdicts occur
+
+
+def test_approach_corridor_hand_cases_and_the_far_gripper_shortcut() -> None:
+    """On the approach line behind the grasp: inside up to its depth (and the lateral
+    tolerance), outside beyond, beside it or turned; grippers anywhere near and far get the
+    answer of the definition (the composed relative pose)."""
+    from forceplan.planner.model.collision import in_approach_corridor
+
+    G = pin.SE3(pin.exp3(np.array([0.3, -0.2, 1.0])), np.array([0.1, -0.05, 0.01]))
+
+    def back(z: float, x: float = 0.0, turn: float = 0.0) -> pin.SE3:
+        return G * pin.SE3(pin.exp3(np.array([0.0, 0.0, turn])), np.array([x, 0.0, z]))
+
+    assert in_approach_corridor(back(0.0), G, 0.05)
+    assert in_approach_corridor(back(-0.05), G, 0.05)
+    assert in_approach_corridor(back(-0.054), G, 0.05)  # within the 5 mm tolerance
+    assert not in_approach_corridor(back(-0.056), G, 0.05)
+    assert not in_approach_corridor(back(0.006), G, 0.05)  # past the grasp
+    assert not in_approach_corridor(back(-0.02, x=0.006), G, 0.05)
+    assert not in_approach_corridor(back(-0.02, turn=0.06), G, 0.05)
+
+    def definition(g: pin.SE3, depth: float) -> bool:
+        rel = G.inverse() * g
+        p = rel.translation
+        return bool(
+            np.linalg.norm(pin.log3(rel.rotation)) <= 0.05
+            and np.hypot(p[0], p[1]) <= 0.005
+            and -depth - 0.005 <= p[2] <= 0.005
+        )
+
+    rng = np.random.default_rng(3)
+    hits = 0
+    for k in range(3000):
+        scale = (0.004, 0.03, 0.3)[k % 3]
+        g = back(-0.05 * rng.uniform(-0.2, 1.2)) * pin.SE3(
+            pin.exp3(rng.normal(0.0, 0.02, 3)), rng.normal(0.0, scale, 3)
+        )
+        got = in_approach_corridor(g, G, 0.05)
+        assert got == definition(g, 0.05)
+        hits += got
+    assert 50 < hits < 2950  # both answers were exercised
