@@ -142,6 +142,8 @@ def start_joints(task: Task) -> dict[str, np.ndarray] | None:
 
 def _is_num(x: Any) -> bool:
     """A finite real number (not a bool)."""
+    if type(x) is float:  # what a plan file's numbers mostly are
+        return math.isfinite(x)
     if not isinstance(x, (int, float, np.integer, np.floating)) or isinstance(x, (bool, np.bool_)):
         return False
     try:
