@@ -147,6 +147,10 @@ def _grid_times(s: np.ndarray, sd: np.ndarray) -> np.ndarray:
     return np.concatenate([[0.0], np.cumsum(dt)])
 
 
+#: toppra's joint velocity and acceleration constraints by their limits' bytes.
+_CONSTRAINTS: dict[tuple[bytes, bytes], list] = {}
+
+
 def _profile(q: np.ndarray, vlim: np.ndarray, alim: np.ndarray, refine: int) -> _Profile | None:
     """TOPP-RA along the natural spline through ``q`` (N, 14); None if the path has no length."""
     import toppra as ta
@@ -168,11 +172,17 @@ def _profile(q: np.ndarray, vlim: np.ndarray, alim: np.ndarray, refine: int) -> 
         ]
         + [s_way_k[-1:]]
     )
-    inst = algo.TOPPRA(
-        [
+    key = (vlim.tobytes(), alim.tobytes())
+    limits = _CONSTRAINTS.get(key)
+    if limits is None:
+        # built once per pair of limits: they hold the limits only, and toppra formats
+        # every limit into a string as it builds them (a fifth of the timing of a plan)
+        limits = _CONSTRAINTS[key] = [
             constraint.JointVelocityConstraint(np.stack([-vlim, vlim], axis=1)),
             constraint.JointAccelerationConstraint(np.stack([-alim, alim], axis=1)),
-        ],
+        ]
+    inst = algo.TOPPRA(
+        limits,
         path,
         gridpoints=grid,
         parametrizer="ParametrizeConstAccel",
