@@ -11,7 +11,7 @@ from collections.abc import Callable
 import numpy as np
 
 from forceplan.planner.model.robot import ARMS
-from forceplan.planner.regrasp.common import WAYPOINT_STEP_RAD, dls
+from forceplan.planner.regrasp.common import WAYPOINT_STEP_RAD, dls_batch
 from forceplan.planner.regrasp.motion.context import PlannerContext
 from forceplan.planner.regrasp.types import State
 
@@ -60,12 +60,14 @@ class SelfMotion(PlannerContext):
         within ``max_joint_jump``), every state checked by ``ok``. None when a step fails."""
         d = float(np.max(np.abs(q_to - q_from)))
         n = max(1, int(np.ceil(d / WAYPOINT_STEP_RAD)))
+        # each step's DLS is seeded by its point of the joint line, not by the step before:
+        # all of them are solved at once (dls_batch is dls vectorised)
+        seeds = q_from + (q_to - q_from) * (np.arange(1, n)[:, None] / n)  # (n - 1, 7)
+        if n > 1:
+            inner, conv = dls_batch(self.kin[arm], seeds, np.repeat(T[None], n - 1, 0), 40)
         out = [q_from.copy()]
         for k in range(1, n + 1):
-            if k == n:
-                nq = q_to.copy()
-            else:
-                nq = dls(self.kin[arm], q_from + (q_to - q_from) * (k / n), T, 40)
+            nq = q_to.copy() if k == n else (inner[k - 1] if conv[k - 1] else None)
             if nq is None or np.max(np.abs(nq - out[-1])) > self.options.max_joint_jump:
                 return None
             if not ok(nq):

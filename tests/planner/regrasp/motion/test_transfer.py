@@ -42,6 +42,31 @@ def test_projected_line_keeps_the_gripper_pinned() -> None:
     assert rp._projected_line("right", q, q2, T, lambda x: False) is None
 
 
+def test_projected_line_is_the_line_of_per_step_dls() -> None:
+    """The steps are solved at once; each is what DLS seeded by its point of the joint line
+    gives, so the path is the one solved step by step."""
+    rp = _planner(0.1)
+    g, T, q = _grasp_state(rp)
+    seed = q.copy()
+    seed[2] += 0.4
+    q2 = dls(rp.kin["right"], seed, T, 200)
+    path = rp._projected_line("right", q, q2, T, lambda x: True)
+    n = len(path) - 1
+    assert n > 3
+    for k in range(1, n):
+        want = dls(rp.kin["right"], q + (q2 - q) * (k / n), T, 40)
+        assert want is not None and np.allclose(path[k], want, rtol=0, atol=1e-9)
+    # a step the check refuses ends the motion, wherever it lies on the line
+    seen: list[np.ndarray] = []
+
+    def ok(x: np.ndarray) -> bool:
+        seen.append(x)
+        return not np.allclose(x, path[n // 2], atol=1e-12)
+
+    assert rp._projected_line("right", q, q2, T, ok) is None
+    assert len(seen) == n // 2  # checked in order, up to the refused step
+
+
 def test_tracked_transfer_follows_the_straight_line_of_the_board() -> None:
     rp = _planner(0.1)
     g, T, q = _grasp_state(rp)
