@@ -597,7 +597,6 @@ _SEGMENTS: dict[bytes, bytes] = {}
 _PASSED: set[bytes] = set()
 _SEGMENT_IDS = itertools.count()
 _VERDICTS_MAX = 60_000
-_UNSEEN = object()
 
 
 def _segment_id(full_key: bytes) -> bytes:

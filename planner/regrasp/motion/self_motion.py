@@ -63,8 +63,7 @@ class SelfMotion(PlannerContext):
         # each step's DLS is seeded by its point of the joint line, not by the step before:
         # all of them are solved at once (dls_batch is dls vectorised)
         seeds = q_from + (q_to - q_from) * (np.arange(1, n)[:, None] / n)  # (n - 1, 7)
-        if n > 1:
-            inner, conv = dls_batch(self.kin[arm], seeds, np.repeat(T[None], n - 1, 0), 40)
+        inner, conv = dls_batch(self.kin[arm], seeds, np.repeat(T[None], n - 1, 0), 40)
         out = [q_from.copy()]
         for k in range(1, n + 1):
             nq = q_to.copy() if k == n else (inner[k - 1] if conv[k - 1] else None)
