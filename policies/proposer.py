@@ -80,6 +80,9 @@ class GraspProposer(BaseFeaturesExtractor):
             (:attr:`pair_head`, :class:`forceplan.policies.pair_stability.PairStability`) that
             scores any grasp pair, not only the listed ones.
         pair_hidden: Width of the pair head's hidden layers.
+        pair_wrench_box: The grip's wrench box [lower (6), upper (6)]; given, the pair head
+            also reads bounds on the grip wrenches' box ratio
+            (:func:`forceplan.policies.pair_stability.grip_ratio_features`).
 
     The features are [logits (P), context (hidden)], ``features_dim = P + hidden``.
     """
@@ -94,6 +97,7 @@ class GraspProposer(BaseFeaturesExtractor):
         stability_gain: float = 1.0,
         slot_features: list[list[float]] | np.ndarray | None = None,
         pair_hidden: int = 128,
+        pair_wrench_box: list[float] | None = None,
     ) -> None:
         from forceplan.policies.pair_stability import PairStability
 
@@ -129,7 +133,9 @@ class GraspProposer(BaseFeaturesExtractor):
         self.register_buffer("right_onehot", eye[th.as_tensor(pairs[:, 1])].T.contiguous())
         self.register_buffer("pair_slots", th.as_tensor(pairs))
         self.pair_head: PairStability | None = (
-            PairStability(slot_features, pair_hidden) if slot_features is not None else None
+            PairStability(slot_features, pair_hidden, pair_wrench_box)
+            if slot_features is not None
+            else None
         )
 
     def stability_logits(self, force: th.Tensor, board: th.Tensor) -> th.Tensor:

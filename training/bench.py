@@ -256,6 +256,36 @@ def summarize(records: list[dict[str, Any]], tasks: int, seed: int) -> str:
                 f"{ms([r['proposals_to_first_stable'] for r in rr])} | "
                 f"{ms([r['proposals_to_first_stable'] for r in ok])} |"
             )
+    lines += [
+        "",
+        "On the tasks both samplers planned (the moves target compares these):",
+        "",
+        "| category | both planned | moves uniform | moves learned | learned fewer / more "
+        "| planned by uniform only / learned only |",
+        "| --- | --- | --- | --- | --- | --- |",
+    ]
+    for c in sorted({r["category"] for r in records}):
+        by = {
+            (r["task"], r["sampler"]): r
+            for r in records
+            if r["category"] == c and r["sampler"] in ("uniform", "learned")
+        }
+        names = sorted({t for t, _ in by})
+        ok = {k for k, r in by.items() if r["success"]}
+
+        def planned(t: str, s: str, ok: set = ok) -> bool:
+            return (t, s) in ok
+
+        both = [t for t in names if planned(t, "uniform") and planned(t, "learned")]
+        mu = [by[(t, "uniform")]["gripper_moves"] for t in both]
+        ml = [by[(t, "learned")]["gripper_moves"] for t in both]
+        fewer = sum(b < a for a, b in zip(mu, ml, strict=True))
+        more = sum(b > a for a, b in zip(mu, ml, strict=True))
+        only_u = sum(planned(t, "uniform") and not planned(t, "learned") for t in names)
+        only_l = sum(planned(t, "learned") and not planned(t, "uniform") for t in names)
+        lines.append(
+            f"| {c} | {len(both)} | {ms(mu)} | {ms(ml)} | {fewer} / {more} | {only_u} / {only_l} |"
+        )
     u = [r for r in records if r["sampler"] == "uniform" and r["success"]]
     learned = [r for r in records if r["sampler"] == "learned" and r["success"]]
     if u and learned:

@@ -57,6 +57,8 @@ class PretrainConfig:
         pair_batch_size: Labels (force, slot pair) per minibatch of the pair head.
         pair_learning_rate: Adam step size of the pair head (cosine decay to 0).
         pair_hidden: Width of the pair head's hidden layers.
+        pair_grip_ratio: Give the pair head the grip wrenches' box-ratio bounds
+            (:func:`forceplan.policies.pair_stability.grip_ratio_features`) as input.
     """
 
     tasks: int = 160
@@ -67,6 +69,7 @@ class PretrainConfig:
     pair_batch_size: int = 4096
     pair_learning_rate: float = 2e-3
     pair_hidden: int = 128
+    pair_grip_ratio: bool = True
 
 
 @dataclass(frozen=True)

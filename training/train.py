@@ -312,6 +312,9 @@ def train(cfg: TrainingConfig, out: str | Path, resume: str | Path | None = None
                 "slot_features": env0.space.slot_features.tolist(),
                 "pair_hidden": cfg.pretrain.pair_hidden,
             }
+            if cfg.pretrain.pair_grip_ratio:
+                box = env0.space.box
+                pair_kwargs["pair_wrench_box"] = [*box.lower.tolist(), *box.upper.tolist()]
         model = MaskablePPO(
             ProposerPolicy,
             vec,

@@ -85,3 +85,33 @@ def test_bench_proposer_records_failures(smoke_proposer: Path, tmp_path: Path):
         assert "resisted by none" in r["error"]
     assert "| random-drilling | uniform | 0/1 | - | - |" in text
     assert "Checks ratio" not in text
+
+
+def test_summary_compares_moves_on_the_tasks_both_samplers_planned():
+    from forceplan.training.bench import summarize
+
+    def rec(task, sampler, moves):
+        return {
+            "category": "drilling-cutting",
+            "task": task,
+            "sampler": sampler,
+            "success": moves is not None,
+            "gripper_moves": moves,
+            "stability_checks": 100 if sampler == "uniform" else 20,
+            "proposals_to_first_stable": 1.0,
+        }
+
+    # a: both 2 moves; b: uniform 3, learned 2; c: learned only (4 moves)
+    records = [
+        rec("a", "uniform", 2),
+        rec("a", "learned", 2),
+        rec("b", "uniform", 3),
+        rec("b", "learned", 2),
+        rec("c", "uniform", None),
+        rec("c", "learned", 4),
+    ]
+    text = summarize(records, 3, 0)
+    # over its planned tasks the learned mean (8/3) looks worse than uniform's (2.5) ...
+    assert "| drilling-cutting | learned | 3/3 | 2.67 ± 0.94 |" in text
+    # ... on the two tasks both planned it is better: 2.00 against 2.50, one task fewer moves
+    assert "| drilling-cutting | 2 | 2.50 ± 0.50 | 2.00 ± 0.00 | 1 / 0 | 0 / 1 |" in text
