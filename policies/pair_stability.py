@@ -150,17 +150,27 @@ def grip_ratio_features(
     lower: th.Tensor,
     upper: th.Tensor,
     iterations: int = GRIP_RATIO_ITERATIONS,
+    weight: th.Tensor | None = None,
 ) -> th.Tensor:
     """The head's closed-form Eq. 1 input: log of :func:`grip_ratio_bounds` (upper, lower)
     for the force plus the weight, halved. Shape (N, 2).
 
-    The weight is that of a level board (the object z up) with its centre of mass at
-    the origin, as at the default pose the labels are computed at; ``board``'s mass is in
-    column 3 (kg).
+    Args:
+        force, board, left, right: As :func:`pair_inputs`.
+        lower, upper: One gripper's box bounds, gripper frame. Shape (6,) each.
+        iterations: Lawson iterations of :func:`grip_ratio_bounds`.
+        weight: The board's weight as a wrench in the object frame about its origin
+            (:meth:`forceplan.planner.model.board.Board.gravity_wrench` at the task's pose).
+            Shape (N, 6) [N, N·m]. None: a level board (object z up) with its centre of
+            mass at the origin, of ``board``'s mass (column 3, kg), as at the default pose
+            the training labels are computed at.
     """
     p, f, tau = force[:, :3], force[:, 3:6], force[:, 6:9]
     w = th.cat([f, th.linalg.cross(p, f) + tau], dim=1)
-    w = w + th.cat([th.zeros_like(f[:, :2]), -GRAVITY * board[:, 3:4], th.zeros_like(f)], dim=1)
+    if weight is None:
+        zero = th.zeros_like(f)
+        weight = th.cat([zero[:, :2], -GRAVITY * board[:, 3:4], zero], dim=1)
+    w = w + weight
     hi, lo = grip_ratio_bounds(w, left, right, lower, upper, iterations)
     return th.stack([hi, lo], dim=1).clamp(1e-2, 1e3).log() / 2.0
 
@@ -260,9 +270,17 @@ class PairStability(nn.Module):
         return int(self.slot_features.shape[0])
 
     def forward(
-        self, force: th.Tensor, board: th.Tensor, left: th.Tensor, right: th.Tensor
+        self,
+        force: th.Tensor,
+        board: th.Tensor,
+        left: th.Tensor,
+        right: th.Tensor,
+        weight: th.Tensor | None = None,
     ) -> th.Tensor:
-        """Logits of rows. force (N, 9), board (N, 4), left / right slot indices (N,) -> (N,)."""
+        """Logits of rows. force (N, 9), board (N, 4), left / right slot indices (N,) -> (N,).
+
+        ``weight``: the board's weight wrench per row (N, 6), for :func:`grip_ratio_features`
+        (None: a level board's)."""
         sl, sr = self.slot_features[left], self.slot_features[right]
         x = pair_inputs(force, board, sl, sr)
         if self.grip_ratio:
@@ -275,12 +293,18 @@ class PairStability(nn.Module):
                 self.box_lower,
                 self.box_upper,
                 int(self.grip_iterations),
+                None if weight is None else weight.to(d),
             )
             x = th.cat([x, ln.to(x.dtype)], dim=1)
         return self.net(x)[:, 0]
 
     def grid(
-        self, force: np.ndarray, board: np.ndarray, left: np.ndarray, right: np.ndarray
+        self,
+        force: np.ndarray,
+        board: np.ndarray,
+        left: np.ndarray,
+        right: np.ndarray,
+        weight: np.ndarray | None = None,
     ) -> np.ndarray:
         """Logits of every force against every (left slot, right slot) pair, without gradients.
 
@@ -288,6 +312,9 @@ class PairStability(nn.Module):
             force: Encoded forces. Shape (m, 9).
             board: The encoded board. Shape (4,).
             left, right: Slot index of each pair. Shape (Q,) int each.
+            weight: The board's weight wrench at the task's pose, object frame
+                (:meth:`forceplan.planner.model.board.Board.gravity_wrench`). Shape (6,)
+                [N, N·m]; None: a level board's.
 
         Returns:
             Shape (m, Q) float64.
@@ -297,8 +324,11 @@ class PairStability(nn.Module):
         Q = len(lt)
         b = th.as_tensor(np.asarray(board, dtype=np.float32)).reshape(1, 4).expand(Q, 4)
         out = np.zeros((len(force), Q))
+        wt = None
+        if weight is not None:
+            wt = th.as_tensor(np.asarray(weight, dtype=np.float64)).reshape(1, 6).expand(Q, 6)
         with th.no_grad():
             for i, f in enumerate(np.asarray(force, dtype=np.float32)):
                 ft = th.as_tensor(f).reshape(1, 9).expand(Q, 9)
-                out[i] = self(ft, b, lt, rt).numpy()
+                out[i] = self(ft, b, lt, rt, wt).numpy()
         return out

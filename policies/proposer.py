@@ -542,7 +542,11 @@ class LearnedProposer:
             )
         code, inv = np.unique(gl * S + gr, return_inverse=True)
         f = np.stack([encode_force(x) for x in self.task.forces])
-        z = head.grid(f, encode_board(self.task.board), code // S, code % S)[:, inv.reshape(-1)]
+        # the weight at the candidates' pose (for the pair head's grip-ratio input)
+        pose = getattr(reach, "pose", None)
+        weight = None if pose is None else self.task.board.gravity_wrench(np.array(pose))
+        z = head.grid(f, encode_board(self.task.board), code // S, code % S, weight)
+        z = z[:, inv.reshape(-1)]
         self._cand = (id(reach), pairs, z)
         return pairs, z
 

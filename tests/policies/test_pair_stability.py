@@ -248,3 +248,31 @@ def test_a_head_with_a_wrench_box_reads_the_grip_ratio_features():
     assert z.shape == (2, 2) and np.isfinite(z).all()
     with pytest.raises(ValueError, match="wrench_box"):
         PairStability(feat[:8], hidden=8, wrench_box=wb[:6])
+
+
+def test_grip_ratio_features_take_the_weight_at_the_tasks_pose():
+    # the default weight is the level board's: Board.gravity_wrench at the default pose; a
+    # board turned on its edge (90 deg about x) weighs along its -y instead, and the
+    # features follow the wrench they are given
+    from forceplan.planner.model.board import Board
+    from forceplan.policies.pair_stability import grip_ratio_bounds, grip_ratio_features
+
+    box, _, feat = _default_grasps()
+    lo, hi = th.as_tensor(box.lower), th.as_tensor(box.upper)
+    board = Board("box", (0.6, 0.4, 0.02), 0.4)
+    enc = th.tensor([[0.0, 0.6, 0.4, 0.4]], dtype=th.float64)
+    force = th.tensor([[0.1, 0.05, 0.01, 0.0, 0.0, -8.0, 0.0, 0.0, 0.0]], dtype=th.float64)
+    left = th.as_tensor(feat[3:4])
+    right = th.as_tensor(feat[200:201])
+    level = board.gravity_wrench(np.array([0.62, 0.0, 0.15, 0.0, 0.0, 0.0, 1.0]))
+    a = grip_ratio_features(force, enc, left, right, lo, hi)
+    b = grip_ratio_features(force, enc, left, right, lo, hi, weight=th.as_tensor(level)[None])
+    assert th.allclose(a, b)
+    s = np.sqrt(0.5)
+    edge = board.gravity_wrench(np.array([0.62, 0.0, 0.15, s, 0.0, 0.0, s]))
+    assert np.allclose(edge[:3], [0.0, -0.4 * 9.81, 0.0], atol=1e-9)
+    c = grip_ratio_features(force, enc, left, right, lo, hi, weight=th.as_tensor(edge)[None])
+    w = th.tensor([[0.0, 0.0, -8.0, 0.05 * -8.0, -0.1 * -8.0, 0.0]], dtype=th.float64)
+    up, down = grip_ratio_bounds(w + th.as_tensor(edge)[None], left, right, lo, hi, 6)
+    assert th.allclose(c, th.stack([up, down], dim=1).clamp(1e-2, 1e3).log() / 2.0)
+    assert not th.allclose(a, c)
