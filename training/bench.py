@@ -17,8 +17,11 @@ Per held-out task:
 pairs the sampler proposes (without replacement) before the first one that
 resists the force: uniform over compatible arm-state pairs, or from the
 learned distribution (over every candidate configuration with a pair head, else
-over the listed slot pairs). ``stability_checks`` counts the planner's
-(configuration, force) verdicts.
+over the listed slot pairs), at most ``CAP + 1``. A force that no compatible pair at
+the pose resists (checked exhaustively) has no first stable pair for any sampler: it is
+left out of the mean and counted in ``unresistable_forces`` (the mean is None when
+every force is). ``stability_checks`` counts the planner's (configuration, force)
+verdicts.
 """
 
 from __future__ import annotations
@@ -43,35 +46,54 @@ log = logging.getLogger(__name__)
 CAP = 500  # most proposals drawn for one force
 
 
-def _first_stable(problem: Layer1Problem, candidates: np.ndarray, w: np.ndarray) -> int:
-    """1 + index of the first candidate arm-state pair resisting w (CAP+1 if none within CAP)."""
+def _first_stable(problem: Layer1Problem, candidates: np.ndarray, w: np.ndarray) -> int | None:
+    """1 + index of the first candidate arm-state pair resisting w: CAP + 1 if none of the
+    first CAP does while some compatible pair at the pose does, None if no compatible pair
+    resists w at all (no sampler has a first stable pair to find)."""
     for k, pair in enumerate(candidates[:CAP]):
         if problem.table(pair[None]).check(w[None])[0, 0]:
             return k + 1
-    return CAP + 1
+    return CAP + 1 if _resistible(problem, w) else None
 
 
-def proposals_uniform(problem: Layer1Problem, rng: np.random.Generator) -> float:
-    """Mean over forces of the uniform sampler's proposals to the first stable pair."""
+def _resistible(problem: Layer1Problem, w: np.ndarray) -> bool:
+    """Whether some compatible arm-state pair at the pose resists w (exhaustive, in chunks)."""
     allp = np.argwhere(problem.reach.compatible)
-    return float(
-        np.mean(
-            [
-                _first_stable(problem, allp[rng.permutation(len(allp))[:CAP]], w)
-                for w in problem.wrenches
-            ]
-        )
+    for s in range(0, len(allp), 4096):
+        if problem.table(allp[s : s + 4096]).check(w[None]).any():
+            return True
+    return False
+
+
+def _mean_defined(v: list[int | None]) -> float | None:
+    """Mean of the forces' counts that are defined (None: no force has one)."""
+    d = [x for x in v if x is not None]
+    return float(np.mean(d)) if d else None
+
+
+def proposals_uniform(problem: Layer1Problem, rng: np.random.Generator) -> float | None:
+    """Mean over the resistible forces of the uniform sampler's proposals to the first
+    stable pair (None: no force is resistible)."""
+    allp = np.argwhere(problem.reach.compatible)
+    return _mean_defined(
+        [
+            _first_stable(problem, allp[rng.permutation(len(allp))[:CAP]], w)
+            for w in problem.wrenches
+        ]
     )
 
 
-def proposals_learned(problem: Layer1Problem, proposer: Any, rng: np.random.Generator) -> float:
-    """Mean over forces of the learned sampler's proposals to the first stable pair
-    (:meth:`forceplan.policies.proposer.LearnedProposer.state_order`)."""
-    out = [
-        _first_stable(problem, proposer.state_order(problem.reach, i, rng), w)
-        for i, w in enumerate(problem.wrenches)
-    ]
-    return float(np.mean(out))
+def proposals_learned(
+    problem: Layer1Problem, proposer: Any, rng: np.random.Generator
+) -> float | None:
+    """Mean over the resistible forces of the learned sampler's proposals to the first
+    stable pair (:meth:`forceplan.policies.proposer.LearnedProposer.state_order`)."""
+    return _mean_defined(
+        [
+            _first_stable(problem, proposer.state_order(problem.reach, i, rng), w)
+            for i, w in enumerate(problem.wrenches)
+        ]
+    )
 
 
 @functools.lru_cache(maxsize=4)
@@ -102,6 +124,7 @@ def _task_records(item: tuple) -> list[dict[str, Any]]:
     nl = learned_samples or max(n // 5, 1)
     common = {"category": cat, "task": task.name, "seed": cseed, "forces": len(task.forces)}
     records = []
+    unresistable: int | None = None
     for sampler in ("uniform", "learned"):
         rng = np.random.default_rng([cseed, k])
         prop = base.bind(task) if sampler == "learned" else None
@@ -124,6 +147,8 @@ def _task_records(item: tuple) -> list[dict[str, Any]]:
             }
         prng = np.random.default_rng([cseed, k, 1])
         pf = proposals_learned(problem, prop, prng) if prop else proposals_uniform(problem, prng)
+        if unresistable is None:  # the same for both samplers
+            unresistable = sum(not _resistible(problem, w) for w in problem.wrenches)
         records.append(
             {
                 **common,
@@ -131,6 +156,7 @@ def _task_records(item: tuple) -> list[dict[str, Any]]:
                 "planner": "min-regrasp",
                 **res,
                 "proposals_to_first_stable": pf,
+                "unresistable_forces": unresistable,
             }
         )
     log.info("bench proposer: %s %d", cat, k + 1)
@@ -217,6 +243,7 @@ def bench_proposer(
                     "stability_checks": None,
                     "error": f"not run: {r.reason}",
                     "proposals_to_first_stable": None,
+                    "unresistable_forces": None,
                 }
             )
     out = Path(out)
@@ -230,13 +257,14 @@ def bench_proposer(
 def summarize(records: list[dict[str, Any]], tasks: int, seed: int) -> str:
     """Markdown table per category and sampler.
 
-    Proposals to the first stable pair are averaged over every task, and again over the
-    tasks that planned only: a task that fails has a force that no sample resists, mostly
-    one that few or no pairs at the pose resist, which costs any sampler up to the cap
-    (``CAP + 1``) for that force.
+    Proposals to the first stable pair are averaged over the forces some compatible pair
+    resists, over every task and again over the tasks that planned only: a task that fails
+    has a force that no sample resists, which costs a sampler up to the cap (``CAP + 1``)
+    for that force when some pair does resist it.
     """
 
-    def ms(v: list[float]) -> str:
+    def ms(v: list[float | None]) -> str:
+        v = [x for x in v if x is not None]
         return f"{np.mean(v):.2f} ± {np.std(v):.2f}" if v else "-"
 
     lines = [
@@ -286,6 +314,17 @@ def summarize(records: list[dict[str, Any]], tasks: int, seed: int) -> str:
         lines.append(
             f"| {c} | {len(both)} | {ms(mu)} | {ms(ml)} | {fewer} / {more} | {only_u} / {only_l} |"
         )
+    unres = [
+        r["unresistable_forces"]
+        for r in records
+        if r["sampler"] == "uniform" and r.get("unresistable_forces") is not None
+    ]
+    if unres:
+        lines += [
+            "",
+            f"Forces that no compatible pair at the pose resists (left out of the proposal "
+            f"counts): {sum(unres)} in {sum(x > 0 for x in unres)} of {len(unres)} tasks.",
+        ]
     u = [r for r in records if r["sampler"] == "uniform" and r["success"]]
     learned = [r for r in records if r["sampler"] == "learned" and r["success"]]
     if u and learned:

@@ -25,6 +25,7 @@ KEYS = {
     "stability_checks",
     "samples",
     "proposals_to_first_stable",
+    "unresistable_forces",
 }
 
 
@@ -115,3 +116,21 @@ def test_summary_compares_moves_on_the_tasks_both_samplers_planned():
     assert "| drilling-cutting | learned | 3/3 | 2.67 ± 0.94 |" in text
     # ... on the two tasks both planned it is better: 2.00 against 2.50, one task fewer moves
     assert "| drilling-cutting | 2 | 2.50 ± 0.50 | 2.00 ± 0.00 | 1 / 0 | 0 / 1 |" in text
+
+
+def test_first_stable_counts_only_forces_some_pair_resists():
+    from forceplan.training.bench import _first_stable, _mean_defined
+
+    task = generate_tasks("random-drilling", 1, SEED)[0]
+    problem = Layer1Problem(task)
+    allp = np.argwhere(problem.reach.compatible)
+    w = problem.wrenches[0]
+    stable = allp[:4096][problem.table(allp[:4096]).check(w[None])[:, 0]]
+    assert len(stable)  # a drill on the light board: many pairs resist it
+    assert _first_stable(problem, stable[:3], w) == 1
+    # resistible, but not by the proposals: the cap
+    assert _first_stable(problem, np.zeros((0, 2), dtype=int), w) == CAP + 1
+    # 5 kN down at the centre: no grip box holds that, no pair resists it, no count
+    huge = w + np.array([0.0, 0.0, -5000.0, 0.0, 0.0, 0.0])
+    assert _first_stable(problem, allp[:CAP], huge) is None
+    assert _mean_defined([1, None, 3]) == 2.0 and _mean_defined([None, None]) is None
