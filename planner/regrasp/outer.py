@@ -18,6 +18,10 @@ alone at x costs p (p/2 when its arm can at least turn the board to a pose where
 it does, :func:`~forceplan.planner.regrasp.pose_tables.swing_ok_at_pose`), and a gripper
 whose straight retreat or approach at x is blocked
 (:func:`~forceplan.planner.regrasp.pose_tables.corridor_ok_at_pose`) costs p per such move.
+Where no grip holds the board alone at x (the heavy board) and ``success_weight`` > 0, a
+learned prior replaces these hand-set costs: a logistic model of a regrasp's success from
+its holder's and its moving gripper's arm states, fitted to past regrasps
+(:mod:`~forceplan.planner.regrasp.success_model`).
 With ``RegraspOptions.moves_first`` (the default) these costs, and those the release
 filter and failed regrasps add, only break ties among the sequences with the fewest
 gripper moves (one move weighs more than all of a path's preferences together,
@@ -471,7 +475,7 @@ class MotionSequencePlanner:
             setattr(self, name, np.vstack([getattr(self, name), np.zeros((n1, 2))]))
         self.failures = np.concatenate([self.failures, np.zeros(n1, dtype=int)])
         rounds = self.release_rounds
-        self._regrasp_costs()  # hold_cost, blocked, travel of every pair, the new ones too
+        self._regrasp_costs()  # hold_cost, leave / enter priors, travel of every pair, the new ones too
         for (k_h, s_h), pen in self.holder_fail.items():
             self._add_hold_cost(k_h, s_h, pen)
         self.release_rounds = rounds
@@ -541,8 +545,10 @@ class MotionSequencePlanner:
 
     def _regrasp_costs(self) -> None:
         """The regrasp-aware costs of the layered search (module doc), per sampled pair:
-        ``hold_cost`` (n, 2) of a release held by each gripper, ``blocked`` (n, 2) of moving
-        each gripper, in gripper moves; and ``release_rounds``, the filter rounds spent."""
+        ``hold_cost`` (n, 2) of a release held by each gripper, ``leave_prior`` and
+        ``enter_prior`` (n, 2) of each gripper leaving or entering its arm state, in gripper
+        moves (hand-set, or the learned regrasp-success prior where no grip holds the board
+        alone at x and ``success_weight`` > 0); and ``release_rounds``, the filter rounds spent."""
         problem, pairs, X, o = self.problem, self.pairs, self.X, self.options
         # Which arm states hold the board alone at x (a release there is a direct regrasp):
         # among the minimum-move sequences the search prefers those whose regrasps are direct.
@@ -556,9 +562,27 @@ class MotionSequencePlanner:
         self.hold_cost = o.release_penalty * np.where(holdable, 0.0, np.where(swing, 0.5, 1.0))
         # a gripper whose straight retreat / approach at x is blocked cannot be regrasped there
         cor = corridor_ok_at_pose(problem, self.rp, X)
-        self.blocked = o.release_penalty * np.stack(
+        blocked = o.release_penalty * np.stack(
             [~cor["left"][pairs[:, 0]], ~cor["right"][pairs[:, 1]]], axis=1
         )
+        #: Costs (n, 2) of each gripper leaving / entering its arm state, in gripper moves.
+        self.leave_prior, self.enter_prior = blocked, blocked
+        if o.success_weight > 0 and not (h["left"].any() or h["right"].any()):
+            # no grip holds the board alone at x: the learned prior replaces the hand-set
+            # costs, which do not separate the regrasps that plan from those that fail there
+            from forceplan.planner.regrasp.success_model import (
+                RegraspSuccessModel,
+                arm_state_features,
+                role_costs,
+            )
+
+            feats = getattr(self, "_success_features", None)
+            if feats is None:  # per arm state at x: once a task (the samples may grow)
+                feats = arm_state_features(problem, self.rp, X, h, sw, cor)
+                self._success_features = feats
+            costs = role_costs(RegraspSuccessModel.load(), feats, pairs, o.success_weight)
+            self.hold_cost = costs["hold"]
+            self.leave_prior, self.enter_prior = costs["leave"], costs["enter"]
         self.travel = o.execution_weight * self._travel_seconds() if o.execution_weight else 0.0
         self.t_layer1 += time.perf_counter() - t_direct  # part of the layered search's costs
         self.release_rounds = 0
@@ -618,8 +642,8 @@ class MotionSequencePlanner:
 
     def _layered_path(self) -> LayeredPath | None:
         """The layered search over the allowed samples with the regrasp-aware costs."""
-        leave = self.blocked + self.leave_extra + self.fail_leave + self.travel
-        enter = self.blocked + self.enter_extra + self.fail_enter + self.travel
+        leave = self.leave_prior + self.leave_extra + self.fail_leave + self.travel
+        enter = self.enter_prior + self.enter_extra + self.fail_enter + self.travel
         w = self._move_weight(leave, enter)
         return self._search(
             lambda S: search_layers(

@@ -76,6 +76,11 @@ class SequenceRegrasps:
         self.fails_from: dict[tuple, set[tuple[int, int]]] = {}
         #: Time [s] spent planning and verifying regrasps.
         self.time_s = 0.0
+        #: One record per regrasp planned (not reversed, not reused), in order: ``start`` and
+        #: ``target`` arm states (left, right) (``start`` None: the approach from q_0),
+        #: ``ok``, ``failure`` (its class name, or None), ``holder``, ``seconds`` and
+        #: ``checks`` (validity checks spent): the data a regrasp-success model learns from.
+        self.outcomes: list[dict] = []
 
     def plan(
         self, seq: StableSequence, attempt: int
@@ -144,6 +149,7 @@ class SequenceRegrasps:
             PlanningTimeout: the budget ran out (names the regrasp in progress).
         """
         tc = time.perf_counter()
+        checks0 = self.rp.checks
         back = self.cache.get((key[1], key[0]))
         try:
             if isinstance(back, RegraspResult):
@@ -175,6 +181,20 @@ class SequenceRegrasps:
             if why is not None:
                 log.info("regrasp %d -> %d fails verification: %s", i, i + 1, why)
                 self.cache[key] = VerificationFailure(why)
+        if not isinstance(back, RegraspResult):
+            res = self.cache[key]
+            failed = isinstance(res, RegraspFailure)
+            self.outcomes.append(
+                {
+                    "start": None if start_grasps is None else [int(x) for x in key[0]],
+                    "target": [int(x) for x in key[1]],
+                    "ok": not failed,
+                    "failure": type(res).__name__ if failed else None,
+                    "holder": res.holder if failed else None,
+                    "seconds": time.perf_counter() - tc,
+                    "checks": int(self.rp.checks - checks0),
+                }
+            )
 
     def _blamed(
         self, seq: StableSequence, i: int, key: tuple, failure: RegraspFailure

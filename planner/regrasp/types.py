@@ -88,6 +88,10 @@ class RegraspOptions:
             regrasp failed at its first release held by that arm state, so that the search
             tries other holders before the same one again (0: only the failed configuration
             is penalised, by ``failure_penalty``).
+        success_weight: Gripper moves per unit of log-odds of the learned regrasp-success
+            prior (:mod:`~forceplan.planner.regrasp.success_model`), which replaces the
+            hand-set release and corridor costs where no grip holds the board alone at x
+            (0: the hand-set costs everywhere).
         regrasp_projections: Like ``release_projections``, on the target's side: regrasp
             states projected from q_t onto the holder's holding manifold
             (:meth:`~forceplan.planner.regrasp.connect.RegraspPlanner._target_candidates`), tried
@@ -173,6 +177,7 @@ class RegraspOptions:
     moves_first_failures: int | None
     both_move_penalty: float
     holder_failure_penalty: float
+    success_weight: float
 
     @classmethod
     def defaults(cls, **overrides) -> RegraspOptions:

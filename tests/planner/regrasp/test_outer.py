@@ -190,7 +190,7 @@ def test_removals_that_leave_a_force_unresisted_bring_new_samples() -> None:
     seq, nodes = mp._search_sequence()
     n1 = len(mp.pairs)
     assert mp.recovers == 1 and n1 > n0
-    arrays = (mp.S, mp.allowed, mp.hold_cost, mp.blocked, mp.leave_extra, mp.fail_enter)
+    arrays = (mp.S, mp.allowed, mp.hold_cost, mp.leave_prior, mp.enter_prior, mp.fail_enter)
     assert all(len(a) == n1 for a in arrays) and len(mp.failures) == n1
     new = {tuple(p) for p in mp.pairs[n0:]}
     assert not new & removed and len(new) == n1 - n0
@@ -223,3 +223,55 @@ def test_the_first_pairs_that_hold_are_those_of_checking_every_pair(mass: str) -
     assert np.array_equal(
         mp._first_holding(cand[:200], n), cand[:200][mp.problem.gravity_stability(cand[:200])]
     )
+
+
+def _costs(task, weight: float) -> MotionSequencePlanner:
+    mp = MotionSequencePlanner(
+        task, seed=2, samples=100, options=RegraspOptions.defaults(success_weight=weight)
+    )
+    mp.deadline = time.perf_counter() + 120.0
+    mp.rng = np.random.default_rng(2)
+    mp.problem = Layer1Problem(task)
+    mp._sample_configurations()
+    mp.t_layer1 = 0.0
+    mp._start()
+    mp._regrasp_costs()
+    return mp
+
+
+def test_success_prior_replaces_the_hand_set_costs_only_where_no_grip_holds_alone() -> None:
+    """Heavy board (no grip holds it alone at x): with ``success_weight`` the search's hold,
+    leave and enter costs are the learned model's role costs of the same arm states; with 0
+    they are the hand-set ones (p or p/2 per release, p per blocked corridor). The light
+    board, where grips hold alone, keeps the hand-set costs whatever the weight."""
+    from forceplan.planner.regrasp.pose_tables import (
+        corridor_ok_at_pose,
+        holdable_at_pose,
+        swing_ok_at_pose,
+    )
+    from forceplan.planner.regrasp.success_model import (
+        RegraspSuccessModel,
+        arm_state_features,
+        role_costs,
+    )
+
+    heavy = generate_tasks("random-drilling", 1, 5, mass="heavy")[0]
+    hand = _costs(heavy, 0.0)
+    p = hand.options.release_penalty
+    assert set(np.unique(hand.hold_cost)) <= {p / 2, p}
+    assert set(np.unique(hand.leave_prior)) <= {0.0, p}
+    learned = _costs(heavy, 1.5)
+    assert np.array_equal(learned.pairs, hand.pairs)
+    h = holdable_at_pose(learned.problem, learned.X)
+    sw = swing_ok_at_pose(learned.problem, learned.rp, learned.X, h)
+    cor = corridor_ok_at_pose(learned.problem, learned.rp, learned.X)
+    feats = arm_state_features(learned.problem, learned.rp, learned.X, h, sw, cor)
+    want = role_costs(RegraspSuccessModel.load(), feats, learned.pairs, 1.5)
+    np.testing.assert_allclose(learned.hold_cost, want["hold"])
+    np.testing.assert_allclose(learned.leave_prior, want["leave"])
+    np.testing.assert_allclose(learned.enter_prior, want["enter"])
+    assert learned.hold_cost.max() > learned.hold_cost.min() >= 0.0
+    light = generate_tasks("random-drilling", 1, 5, mass="light")[0]
+    a, b = _costs(light, 0.0), _costs(light, 1.5)
+    assert np.array_equal(a.hold_cost, b.hold_cost) and (a.hold_cost == 0).any()
+    assert np.array_equal(a.leave_prior, b.leave_prior)

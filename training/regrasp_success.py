@@ -1,0 +1,311 @@
+"""Fit the regrasp-success prior of :mod:`forceplan.planner.regrasp.success_model` from the
+outcomes of past regrasps.
+
+``collect`` plans ``bench timing``'s tasks with motion, each in a fresh process, with the
+hand-set costs, and keeps every regrasp the planner tried (start and target arm states,
+planned or failed, seconds, checks). ``fit`` turns the one-gripper regrasps into examples
+(holder, mover at q_s, mover at q_t) and fits the logistic model by L2-regularised maximum
+likelihood (L-BFGS), reporting its area under the ROC curve on tasks held out by 5-fold
+cross-validation beside the hand-set costs'.
+
+    python -m forceplan.training.regrasp_success collect --seeds 440 441 --out DIR
+    python -m forceplan.training.regrasp_success fit DIR --out MODEL.json
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from forceplan.planner.errors import ForceplanError
+from forceplan.planner.model.robot import ARMS
+from forceplan.planner.regrasp.success_model import FEATURES, ROLES, RegraspSuccessModel
+
+log = logging.getLogger(__name__)
+
+#: Categories whose heavy-board tasks the shipped model was fitted on.
+CATEGORIES = ("random-drilling", "drilling-cutting", "tick-drilling")
+
+
+def _collect_one(w: tuple) -> dict:
+    """Plan one task with motion (hand-set costs) and return its regrasps' outcomes."""
+    from forceplan.planner.regrasp.outer import MotionSequencePlanner
+    from forceplan.planner.regrasp.types import RegraspOptions
+    from forceplan.planner.taskgen import generate_tasks
+
+    category, i, seed, mass, time_limit = w
+    task = generate_tasks(category, i + 1, seed, mass=mass)[i]
+    p = MotionSequencePlanner(
+        task, "min-regrasp", seed, time_limit, options=RegraspOptions.defaults(success_weight=0.0)
+    )
+    t0 = time.perf_counter()
+    err = None
+    try:
+        p.plan()
+    except ForceplanError as e:
+        err = f"{type(e).__name__}: {e}"[:300]
+    regrasps = getattr(p, "regrasps", None)
+    return {
+        "task": task.name,
+        "category": category,
+        "seed": seed,
+        "mass_kg": task.board.mass,
+        "pose": list(task.pose),
+        "seconds": time.perf_counter() - t0,
+        "error": err,
+        "outcomes": [] if regrasps is None else regrasps.outcomes,
+    }
+
+
+def collect(
+    seeds: list[int],
+    out_dir: Path,
+    tasks: int = 20,
+    categories: tuple[str, ...] = CATEGORIES,
+    mass: str | float = "heavy",
+    jobs: int = 2,
+    time_limit: float = 120.0,
+) -> list[dict]:
+    """Plan ``tasks`` tasks per category and seed; append records to ``out_dir/outcomes.jsonl``.
+
+    Resumable: tasks already in the file are not planned again.
+    """
+    from forceplan.planner.dispatch import DispatchOptions, run_tasks
+
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    work = [(c, i, s, mass, time_limit) for s in seeds for c in categories for i in range(tasks)]
+    keys = [f"{c}/{s}/{i}" for c, i, s, _, _ in work]
+    meta = {"command": "regrasp_success collect", "mass": mass, "time_limit": time_limit}
+    opts = DispatchOptions(jobs=jobs, progress=False, resume=True)
+    return run_tasks(
+        work, _collect_one, keys, opts, out_dir / "outcomes.jsonl", meta, fresh_process=True
+    )
+
+
+@dataclass(frozen=True)
+class Examples:
+    """One-gripper regrasps as model inputs.
+
+    Attributes:
+        holder, leave, enter: Arm-state features of the holder and of the moving gripper at
+            q_s and q_t. Shape (n, F) each.
+        holder_right: Whether the right gripper holds. Shape (n,).
+        ok: Whether the regrasp planned (and verified). Shape (n,).
+        task: The task of each example (for grouped cross-validation). Shape (n,).
+    """
+
+    holder: np.ndarray
+    leave: np.ndarray
+    enter: np.ndarray
+    holder_right: np.ndarray
+    ok: np.ndarray
+    task: np.ndarray
+
+    def design(self) -> np.ndarray:
+        """(n, 3F + 1): the three roles' features and the right-holder flag."""
+        return np.concatenate(
+            [self.holder, self.leave, self.enter, self.holder_right[:, None]], axis=1
+        )
+
+
+def pose_features(task_name: str, category: str, seed: int, mass) -> dict[str, np.ndarray]:
+    """The arm-state features at a task's pose for its board, as the planner computes them."""
+    from forceplan.planner.regrasp.outer import MotionSequencePlanner
+    from forceplan.planner.regrasp.pose_tables import (
+        corridor_ok_at_pose,
+        holdable_at_pose,
+        swing_ok_at_pose,
+    )
+    from forceplan.planner.regrasp.success_model import arm_state_features
+    from forceplan.planner.sequence.problem import Layer1Problem
+    from forceplan.planner.taskgen import generate_tasks
+
+    i = int(task_name.rsplit("-", 1)[1])
+    task = generate_tasks(category, i + 1, seed, mass=mass)[i]
+    p = MotionSequencePlanner(task, "min-regrasp", seed)
+    p.deadline = time.perf_counter() + 1e9
+    p.rng = np.random.default_rng(seed)
+    p.problem = Layer1Problem(task)
+    p.pairs = np.zeros((0, 2), dtype=int)
+    p._S = np.zeros((0, 1), dtype=bool)  # no samples: only the planner and pose are needed
+    p._start()
+    h = holdable_at_pose(p.problem, p.X)
+    sw = swing_ok_at_pose(p.problem, p.rp, p.X, h)
+    cor = corridor_ok_at_pose(p.problem, p.rp, p.X)
+    return arm_state_features(p.problem, p.rp, p.X, h, sw, cor)
+
+
+def examples(records: list[dict], mass="heavy") -> Examples:
+    """The one-gripper regrasps of ``records`` (the approach from q_0 and two-gripper
+    regrasps left out), with the features of each pose computed once."""
+    cache: dict[tuple, dict[str, np.ndarray]] = {}
+    rows: list[tuple] = []
+    for r in records:
+        key = (tuple(r["pose"]), r["mass_kg"])
+        if key not in cache:
+            cache[key] = pose_features(r["task"], r["category"], r["seed"], mass)
+        F = cache[key]
+        for o in r["outcomes"]:
+            s, t = o["start"], o["target"]
+            if s is None:
+                continue
+            moved = [k for k in (0, 1) if s[k] != t[k]]
+            if len(moved) != 1:
+                continue
+            j = moved[0]
+            h = 1 - j
+            rows.append(
+                (
+                    F[ARMS[h]][s[h]],
+                    F[ARMS[j]][s[j]],
+                    F[ARMS[j]][t[j]],
+                    float(h == 1),
+                    float(o["ok"]),
+                    r["task"],
+                )
+            )
+    if not rows:
+        raise ForceplanError("no one-gripper regrasp in the records")
+    cols = list(zip(*rows, strict=True))
+    return Examples(
+        np.array(cols[0]),
+        np.array(cols[1]),
+        np.array(cols[2]),
+        np.array(cols[3]),
+        np.array(cols[4]),
+        np.array(cols[5]),
+    )
+
+
+def auc(score: np.ndarray, label: np.ndarray) -> float:
+    """Area under the ROC curve of ``score`` for binary ``label`` (ties count half)."""
+    from scipy.stats import rankdata
+
+    r = rankdata(score)
+    n1 = float(label.sum())
+    n0 = len(label) - n1
+    if n1 == 0 or n0 == 0:
+        return float("nan")
+    return float((r[label == 1].sum() - n1 * (n1 + 1) / 2) / (n1 * n0))
+
+
+def _fit_logistic(A: np.ndarray, y: np.ndarray, lam: float) -> np.ndarray:
+    """L2-regularised logistic regression (no penalty on the intercept, column 0)."""
+    from scipy.optimize import minimize
+
+    def f(w: np.ndarray) -> tuple[float, np.ndarray]:
+        z = A @ w
+        loss = np.logaddexp(0.0, z) - y * z
+        g = A.T @ (1.0 / (1.0 + np.exp(-z)) - y)
+        reg = np.r_[0.0, w[1:]]
+        return float(loss.sum() + 0.5 * lam * reg @ reg), g + lam * reg
+
+    return minimize(f, np.zeros(A.shape[1]), jac=True, method="L-BFGS-B").x
+
+
+def fit(ex: Examples, lam: float = 3.0, description: str = "") -> RegraspSuccessModel:
+    """The model of ``ex`` (features standardised over the three roles' rows together)."""
+    nf = len(FEATURES)
+    allf = np.concatenate([ex.holder, ex.leave, ex.enter])
+    mean = allf.mean(axis=0)
+    scale = allf.std(axis=0)
+    scale = np.where(scale > 1e-9, scale, 1.0)
+    Z = [(f - mean) / scale for f in (ex.holder, ex.leave, ex.enter)]
+    A = np.concatenate([np.ones((len(ex.ok), 1)), *Z, ex.holder_right[:, None]], axis=1)
+    w = _fit_logistic(A, ex.ok, lam)
+    return RegraspSuccessModel(
+        mean,
+        scale,
+        {r: w[1 + k * nf : 1 + (k + 1) * nf] for k, r in enumerate(ROLES)},
+        float(w[-1]),
+        float(w[0]),
+        description,
+    )
+
+
+def hand_set_score(ex: Examples, release_penalty: float = 1.01) -> np.ndarray:
+    """Minus the hand-set costs of each example (holder's release cost, blocked corridors)."""
+    i_h, i_s, i_c = FEATURES.index("holdable"), FEATURES.index("swing"), FEATURES.index("corridor")
+    hold = np.where(ex.holder[:, i_h] > 0, 0.0, np.where(ex.holder[:, i_s] > 0, 0.5, 1.0))
+    blocked = (1 - ex.leave[:, i_c]) + (1 - ex.enter[:, i_c])
+    return -release_penalty * (hold + blocked)
+
+
+def cross_validated_auc(ex: Examples, lam: float, folds: int = 5, seed: int = 0) -> float:
+    """AUC of the model's log-odds on tasks held out, ``folds``-fold, grouped by task."""
+    tasks = np.array(sorted(set(ex.task.tolist())))
+    np.random.default_rng(seed).shuffle(tasks)
+    fold_of = {t: k % folds for k, t in enumerate(tasks)}
+    fo = np.array([fold_of[t] for t in ex.task])
+    pred = np.zeros(len(ex.ok))
+    for k in range(folds):
+        tr = fo != k
+        sub = Examples(
+            *(a[tr] for a in (ex.holder, ex.leave, ex.enter, ex.holder_right, ex.ok, ex.task))
+        )
+        m = fit(sub, lam)
+        for i in np.flatnonzero(~tr):
+            pred[i] = m.logit(ex.holder[i], ex.leave[i], ex.enter[i], bool(ex.holder_right[i]))
+    return auc(pred, ex.ok)
+
+
+def read_records(path: Path) -> list[dict]:
+    """The task records of an ``outcomes.jsonl`` (its meta line and failed workers skipped)."""
+    out = []
+    for line in Path(path).read_text().splitlines():
+        d = json.loads(line)
+        v = d.get("value", d) if isinstance(d, dict) else None
+        if isinstance(v, dict) and "outcomes" in v:
+            out.append(v)
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m forceplan.training.regrasp_success")
+    sub = ap.add_subparsers(dest="cmd", required=True)
+    c = sub.add_parser("collect", help="plan tasks and keep their regrasps' outcomes")
+    c.add_argument("--seeds", type=int, nargs="+", required=True)
+    c.add_argument("--tasks", type=int, default=20)
+    c.add_argument("--jobs", type=int, default=2)
+    c.add_argument("--out", type=Path, required=True)
+    f = sub.add_parser("fit", help="fit the model to collected outcomes")
+    f.add_argument("data", type=Path, nargs="+", help="folders or outcomes.jsonl files")
+    f.add_argument("--lam", type=float, default=3.0)
+    f.add_argument("--out", type=Path, required=True)
+    a = ap.parse_args(argv)
+    logging.basicConfig(level=logging.WARNING)
+    try:
+        if a.cmd == "collect":
+            collect(a.seeds, a.out, a.tasks, jobs=a.jobs)
+            return 0
+        recs = []
+        for d in a.data:
+            recs += read_records(d / "outcomes.jsonl" if d.is_dir() else d)
+        ex = examples(recs)
+        cv = cross_validated_auc(ex, a.lam)
+        hand = auc(hand_set_score(ex), ex.ok)
+        seeds = sorted({r["seed"] for r in recs})
+        m = fit(
+            ex,
+            a.lam,
+            f"{len(ex.ok)} one-gripper regrasps of {len(recs)} heavy-board tasks, seeds "
+            f"{seeds}; cross-validated AUC {cv:.3f} (hand-set costs {hand:.3f})",
+        )
+        m.save(a.out)
+        print(m.description)
+        return 0
+    except ForceplanError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
