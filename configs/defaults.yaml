@@ -150,7 +150,7 @@ regrasp:
   release_filter_penalty: 2.0    # [gripper moves] added to each ruled-out release
   failure_penalty: 2.0           # [gripper moves] added to the blamed end of a failed regrasp
   holder_failure_penalty: 2.0    # [gripper moves] added to a holder whose first release failed
-  success_weight: 0.0            # [moves per log-odds] learned regrasp-success prior where no grip holds alone at x (0: hand-set costs)
+  success_weight: 0.5            # [moves per log-odds] learned regrasp-success prior where no grip holds alone at x (0: hand-set costs)
   max_config_failures: 3         # failed regrasps blamed on a configuration before removal
   max_extra_releases: 1          # releases beyond the shortest grasp sequence's (null: no bound)
   regrasp_projections: 6         # regrasp states projected onto the holding manifold

@@ -116,15 +116,16 @@ class Examples:
         )
 
 
-def pose_features(task_name: str, category: str, seed: int, mass) -> dict[str, np.ndarray]:
-    """The arm-state features at a task's pose for its board, as the planner computes them."""
+def pose_features(task_name: str, category: str, seed: int, mass: float) -> dict[str, np.ndarray]:
+    """The arm-state features at a task's pose for its board of ``mass`` [kg], as the planner
+    computes them."""
     from forceplan.planner.regrasp.outer import MotionSequencePlanner
     from forceplan.planner.regrasp.pose_tables import (
         corridor_ok_at_pose,
         holdable_at_pose,
+        success_features_at_pose,
         swing_ok_at_pose,
     )
-    from forceplan.planner.regrasp.success_model import arm_state_features
     from forceplan.planner.sequence.problem import Layer1Problem
     from forceplan.planner.taskgen import generate_tasks
 
@@ -140,10 +141,10 @@ def pose_features(task_name: str, category: str, seed: int, mass) -> dict[str, n
     h = holdable_at_pose(p.problem, p.X)
     sw = swing_ok_at_pose(p.problem, p.rp, p.X, h)
     cor = corridor_ok_at_pose(p.problem, p.rp, p.X)
-    return arm_state_features(p.problem, p.rp, p.X, h, sw, cor)
+    return success_features_at_pose(p.problem, p.rp, p.X, h, sw, cor)
 
 
-def examples(records: list[dict], mass="heavy") -> Examples:
+def examples(records: list[dict]) -> Examples:
     """The one-gripper regrasps of ``records`` (the approach from q_0 and two-gripper
     regrasps left out), with the features of each pose computed once."""
     cache: dict[tuple, dict[str, np.ndarray]] = {}
@@ -151,7 +152,7 @@ def examples(records: list[dict], mass="heavy") -> Examples:
     for r in records:
         key = (tuple(r["pose"]), r["mass_kg"])
         if key not in cache:
-            cache[key] = pose_features(r["task"], r["category"], r["seed"], mass)
+            cache[key] = pose_features(r["task"], r["category"], r["seed"], r["mass_kg"])
         F = cache[key]
         for o in r["outcomes"]:
             s, t = o["start"], o["target"]
@@ -211,7 +212,7 @@ def _fit_logistic(A: np.ndarray, y: np.ndarray, lam: float) -> np.ndarray:
     return minimize(f, np.zeros(A.shape[1]), jac=True, method="L-BFGS-B").x
 
 
-def fit(ex: Examples, lam: float = 3.0, description: str = "") -> RegraspSuccessModel:
+def fit(ex: Examples, lam: float = 10.0, description: str = "") -> RegraspSuccessModel:
     """The model of ``ex`` (features standardised over the three roles' rows together)."""
     nf = len(FEATURES)
     allf = np.concatenate([ex.holder, ex.leave, ex.enter])
@@ -258,13 +259,23 @@ def cross_validated_auc(ex: Examples, lam: float, folds: int = 5, seed: int = 0)
 
 
 def read_records(path: Path) -> list[dict]:
-    """The task records of an ``outcomes.jsonl`` (its meta line and failed workers skipped)."""
+    """The task records of an ``outcomes.jsonl`` written by :func:`collect` (its meta line
+    and failed workers skipped), or of a file with one task record per line."""
     out = []
-    for line in Path(path).read_text().splitlines():
-        d = json.loads(line)
-        v = d.get("value", d) if isinstance(d, dict) else None
-        if isinstance(v, dict) and "outcomes" in v:
+    try:
+        lines = Path(path).read_text().splitlines()
+    except OSError as e:
+        raise ForceplanError(f"{path}: cannot read: {e}") from None
+    for n, line in enumerate(lines, 1):
+        try:
+            d = json.loads(line)
+        except ValueError:
+            raise ForceplanError(f"{path}: line {n}: not JSON") from None
+        v = d.get("result") if isinstance(d, dict) and d.get("ok") else d
+        if isinstance(v, dict) and isinstance(v.get("outcomes"), list):
             out.append(v)
+    if not out:
+        raise ForceplanError(f"{path}: no task record with outcomes")
     return out
 
 
@@ -275,16 +286,31 @@ def main(argv: list[str] | None = None) -> int:
     c.add_argument("--seeds", type=int, nargs="+", required=True)
     c.add_argument("--tasks", type=int, default=20)
     c.add_argument("--jobs", type=int, default=2)
+    from forceplan.planner.taskgen import CATEGORIES as ALL_CATEGORIES
+
+    c.add_argument("--categories", nargs="+", default=list(CATEGORIES), choices=ALL_CATEGORIES)
+    c.add_argument("--mass", default="heavy", help="board: light, heavy or a mass in kg")
+    c.add_argument("--time-limit", type=float, default=120.0, help="per task [s]")
     c.add_argument("--out", type=Path, required=True)
     f = sub.add_parser("fit", help="fit the model to collected outcomes")
     f.add_argument("data", type=Path, nargs="+", help="folders or outcomes.jsonl files")
-    f.add_argument("--lam", type=float, default=3.0)
+    f.add_argument("--lam", type=float, default=10.0, help="L2 weight (default 10)")
     f.add_argument("--out", type=Path, required=True)
     a = ap.parse_args(argv)
     logging.basicConfig(level=logging.WARNING)
     try:
         if a.cmd == "collect":
-            collect(a.seeds, a.out, a.tasks, jobs=a.jobs)
+            try:
+                mass: str | float = float(a.mass)
+            except ValueError:
+                mass = a.mass
+            if mass not in ("light", "heavy") and not (
+                isinstance(mass, float) and np.isfinite(mass) and mass > 0
+            ):
+                raise ForceplanError(
+                    f"--mass: light, heavy or a positive mass in kg, got {a.mass!r}"
+                )
+            collect(a.seeds, a.out, a.tasks, tuple(a.categories), mass, a.jobs, a.time_limit)
             return 0
         recs = []
         for d in a.data:

@@ -71,6 +71,7 @@ from forceplan.planner.regrasp.connect import RegraspPlanner
 from forceplan.planner.regrasp.pose_tables import (
     corridor_ok_at_pose,
     holdable_at_pose,
+    success_features_at_pose,
     swing_ok_at_pose,
 )
 from forceplan.planner.regrasp.release_filter import release_filter
@@ -570,16 +571,9 @@ class MotionSequencePlanner:
         if o.success_weight > 0 and not (h["left"].any() or h["right"].any()):
             # no grip holds the board alone at x: the learned prior replaces the hand-set
             # costs, which do not separate the regrasps that plan from those that fail there
-            from forceplan.planner.regrasp.success_model import (
-                RegraspSuccessModel,
-                arm_state_features,
-                role_costs,
-            )
+            from forceplan.planner.regrasp.success_model import RegraspSuccessModel, role_costs
 
-            feats = getattr(self, "_success_features", None)
-            if feats is None:  # per arm state at x: once a task (the samples may grow)
-                feats = arm_state_features(problem, self.rp, X, h, sw, cor)
-                self._success_features = feats
+            feats = success_features_at_pose(problem, self.rp, X, h, sw, cor)
             costs = role_costs(RegraspSuccessModel.load(), feats, pairs, o.success_weight)
             self.hold_cost = costs["hold"]
             self.leave_prior, self.enter_prior = costs["leave"], costs["enter"]

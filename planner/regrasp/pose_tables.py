@@ -107,6 +107,30 @@ def swing_ok_at_pose(
     return _pose_table("swing", problem, rp, True, compute)
 
 
+def success_features_at_pose(
+    problem: Layer1Problem,
+    rp: RegraspPlanner,
+    X: pin.SE3,
+    holdable: dict[str, np.ndarray],
+    swing: dict[str, np.ndarray],
+    corridor: dict[str, np.ndarray],
+) -> dict[str, np.ndarray]:
+    """The regrasp-success prior's arm-state features at X
+    (:func:`~forceplan.planner.regrasp.success_model.arm_state_features`), cached like the
+    other pose tables: at 1.0 kg most grips' holding directions need the finer spheres
+    (about 2 s for every grasp of the box board).
+
+    Returns:
+        arm -> shape (n_states, F) float, indexed like ``problem.reach.states[arm]``.
+    """
+    from forceplan.planner.regrasp.success_model import FEATURES, arm_state_features
+
+    def compute() -> dict[str, np.ndarray]:
+        return arm_state_features(problem, rp, X, holdable, swing, corridor)
+
+    return _pose_table("success_features", problem, rp, True, compute, width=len(FEATURES))
+
+
 #: Per-process tables that depend only on the pose, the board and the arm states:
 #: the direct-regrasp heuristics of :func:`corridor_ok_at_pose` and :func:`swing_ok_at_pose`.
 _POSE_TABLES: dict[tuple, dict[str, np.ndarray]] = {}
@@ -120,15 +144,17 @@ def _pose_table(
     rp: RegraspPlanner,
     mass_matters: bool,
     compute: Callable[[], dict[str, np.ndarray]],
+    width: int | None = None,
 ) -> dict[str, np.ndarray]:
-    """A pose table (arm -> shape (n_states,) bool), cached in the process and on disk
-    (``$FORCEPLAN_CACHE/tables``, like the IK: ``FORCEPLAN_NO_DISK_CACHE=1`` disables it).
+    """A pose table (arm -> shape (n_states,) bool, or (n_states, width) float when
+    ``width`` is given), cached in the process and on disk (``$FORCEPLAN_CACHE/tables``,
+    like the IK: ``FORCEPLAN_NO_DISK_CACHE=1`` disables it).
 
     The disk key holds everything the table is a function of: the board (its mass only when
     ``mass_matters``), the pose, every arm state's grasp and joints, the grasps, the wrench
     box, the regrasp options, the scene and :data:`TABLE_CACHE_VERSION`. About 7 s of a cold
     start of the heavy board's plan. A disk entry is used only when it holds this version's
-    bool vector of the right length per arm (:func:`forceplan.planner.io.load_npz`).
+    array of the right kind and shape per arm (:func:`forceplan.planner.io.load_npz`).
     """
     bk = _board_key(problem)
     key = (kind, bk if mass_matters else bk[:2], tuple(problem.task.pose))
@@ -146,18 +172,23 @@ def _pose_table(
     raw.append(np.round(np.array([g.se3.homogeneous for g in problem.grasps.grasps]), 9).tobytes())
     path = disk_cache_path("tables", b"".join(raw))
     n = {arm: len(problem.reach.states[arm]) for arm in ARMS}
-    # a bool vector per arm, one entry per arm state, of this version: anything else
-    # (damaged, another version, another shape) is deleted with a warning and recomputed
+    # a bool vector (or float rows) per arm, one entry per arm state, of this version:
+    # anything else (damaged, another version, another shape) is deleted with a warning
+    # and recomputed
+    kind_shape = {
+        arm: ("b", (f"n_{arm}",)) if width is None else ("f", (f"n_{arm}", width)) for arm in ARMS
+    }
     z = load_npz(
         path,
         version=TABLE_CACHE_VERSION,
-        schema={arm: ("b", (f"n_{arm}",)) for arm in ARMS},
+        schema=kind_shape,
         dims={f"n_{arm}": n[arm] for arm in ARMS},
     )
-    if z is not None:
+    if z is not None and all(np.all(np.isfinite(z[arm])) for arm in ARMS):
         out = {arm: z[arm] for arm in ARMS}
     else:
-        out = {arm: np.asarray(v, dtype=bool) for arm, v in compute().items()}
+        dtype = bool if width is None else float
+        out = {arm: np.asarray(v, dtype=dtype) for arm, v in compute().items()}
         if path is not None and not save_npz(path, out, version=TABLE_CACHE_VERSION):
             log.debug("pose table not written: %s", path)
     _POSE_TABLES[key] = out

@@ -78,7 +78,7 @@ class SequenceRegrasps:
         self.time_s = 0.0
         #: One record per regrasp planned (not reversed, not reused), in order: ``start`` and
         #: ``target`` arm states (left, right) (``start`` None: the approach from q_0),
-        #: ``ok``, ``failure`` (its class name, or None), ``holder``, ``seconds`` and
+        #: ``ok``, ``failure`` (its class name, or None), ``holder``, ``reason``, ``seconds`` and
         #: ``checks`` (validity checks spent): the data a regrasp-success model learns from.
         self.outcomes: list[dict] = []
 
@@ -191,6 +191,7 @@ class SequenceRegrasps:
                     "ok": not failed,
                     "failure": type(res).__name__ if failed else None,
                     "holder": res.holder if failed else None,
+                    "reason": str(res.reason)[:200] if failed else None,
                     "seconds": time.perf_counter() - tc,
                     "checks": int(self.rp.checks - checks0),
                 }

@@ -82,3 +82,42 @@ def test_no_disk_cache_writes_nothing(problem, tmp_path, monkeypatch) -> None:
     )
     assert all(out[a].all() for a in ARMS)
     assert not (tmp_path / "tables").exists()
+
+
+def test_a_float_table_is_read_back_and_a_bad_entry_recomputed(
+    problem, tmp_path, monkeypatch
+) -> None:
+    """Rows of floats per arm state (the success prior's features): read back from disk
+    exactly; an entry with a non-finite value is recomputed, not used."""
+    monkeypatch.setenv("FORCEPLAN_CACHE", str(tmp_path))
+    monkeypatch.delenv("FORCEPLAN_NO_DISK_CACHE", raising=False)
+    monkeypatch.setattr(pose_tables, "_POSE_TABLES", {})
+    rp = SimpleNamespace(
+        options=RegraspOptions.defaults(), checker=SimpleNamespace(scene=load_scene())
+    )
+    calls: list[int] = []
+    nan = [False]
+
+    def compute() -> dict[str, np.ndarray]:
+        calls.append(1)
+        out = {}
+        for arm in ARMS:
+            a = np.arange(len(problem.reach.states[arm]) * 3, dtype=float).reshape(-1, 3) / 7
+            if nan[0]:
+                a[0, 1] = np.nan
+            out[arm] = a
+        return out
+
+    nan[0] = True  # the first entry written holds a NaN
+    pose_tables._pose_table("feat", problem, rp, True, compute, width=3)
+    pose_tables._POSE_TABLES.clear()
+    nan[0] = False
+    again = pose_tables._pose_table("feat", problem, rp, True, compute, width=3)
+    assert calls == [1, 1]  # the NaN entry was not used
+    assert all(np.isfinite(again[arm]).all() for arm in ARMS)
+    pose_tables._POSE_TABLES.clear()
+    third = pose_tables._pose_table("feat", problem, rp, True, compute, width=3)
+    assert calls == [1, 1]
+    for arm in ARMS:
+        assert third[arm].dtype == float and third[arm].shape == (len(problem.reach.states[arm]), 3)
+        np.testing.assert_array_equal(third[arm], again[arm])
