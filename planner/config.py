@@ -8,6 +8,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from forceplan.planner.errors import ForceplanError
+
 if TYPE_CHECKING:  # imported where used: configs_dir() stays cheap for the command line
     from forceplan.planner.model.board import Board
     from forceplan.planner.model.ik import IKOptions
@@ -147,17 +149,44 @@ def _f2(v: Any) -> tuple[float, float]:
     return (float(v[0]), float(v[1]))
 
 
+class ConfigError(ForceplanError, ValueError):
+    """configs/defaults.yaml (or a ``FORCEPLAN_CONFIGS`` copy) cannot be used: the message
+    names the file and the field."""
+
+
 @functools.lru_cache(maxsize=4)
 def load_defaults(path: str | None = None) -> Defaults:
-    """Parse configs/defaults.yaml."""
+    """Parse configs/defaults.yaml.
+
+    Raises:
+        ConfigError: the file is missing, not YAML, or a field is missing or bad.
+    """
+    p = Path(path) if path else configs_dir() / "defaults.yaml"
+    try:
+        return _load_defaults(p)
+    except KeyError as e:
+        raise ConfigError(f"{p}: missing field {e}") from None
+    except (OSError, TypeError, ValueError, IndexError, AttributeError) as e:
+        if isinstance(e, ConfigError):
+            raise
+        raise ConfigError(f"{p}: {e}") from None
+
+
+def _load_defaults(p: Path) -> Defaults:
     import yaml
 
     from forceplan.planner.model.ik import IKOptions
     from forceplan.planner.model.pose_region import region_from_dict
     from forceplan.planner.model.wrench import WrenchBox
 
-    p = Path(path) if path else configs_dir() / "defaults.yaml"
-    d = yaml.safe_load(p.read_text())
+    try:
+        d = yaml.safe_load(p.read_text())
+    except yaml.YAMLError as e:
+        mark = getattr(e, "problem_mark", None)
+        where = f" at line {mark.line + 1}" if mark is not None else ""
+        raise ConfigError(f"{p}: not YAML{where}: {getattr(e, 'problem', None) or e}") from None
+    if not isinstance(d, dict):
+        raise ConfigError(f"{p}: a mapping of sections expected")
     g = d["grasps"]
     ik = d["ik"]
     t = d["tasks"]
@@ -254,7 +283,7 @@ def _regrasp_options(d: dict[str, Any], path: Path) -> Any:
     missing = sorted(set(names) - set(d))
     unknown = sorted(set(d) - set(names))
     if missing or unknown:
-        raise ValueError(f"{path}: regrasp: missing {missing}, unknown {unknown}")
+        raise ConfigError(f"{path}: regrasp: missing {missing}, unknown {unknown}")
     conv: dict[str, Any] = {}
     for k, v in d.items():
         if isinstance(v, list):
@@ -265,4 +294,7 @@ def _regrasp_options(d: dict[str, Any], path: Path) -> Any:
             conv[k] = int(v)
         else:
             conv[k] = float(v)
-    return RegraspOptions(**conv)
+    try:
+        return RegraspOptions(**conv)
+    except ValueError as e:
+        raise ConfigError(f"{path}: {e}") from None

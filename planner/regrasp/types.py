@@ -179,6 +179,20 @@ class RegraspOptions:
     holder_failure_penalty: float
     success_weight: float
 
+    def __post_init__(self) -> None:
+        for name in (
+            "release_penalty",
+            "release_filter_penalty",
+            "failure_penalty",
+            "holder_failure_penalty",
+            "both_move_penalty",
+            "execution_weight",
+            "success_weight",
+        ):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and np.isfinite(v) and v >= 0):
+                raise ValueError(f"regrasp.{name}: a finite number >= 0, got {v!r}")
+
     @classmethod
     def defaults(cls, **overrides) -> RegraspOptions:
         """configs/defaults.yaml's ``regrasp`` options, with ``overrides`` replaced."""
