@@ -77,6 +77,19 @@ def _chain(*its) -> Iterator:
         yield from it
 
 
+def _start_side(e: ConnectFailed, graph: GraspGraph, start_grasps: tuple[int, int]) -> bool:
+    """Whether ``e`` is an empty intersection of q_s's own grasp pair: the start node S, or a
+    bimanual node with the same grasps at another pose, with one of its grippers alone.
+
+    SampleIntersection's poses are drawn independently of the target, so such an edge is
+    as empty for any other target of a regrasp from q_s that needs that release.
+    """
+    if not isinstance(e, IntersectionEmpty) or e.edge[1][0] != "U":
+        return False
+    gn = graph.grasps[e.edge[0]]
+    return (gn.left, gn.right) == tuple(int(g) for g in start_grasps)
+
+
 class RegraspPlanner(
     SampleIntersection,
     ClosedChainMotion,
@@ -372,6 +385,7 @@ class RegraspPlanner(
         )
         rank = self._release_order_rank(start, start_grasps, target, target_grasps)
         last: ConnectFailed | None = None
+        start_side = True  # every failure so far an empty intersection of q_s's grasp pair
         shortest = None
         extra = self.options.max_extra_releases
         for attempt in range(1, self.options.max_graph_attempts + 1):
@@ -389,6 +403,7 @@ class RegraspPlanner(
                 raise
             except ConnectFailed as e:
                 log.debug("connect failed at %s: %s", e.edge, e.reason)
+                start_side = start_side and _start_side(e, graph, start_grasps)
                 graph.remove_edge(*e.edge)
                 last = e
                 continue
@@ -401,6 +416,8 @@ class RegraspPlanner(
             return RegraspResult(tuple(segs), tuple(path), inter, attempt)
         if last is None:
             last = ConnectFailed((("S",), ("T",)), "the grasp graph has no path from q_s to q_t")
+        else:
+            last.start_side = start_side
         raise last
 
     def approach_from_start(

@@ -162,7 +162,7 @@ class SequenceRegrasps:
                 self.cache[key] = self.rp.plan_regrasp(start, start_grasps, target, target_grasps)
         except ConnectFailed as e:
             self.cache[key] = RegraspFailure(e.reason, e.holder)
-            if e.edge[0] == ("S",) and not isinstance(e, RegraspTimeout):
+            if (e.edge[0] == ("S",) or e.start_side) and not isinstance(e, RegraspTimeout):
                 self.blame_from.add(key)  # the start could not release: blame q_i
         except PlanningTimeout:
             raise PlanningTimeout(

@@ -245,12 +245,16 @@ class ConnectFailed(Exception):
         reason: Why, in words.
         holder: ``left`` / ``right`` when the failure is the first release from q_s (the
             gripper of q_s that was to hold the object alone could not make it), else None.
+        start_side: Set by PlanRegrasp when every grasp sequence it tried failed at an empty
+            intersection of q_s's own grasp pair (its holder alone at any pose): a property
+            of q_s's grasps, not of the target, so the start is to blame.
     """
 
     def __init__(self, edge: tuple[Node, Node], reason: str, holder: str | None = None) -> None:
         self.edge = edge
         self.reason = reason
         self.holder = holder
+        self.start_side = False
         super().__init__(reason)
 
 

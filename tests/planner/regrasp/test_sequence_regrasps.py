@@ -60,3 +60,31 @@ def test_outcomes_record_each_planned_regrasp_once() -> None:
     assert oc[2]["reason"] == "no release"
     assert oc[0]["failure"] is None and oc[0]["holder"] is None
     assert all(o["seconds"] >= 0 for o in oc)
+
+
+def test_a_failure_of_the_starts_own_release_is_blamed_on_the_start_at_once() -> None:
+    # PlanRegrasp found every release of q_s's grasp pair empty (start_side): the start is
+    # blamed on the first failure, not only after failing to two targets; the same failure
+    # without start_side (a later edge) is blamed on the target
+    class _Empty(_FakePlanner):
+        def __init__(self, start_side: bool) -> None:
+            super().__init__()
+            self.start_side = start_side
+
+        def plan_regrasp(self, start, start_grasps, target, target_grasps):
+            self.calls += 1
+            e = ConnectFailed((("B", 1, 10), ("U", "left", 1)), "empty", holder=None)
+            e.start_side = self.start_side
+            raise e
+
+    st = lambda g: SimpleNamespace(q=np.zeros(7), grasp=g)  # noqa: E731
+    problem = SimpleNamespace(
+        reach=SimpleNamespace(states={"left": [st(0), st(1)], "right": [st(10), st(11), st(12)]})
+    )
+    c = SelectedConfiguration
+    seq = lambda *cs: StableSequence(cs, 0, 0, 0, None, {})  # noqa: E731
+    for start_side, blamed in ((True, 0), (False, 1)):
+        sr = SequenceRegrasps(problem, _Empty(start_side), pin.SE3.Identity(), None, 10.0, None)
+        got = sr.plan(seq(c(1, 0, (0,)), c(1, 2, (1,))), 1)  # (1,0) -> (1,2)
+        assert not isinstance(got, tuple)
+        assert got.regrasp == 1 and got.blamed == blamed
