@@ -527,17 +527,38 @@ def test_unwritable_out_refused_before_planning(tmp_path, capsys, where):
 
 
 def test_sigterm_ends_like_ctrl_c_without_partial_files(tmp_path):
+    # a heavy random-drilling task, whose planning takes many seconds on any machine (a
+    # light task can be done before a fixed sleep ends); the signal is sent once planning
+    # has begun: at the planner's first log line
+    from forceplan.planner.taskgen import generate_tasks
+
+    task = generate_tasks("random-drilling", 57, 400, mass="heavy")[56]
+    src = tmp_path / "t.json"
+    src.write_text(json.dumps(task.to_dict()))
     env = {**os.environ, "FORCEPLAN_CACHE": str(tmp_path / "cache")}  # cold: planning is slow
     out = tmp_path / "o"
     p = subprocess.Popen(
-        [sys.executable, "-m", "forceplan", "plan", str(TASK), "--out", str(out / "plan.json")],
+        [
+            sys.executable,
+            "-m",
+            "forceplan",
+            "-v",
+            "plan",
+            str(src),
+            "--out",
+            str(out / "plan.json"),
+        ],
         stderr=subprocess.PIPE,
         text=True,
         env=env,
     )
-    time.sleep(4)
+    seen = []
+    for line in p.stderr:
+        seen.append(line)
+        if "forceplan.planner" in line:
+            break
     p.send_signal(signal.SIGTERM)
-    err = p.communicate(timeout=60)[1]
+    err = "".join(seen) + p.communicate(timeout=60)[1]
     assert p.returncode == 143, err
     assert "terminated" in err and "Traceback" not in err
     assert not out.exists()
