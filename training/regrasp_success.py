@@ -21,9 +21,16 @@ import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
+from forceplan.planner.argtypes import (
+    check_output_dir,
+    check_output_file,
+    float_range,
+    int_range,
+)
 from forceplan.planner.errors import ForceplanError
 from forceplan.planner.model.robot import ARMS
 from forceplan.planner.regrasp.success_model import FEATURES, ROLES, RegraspSuccessModel
@@ -154,10 +161,18 @@ def examples(records: list[dict]) -> Examples:
         if key not in cache:
             cache[key] = pose_features(r["task"], r["category"], r["seed"], r["mass_kg"])
         F = cache[key]
-        for o in r["outcomes"]:
+        n_states = {arm: len(F[arm]) for arm in ARMS}
+        for k, o in enumerate(r["outcomes"]):
             s, t = o["start"], o["target"]
             if s is None:
                 continue
+            for arm_i, arm in enumerate(ARMS):
+                if max(s[arm_i], t[arm_i]) >= n_states[arm]:
+                    raise ForceplanError(
+                        f"task {r['task']}: outcomes[{k}]: {arm} arm state "
+                        f"{max(s[arm_i], t[arm_i])} beyond the {n_states[arm]} reachable at "
+                        "its pose"
+                    )
             moved = [k for k in (0, 1) if s[k] != t[k]]
             if len(moved) != 1:
                 continue
@@ -258,21 +273,86 @@ def cross_validated_auc(ex: Examples, lam: float, folds: int = 5, seed: int = 0)
     return auc(pred, ex.ok)
 
 
+def _arm_states(v: Any, where: str, none_ok: bool = False) -> None:
+    """Refuse ``v`` unless it is a (left, right) pair of arm-state indices (or None)."""
+    if v is None and none_ok:
+        return
+    if not (
+        isinstance(v, list)
+        and len(v) == 2
+        and all(isinstance(x, int) and not isinstance(x, bool) and 0 <= x < 10**6 for x in v)
+    ):
+        raise ForceplanError(f"{where}: a [left, right] pair of arm-state indices, got {v!r}")
+
+
+def _check_record(v: dict, where: str) -> None:
+    """Refuse a task record whose fields :func:`examples` reads are missing or malformed
+    (the message names the file, line and field)."""
+    from forceplan.planner.taskgen import CATEGORIES as ALL_CATEGORIES
+
+    for key in ("task", "category", "seed", "mass_kg", "pose"):
+        if key not in v:
+            raise ForceplanError(f"{where}: missing field {key!r}")
+    if v["category"] not in ALL_CATEGORIES:
+        raise ForceplanError(f"{where}: field 'category': one of {ALL_CATEGORIES}")
+    seed = v["seed"]
+    if not (isinstance(seed, int) and not isinstance(seed, bool) and 0 <= seed < 2**63):
+        raise ForceplanError(f"{where}: field 'seed': an integer >= 0, got {seed!r}")
+    # the task is regenerated from its name: CATEGORY-SEED-INDEX, as bench timing names it
+    name = v["task"]
+    prefix = f"{v['category']}-{seed}-"
+    if not (
+        isinstance(name, str)
+        and name.startswith(prefix)
+        and name[len(prefix) :].isdigit()
+        and len(name) - len(prefix) <= 6
+    ):
+        raise ForceplanError(f"{where}: field 'task': {prefix}INDEX expected, got {name!r}")
+    m = v["mass_kg"]
+    if not (isinstance(m, (int, float)) and not isinstance(m, bool) and 0 < m < 1e3):
+        raise ForceplanError(f"{where}: field 'mass_kg': a mass in (0, 1000) kg, got {m!r}")
+    pose = v["pose"]
+    if not (
+        isinstance(pose, list)
+        and len(pose) == 7
+        and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in pose)
+        and np.all(np.isfinite(pose))
+    ):
+        raise ForceplanError(f"{where}: field 'pose': 7 finite numbers (x y z qx qy qz qw)")
+    for k, o in enumerate(v["outcomes"]):
+        at = f"{where}: outcomes[{k}]"
+        if not isinstance(o, dict):
+            raise ForceplanError(f"{at}: an object expected")
+        for key in ("start", "target", "ok"):
+            if key not in o:
+                raise ForceplanError(f"{at}: missing field {key!r}")
+        _arm_states(o["start"], f"{at}.start", none_ok=True)
+        _arm_states(o["target"], f"{at}.target")
+        if not isinstance(o["ok"], bool):
+            raise ForceplanError(f"{at}.ok: true or false, got {o['ok']!r}")
+
+
 def read_records(path: Path) -> list[dict]:
     """The task records of an ``outcomes.jsonl`` written by :func:`collect` (its meta line
-    and failed workers skipped), or of a file with one task record per line."""
+    and failed workers skipped), or of a file with one task record per line.
+
+    Raises:
+        ForceplanError: the file cannot be read, a line is not JSON, a task record's field
+            is missing or malformed (named with its line), or no record has outcomes.
+    """
     out = []
     try:
         lines = Path(path).read_text().splitlines()
-    except OSError as e:
+    except (OSError, UnicodeDecodeError) as e:
         raise ForceplanError(f"{path}: cannot read: {e}") from None
     for n, line in enumerate(lines, 1):
         try:
             d = json.loads(line)
-        except ValueError:
+        except (ValueError, RecursionError):
             raise ForceplanError(f"{path}: line {n}: not JSON") from None
         v = d.get("result") if isinstance(d, dict) and d.get("ok") else d
         if isinstance(v, dict) and isinstance(v.get("outcomes"), list):
+            _check_record(v, f"{path}: line {n}")
             out.append(v)
     if not out:
         raise ForceplanError(f"{path}: no task record with outcomes")
@@ -283,18 +363,20 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m forceplan.training.regrasp_success")
     sub = ap.add_subparsers(dest="cmd", required=True)
     c = sub.add_parser("collect", help="plan tasks and keep their regrasps' outcomes")
-    c.add_argument("--seeds", type=int, nargs="+", required=True)
-    c.add_argument("--tasks", type=int, default=20)
-    c.add_argument("--jobs", type=int, default=2)
+    c.add_argument("--seeds", type=int_range(0, 2**63 - 1), nargs="+", required=True)
+    c.add_argument("--tasks", type=int_range(1, 10**6), default=20)
+    c.add_argument("--jobs", type=int_range(1, 1024), default=2)
     from forceplan.planner.taskgen import CATEGORIES as ALL_CATEGORIES
 
     c.add_argument("--categories", nargs="+", default=list(CATEGORIES), choices=ALL_CATEGORIES)
     c.add_argument("--mass", default="heavy", help="board: light, heavy or a mass in kg")
-    c.add_argument("--time-limit", type=float, default=120.0, help="per task [s]")
+    c.add_argument("--time-limit", type=float_range(0.0), default=120.0, help="per task [s]")
     c.add_argument("--out", type=Path, required=True)
     f = sub.add_parser("fit", help="fit the model to collected outcomes")
     f.add_argument("data", type=Path, nargs="+", help="folders or outcomes.jsonl files")
-    f.add_argument("--lam", type=float, default=10.0, help="L2 weight (default 10)")
+    f.add_argument(
+        "--lam", type=float_range(0.0, lo_open=False), default=10.0, help="L2 weight (default 10)"
+    )
     f.add_argument("--out", type=Path, required=True)
     a = ap.parse_args(argv)
     logging.basicConfig(level=logging.WARNING)
@@ -310,11 +392,14 @@ def main(argv: list[str] | None = None) -> int:
                 raise ForceplanError(
                     f"--mass: light, heavy or a positive mass in kg, got {a.mass!r}"
                 )
+            check_output_dir(a.out)
             collect(a.seeds, a.out, a.tasks, tuple(a.categories), mass, a.jobs, a.time_limit)
             return 0
+        files = [d / "outcomes.jsonl" if d.is_dir() else d for d in a.data]
+        check_output_file(a.out, files)
         recs = []
-        for d in a.data:
-            recs += read_records(d / "outcomes.jsonl" if d.is_dir() else d)
+        for f_ in files:
+            recs += read_records(f_)
         ex = examples(recs)
         cv = cross_validated_auc(ex, a.lam)
         hand = auc(hand_set_score(ex), ex.ok)
