@@ -164,11 +164,11 @@ def load_defaults(path: str | None = None) -> Defaults:
     p = Path(path) if path else configs_dir() / "defaults.yaml"
     try:
         return _load_defaults(p)
+    except ConfigError:
+        raise
     except KeyError as e:
         raise ConfigError(f"{p}: missing field {e}") from None
     except (OSError, TypeError, ValueError, IndexError, AttributeError) as e:
-        if isinstance(e, ConfigError):
-            raise
         raise ConfigError(f"{p}: {e}") from None
 
 

@@ -15,7 +15,6 @@ cross-validation beside the hand-set costs'.
 from __future__ import annotations
 
 import argparse
-import json
 import logging
 import sys
 import time
@@ -161,17 +160,16 @@ def examples(records: list[dict]) -> Examples:
         if key not in cache:
             cache[key] = pose_features(r["task"], r["category"], r["seed"], r["mass_kg"])
         F = cache[key]
-        n_states = {arm: len(F[arm]) for arm in ARMS}
-        for k, o in enumerate(r["outcomes"]):
+        for i, o in enumerate(r["outcomes"]):
             s, t = o["start"], o["target"]
             if s is None:
                 continue
-            for arm_i, arm in enumerate(ARMS):
-                if max(s[arm_i], t[arm_i]) >= n_states[arm]:
+            for a, arm in enumerate(ARMS):
+                top = max(s[a], t[a])
+                if top >= len(F[arm]):
                     raise ForceplanError(
-                        f"task {r['task']}: outcomes[{k}]: {arm} arm state "
-                        f"{max(s[arm_i], t[arm_i])} beyond the {n_states[arm]} reachable at "
-                        "its pose"
+                        f"task {r['task']}: outcomes[{i}]: {arm} arm state {top} beyond the "
+                        f"{len(F[arm])} reachable at its pose"
                     )
             moved = [k for k in (0, 1) if s[k] != t[k]]
             if len(moved) != 1:
@@ -340,16 +338,14 @@ def read_records(path: Path) -> list[dict]:
         ForceplanError: the file cannot be read, a line is not JSON, a task record's field
             is missing or malformed (named with its line), or no record has outcomes.
     """
+    from forceplan.planner import safeload
+    from forceplan.planner.config import load_defaults
+
+    lim = load_defaults().limits
     out = []
-    try:
-        lines = Path(path).read_text().splitlines()
-    except (OSError, UnicodeDecodeError) as e:
-        raise ForceplanError(f"{path}: cannot read: {e}") from None
-    for n, line in enumerate(lines, 1):
-        try:
-            d = json.loads(line)
-        except (ValueError, RecursionError):
-            raise ForceplanError(f"{path}: line {n}: not JSON") from None
+    text = safeload.read_text(path, lim.plan_file_bytes)  # size, UTF-8, as for plan files
+    for n, line in enumerate(text.splitlines(), 1):
+        d = safeload.loads_json(line, f"{path}: line {n}", lim.nesting_depth)
         v = d.get("result") if isinstance(d, dict) and d.get("ok") else d
         if isinstance(v, dict) and isinstance(v.get("outcomes"), list):
             _check_record(v, f"{path}: line {n}")
